@@ -1,0 +1,31 @@
+# Two commands a newcomer needs: `make gui` and `make test`. Each one creates
+# .venv on first use and installs the project with its dev dependencies.
+PYTHON ?= $(shell command -v python3.11 || command -v python3)
+VENV   ?= .venv
+PY     := $(VENV)/bin/python
+STAMP  := $(VENV)/.taskspec-installed
+
+.PHONY: install test demo gui bench clean
+
+install: $(STAMP)
+
+$(STAMP): pyproject.toml
+	test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install -q --upgrade pip
+	$(PY) -m pip install -q -e '.[dev]'
+	touch $(STAMP)
+
+test: $(STAMP)
+	$(PY) -m pytest -q
+
+demo: $(STAMP)
+	$(VENV)/bin/taskspec run saved_tasks/seam_following.json --out out/seam_following
+
+gui: $(STAMP)
+	$(VENV)/bin/taskspec gui
+
+bench: $(STAMP)
+	$(PY) bench/bench_vs_pink.py
+
+clean:
+	rm -rf out build *.egg-info

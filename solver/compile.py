@@ -1,0 +1,256 @@
+"""Compile a :class:`TaskSpec` into flat arrays the control tick can use.
+
+Everything that does not change from tick to tick is resolved here: frame
+names to joint indices, feature offsets, row indices, profiles, weights,
+level structure. The hot loop then touches only numpy arrays.
+
+Features are attached to a joint of the model with a constant offset
+
+    oMf = oMi[joint] * (frame placement * object pose * feature pose)
+
+so moving a feature (a GUI drag) changes one offset, not the model.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import pinocchio as pin
+
+from .errors import Issue, TaskError
+from .poses import pose_to_se3
+from .profiles import CompiledProfile, compile_profile
+from .robots import RobotSystem, build_system, joint_limits
+from .spec import ANGULAR, COORDINATES, TaskSpec
+from .taskfile import check_references
+
+EQ, LE, GE, RANGE = 0, 1, 2, 3
+_RELATION = {"=": EQ, "<=": LE, ">=": GE, "range": RANGE}
+
+
+@dataclass
+class CompiledFeature:
+    name: str
+    joint: int
+    """parent joint index in the model; 0 (universe) for world-fixed features"""
+    R_off: np.ndarray
+    p_off: np.ndarray
+    mask: np.ndarray | None
+    """0/1 over the nv velocity coordinates that move this feature (support of its joint)"""
+
+
+@dataclass
+class CompiledConstraint:
+    index: int
+    name: str
+    f1: int
+    f2: int
+    coords: list[str]
+    sel: np.ndarray
+    """indices into (x, y, z, alpha, beta, gamma)"""
+    rows: slice
+    """this constraint's rows in the task's flat row arrays"""
+    angular: np.ndarray
+    relation: int
+    kind: str
+    target: CompiledProfile | None
+    lower: CompiledProfile | None
+    upper: CompiledProfile | None
+    gain: float
+    gain_d: float
+    weight: np.ndarray
+    priority: int
+    max_rate: float
+    stiffness: np.ndarray | None = None
+    """k * sign per row for a force constraint (F = k sign z)"""
+    k_real: np.ndarray | None = None
+    offset: float = 0.0
+    force_slice: slice | None = None
+    """rows in the flat force arrays"""
+
+
+@dataclass
+class Level:
+    priority: int
+    constraints: list[int]
+    rows: np.ndarray
+    """flat row indices of this level's constraints"""
+    posture: bool
+
+
+@dataclass
+class CompiledTask:
+    spec: TaskSpec
+    system: RobotSystem
+    model: pin.Model
+    features: list[CompiledFeature]
+    feature_index: dict[str, int]
+    constraints: list[CompiledConstraint]
+    levels: list[Level]
+    n_rows: int
+    n_force: int
+    q0: np.ndarray
+    q_rest: np.ndarray
+    w_q: np.ndarray
+    """joint-space weights W_q (diagonal, per velocity coordinate)"""
+    q_lower: np.ndarray
+    q_upper: np.ndarray
+    q_index: np.ndarray
+    v_max: np.ndarray
+    dt: float
+    row_constraint: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
+
+    @property
+    def nv(self) -> int:
+        return self.model.nv
+
+    def constraint(self, name: str) -> CompiledConstraint:
+        for c in self.constraints:
+            if c.name == name:
+                return c
+        raise KeyError(name)
+
+
+def resolve_frame(model: pin.Model, ref: str) -> tuple[int, pin.SE3]:
+    """'world' or '<robot>/<frame>' -> (parent joint, frame placement in that joint)."""
+    if ref == "world":
+        return 0, pin.SE3.Identity()
+    if not model.existFrame(ref):
+        raise KeyError(ref)
+    f = model.frames[model.getFrameId(ref)]
+    return f.parentJoint, f.placement
+
+
+def _vec(v, k: int) -> np.ndarray:
+    a = np.asarray(v, dtype=float)
+    return np.full(k, float(a)) if a.ndim == 0 else a.copy()
+
+
+def _support_mask(model: pin.Model, joint: int) -> np.ndarray | None:
+    if joint == 0:
+        return None
+    mask = np.zeros(model.nv)
+    for j in model.supports[joint]:
+        if j == 0:
+            continue
+        jm = model.joints[j]
+        mask[jm.idx_v : jm.idx_v + jm.nv] = 1.0
+    return mask
+
+
+def compile_features(spec: TaskSpec, model: pin.Model) -> tuple[list[CompiledFeature], dict[str, int]]:
+    objects = {o.name: (i, o) for i, o in enumerate(spec.objects)}
+    parents: dict[str, tuple[int, pin.SE3]] = {}
+    issues = []
+    for i, o in enumerate(spec.objects):
+        try:
+            joint, placement = resolve_frame(model, o.parent)
+        except KeyError:
+            robot = o.parent.partition("/")[0]
+            sample = [f.name for f in model.frames if f.name.startswith(robot + "/")][-4:]
+            issues.append(Issue(f"objects[{i}].parent", f"no frame '{o.parent}' (e.g. {', '.join(sample)})"))
+            continue
+        parents[o.name] = (joint, placement * pose_to_se3(o.pose))
+    if issues:
+        raise TaskError(issues)
+    out, index = [], {}
+    for f in spec.features:
+        _, obj = objects[f.object]
+        joint, M_obj = parents[obj.name]
+        M = M_obj * pose_to_se3(f.pose)
+        index[f.name] = len(out)
+        out.append(CompiledFeature(f.name, joint, M.rotation.copy(), M.translation.copy(), _support_mask(model, joint)))
+    return out, index
+
+
+def compile_task(spec: TaskSpec) -> CompiledTask:
+    """Resolve every name and precompute every constant of the tick.
+
+    Raises :class:`TaskError` (with JSON paths) for anything that cannot run."""
+    issues = check_references(spec)
+    if issues:
+        raise TaskError(issues)
+    system = build_system(spec.robots)
+    model = system.model
+    features, feature_index = compile_features(spec, model)
+    dt = spec.control.dt
+
+    constraints: list[CompiledConstraint] = []
+    row = 0
+    frow = 0
+    for i, c in enumerate(spec.constraints):
+        p = f"constraints[{i}]"
+        if c.gain * dt >= 1.0:
+            issues.append(Issue(f"{p}.gain", f"K_P dt = {c.gain * dt:.3g} >= 1: the discrete loop would overshoot; "
+                                             "lower the gain or control.dt"))
+        if not c.enabled:
+            continue
+        k = len(c.coords)
+        sel = np.array([COORDINATES.index(x) for x in c.coords])
+        cc = CompiledConstraint(
+            index=i, name=c.name, f1=feature_index[c.f1], f2=feature_index[c.f2], coords=list(c.coords),
+            sel=sel, rows=slice(row, row + k), angular=np.array([x in ANGULAR for x in c.coords]),
+            relation=_RELATION[c.relation], kind=c.kind,
+            target=compile_profile(c.target, k) if c.target else None,
+            lower=compile_profile(c.lower, k) if c.lower else None,
+            upper=compile_profile(c.upper, k) if c.upper else None,
+            gain=c.gain, gain_d=c.gain_d if c.gain_d is not None else 2.0 * math.sqrt(c.gain),
+            weight=_vec(c.weight, k), priority=c.priority,
+            max_rate=c.max_rate if c.max_rate is not None else math.inf,
+        )
+        if c.kind == "force":
+            ks = _vec(c.force.stiffness, k)
+            cc.stiffness = ks * c.force.sign
+            sim = spec.simulation.contacts.get(c.name)
+            cc.k_real = np.full(k, sim.stiffness) if sim and sim.stiffness else ks.copy()
+            cc.offset = sim.offset if sim else 0.0
+            cc.force_slice = slice(frow, frow + k)
+            frow += k
+        constraints.append(cc)
+        row += k
+    if issues:
+        raise TaskError(issues)
+
+    # Levels: one per distinct priority; the posture joins its own level (None: below all).
+    prios = sorted({c.priority for c in constraints})
+    posture_prio = spec.posture.priority
+    if posture_prio is None:
+        posture_prio = (prios[-1] + 1) if prios else 0
+    all_prios = sorted(set(prios) | {posture_prio})
+    levels = []
+    for pr in all_prios:
+        members = [j for j, c in enumerate(constraints) if c.priority == pr]
+        rows = np.concatenate([np.arange(constraints[j].rows.start, constraints[j].rows.stop) for j in members]) \
+            if members else np.zeros(0, dtype=int)
+        levels.append(Level(pr, members, rows, pr == posture_prio))
+
+    q_lower, q_upper, q_index, v_max = joint_limits(model)
+    v_max = v_max * spec.control.velocity_scale
+    q_rest = system.q0.copy()
+    w_q = np.ones(model.nv)
+    for key, table in (("rest", spec.posture.rest), ("joint_weights", spec.posture.joint_weights)):
+        for jname, value in table.items():
+            if not model.existJointName(jname):
+                issues.append(Issue(f"posture.{key}.{jname}", f"no joint '{jname}' in the model"))
+                continue
+            j = model.joints[model.getJointId(jname)]
+            if key == "rest":
+                if j.nq != 1:
+                    issues.append(Issue(f"posture.rest.{jname}", "only 1-DOF joints take a number"))
+                else:
+                    q_rest[j.idx_q] = value
+            else:
+                w_q[j.idx_v : j.idx_v + j.nv] = value
+    if issues:
+        raise TaskError(issues)
+    row_constraint = np.zeros(row, dtype=int)
+    for j, c in enumerate(constraints):
+        row_constraint[c.rows] = j
+    return CompiledTask(
+        spec=spec, system=system, model=model, features=features, feature_index=feature_index,
+        constraints=constraints, levels=levels, n_rows=row, n_force=frow, q0=system.q0.copy(), q_rest=q_rest,
+        w_q=w_q, q_lower=q_lower, q_upper=q_upper, q_index=q_index, v_max=v_max, dt=dt,
+        row_constraint=row_constraint,
+    )

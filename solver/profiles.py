@@ -1,0 +1,94 @@
+"""Target profiles z_d(t) with their time derivatives (the feedforward
+zdot_ff of eq. 13 and zddot_ff of eq. 18).
+
+Each profile is compiled once into an object with ``at(t) -> (z_d, zdot_d,
+zddot_d)``, three arrays of the constraint's k coordinates. Compiled profiles
+are pure functions of t.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .spec import Constant, Ramp, Sine, Waypoints
+
+
+def _vec(v, k: int) -> np.ndarray:
+    a = np.asarray(v, dtype=float)
+    return np.full(k, float(a)) if a.ndim == 0 else a.copy()
+
+
+class CompiledProfile:
+    def at(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:  # pragma: no cover
+        raise NotImplementedError
+
+
+class _Constant(CompiledProfile):
+    def __init__(self, p: Constant, k: int):
+        self.v = _vec(p.value, k)
+        self.zero = np.zeros(k)
+
+    def at(self, t):
+        return self.v, self.zero, self.zero
+
+
+class _Ramp(CompiledProfile):
+    def __init__(self, p: Ramp, k: int):
+        self.a, self.b = _vec(p.start, k), _vec(p.end, k)
+        self.t0, self.T = p.t0, p.duration
+        self.rate = (self.b - self.a) / self.T
+        self.zero = np.zeros(k)
+
+    def at(self, t):
+        if t <= self.t0:
+            return self.a, self.zero, self.zero
+        if t >= self.t0 + self.T:
+            return self.b, self.zero, self.zero
+        return self.a + self.rate * (t - self.t0), self.rate, self.zero
+
+
+class _Sine(CompiledProfile):
+    def __init__(self, p: Sine, k: int):
+        self.off, self.amp, self.phase = _vec(p.offset, k), _vec(p.amplitude, k), _vec(p.phase, k)
+        self.w = 2 * math.pi / p.period
+        self.t0 = p.t0
+        self.t1 = p.t1 if p.t1 is not None else math.inf
+        self.zero = np.zeros(k)
+
+    def at(self, t):
+        inside = self.t0 <= t <= self.t1
+        tc = min(max(t, self.t0), self.t1)
+        arg = self.w * (tc - self.t0) + self.phase
+        v = self.off + self.amp * np.sin(arg)
+        if not inside:
+            return v, self.zero, self.zero
+        return v, self.amp * self.w * np.cos(arg), -self.amp * self.w**2 * np.sin(arg)
+
+
+class _Waypoints(CompiledProfile):
+    def __init__(self, p: Waypoints, k: int):
+        self.t = np.asarray(p.times, dtype=float)
+        self.v = np.stack([_vec(v, k) for v in p.values])
+        self.zero = np.zeros(k)
+
+    def at(self, t):
+        ts = self.t
+        if t <= ts[0]:
+            return self.v[0], self.zero, self.zero
+        if t >= ts[-1]:
+            return self.v[-1], self.zero, self.zero
+        i = int(np.searchsorted(ts, t, side="right")) - 1
+        dt = ts[i + 1] - ts[i]
+        if dt <= 0:  # a step: hold the later value
+            return self.v[i + 1], self.zero, self.zero
+        rate = (self.v[i + 1] - self.v[i]) / dt
+        return self.v[i] + rate * (t - ts[i]), rate, self.zero
+
+
+_KINDS = {"constant": _Constant, "ramp": _Ramp, "sine": _Sine, "waypoints": _Waypoints}
+
+
+def compile_profile(p, k: int) -> CompiledProfile:
+    return _KINDS[p.type](p, k)

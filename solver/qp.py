@@ -1,0 +1,152 @@
+"""One priority level's QP, and the ways it degrades.
+
+    minimise    1/2 x^T H x + g^T x
+    subject to  A x = b              (achieved values of higher levels)
+                l <= C x <= u        (inequalities of this and higher levels)
+                lb <= x <= ub        (joint position/velocity limits: variable bounds)
+
+``H`` is positive definite (every level carries a Tikhonov term), so the
+optimum is unique. Three ways to get it, cheapest first:
+
+1. closed form: solve the equality-constrained problem (KKT system); if that
+   point satisfies every inequality and bound it IS the optimum of the full
+   problem (it is optimal for a relaxation and feasible) - no QP needed;
+2. a QP solver (piqp called directly; any other qpsolvers backend by name);
+3. if the QP is infeasible (conflicting hard inequalities): the same QP with
+   the inequalities softened by heavily weighted slacks (least violation);
+   if even that fails: the closed-form point clipped to the bounds.
+
+Nothing here raises: every outcome carries a status.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+OPTIMAL, RELAXED, FALLBACK, ERROR = 0, 1, 2, 3
+STATUS_NAMES = {OPTIMAL: "optimal", RELAXED: "relaxed", FALLBACK: "fallback", ERROR: "error"}
+"""Tick status: optimal; relaxed (a level's hard inequalities were infeasible,
+solved for least violation); fallback (the QP solver failed, least squares
+clipped to bounds); error (an exception: zero velocity commanded)."""
+
+_FEAS_TOL = 1e-9
+_KKT_REG = 1e-11
+_SLACK_WEIGHT = 1e6
+
+
+def solve_kkt(H: np.ndarray, g: np.ndarray, A: np.ndarray | None, b: np.ndarray | None) -> np.ndarray:
+    """argmin 1/2 x^T H x + g^T x s.t. A x = b, with a tiny regularisation of
+    the (2,2) block so that dependent rows of A (two levels asking the same
+    thing) do not make the system singular."""
+    if A is None or len(A) == 0:
+        try:
+            return np.linalg.solve(H, -g)
+        except np.linalg.LinAlgError:
+            return np.linalg.lstsq(H, -g, rcond=None)[0]
+    n, m = H.shape[0], A.shape[0]
+    K = np.empty((n + m, n + m))
+    K[:n, :n] = H
+    K[:n, n:] = A.T
+    K[n:, :n] = A
+    K[n:, n:] = 0.0
+    K[n:, n:].flat[:: m + 1] = -_KKT_REG
+    rhs = np.concatenate([-g, b])
+    try:
+        return np.linalg.solve(K, rhs)[:n]
+    except np.linalg.LinAlgError:
+        return np.linalg.lstsq(K, rhs, rcond=None)[0][:n]
+
+
+def feasible(x, C, l, u, lb, ub, tol=_FEAS_TOL) -> bool:
+    if np.any(x < lb - tol) or np.any(x > ub + tol):
+        return False
+    if C is not None and len(C):
+        Cx = C @ x
+        if np.any(Cx < l - tol) or np.any(Cx > u + tol):
+            return False
+    return True
+
+
+class QPBackend:
+    """Calls the QP solver named in the task."""
+
+    def __init__(self, name: str = "piqp"):
+        self.name = name
+        if name == "piqp":
+            import piqp
+
+            self._piqp = piqp
+        else:
+            import qpsolvers
+
+            if name not in qpsolvers.available_solvers:
+                raise ValueError(f"QP solver '{name}' is not installed; available: {qpsolvers.available_solvers}")
+            self._qpsolvers = qpsolvers
+
+    def solve(self, H, g, A, b, C, l, u, lb, ub) -> np.ndarray | None:
+        """The optimum, or None if the solver reports failure/infeasibility."""
+        if self.name == "piqp":
+            return self._solve_piqp(H, g, A, b, C, l, u, lb, ub)
+        return self._solve_qpsolvers(H, g, A, b, C, l, u, lb, ub)
+
+    def _solve_piqp(self, H, g, A, b, C, l, u, lb, ub):
+        piqp = self._piqp
+        s = piqp.DenseSolver()
+        s.settings.verbose = False
+        s.settings.eps_abs = 1e-9
+        s.settings.eps_rel = 1e-10
+        s.settings.max_iter = 100
+        has_A = A is not None and len(A) > 0
+        has_C = C is not None and len(C) > 0
+        s.setup(
+            np.asfortranarray(H), g,
+            np.asfortranarray(A) if has_A else None, b if has_A else None,
+            np.asfortranarray(C) if has_C else None, l if has_C else None, u if has_C else None,
+            lb, ub,
+        )
+        status = s.solve()
+        if status != piqp.PIQP_SOLVED:
+            return None
+        x = np.array(s.result.x)
+        return x if np.all(np.isfinite(x)) else None
+
+    def _solve_qpsolvers(self, H, g, A, b, C, l, u, lb, ub):
+        G = h = None
+        if C is not None and len(C):
+            fin_u, fin_l = np.isfinite(u), np.isfinite(l)
+            G = np.vstack([C[fin_u], -C[fin_l]])
+            h = np.concatenate([u[fin_u], -l[fin_l]])
+        has_A = A is not None and len(A) > 0
+        lb_ = np.where(np.isfinite(lb), lb, -1e20)
+        ub_ = np.where(np.isfinite(ub), ub, 1e20)
+        try:
+            x = self._qpsolvers.solve_qp(H, g, G, h, A if has_A else None, b if has_A else None, lb_, ub_,
+                                         solver=self.name)
+        except Exception:
+            return None
+        return None if x is None or not np.all(np.isfinite(x)) else np.asarray(x)
+
+
+def solve_level(backend: QPBackend, H, g, A, b, C, l, u, lb, ub, *, shortcut: bool = True):
+    """Solve one level; returns (x, status, used_qp)."""
+    x0 = solve_kkt(H, g, A, b)
+    if shortcut and feasible(x0, C, l, u, lb, ub):
+        return x0, OPTIMAL, False
+    x = backend.solve(H, g, A, b, C, l, u, lb, ub)
+    if x is not None:
+        return x, OPTIMAL, True
+    # Infeasible hard rows of this level: soften them (slack s, C x + s in [l, u]).
+    if C is not None and len(C):
+        n, m = H.shape[0], C.shape[0]
+        Hs = np.zeros((n + m, n + m))
+        Hs[:n, :n] = H
+        Hs[n:, n:] = _SLACK_WEIGHT * np.eye(m)
+        gs = np.concatenate([g, np.zeros(m)])
+        As = np.hstack([A, np.zeros((len(A), m))]) if A is not None and len(A) else None
+        Cs = np.hstack([C, np.eye(m)])
+        lbs = np.concatenate([lb, np.full(m, -np.inf)])
+        ubs = np.concatenate([ub, np.full(m, np.inf)])
+        xs = backend.solve(Hs, gs, As, b, Cs, l, u, lbs, ubs)
+        if xs is not None:
+            return xs[:n], RELAXED, True
+    return np.clip(x0, lb, ub), FALLBACK, True
