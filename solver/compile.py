@@ -53,6 +53,7 @@ class CompiledConstraint:
     rows: slice
     """this constraint's rows in the task's flat row arrays"""
     angular: np.ndarray
+    any_angular: bool
     relation: int
     kind: str
     target: CompiledProfile | None
@@ -192,6 +193,7 @@ def compile_task(spec: TaskSpec) -> CompiledTask:
         cc = CompiledConstraint(
             index=i, name=c.name, f1=feature_index[c.f1], f2=feature_index[c.f2], coords=list(c.coords),
             sel=sel, rows=slice(row, row + k), angular=np.array([x in ANGULAR for x in c.coords]),
+            any_angular=any(x in ANGULAR for x in c.coords),
             relation=_RELATION[c.relation], kind=c.kind,
             target=compile_profile(c.target, k) if c.target else None,
             lower=compile_profile(c.lower, k) if c.lower else None,

@@ -46,6 +46,10 @@ FLAG_NAMES = {FLAG_LIMIT: "joint limit active", FLAG_SINGULAR: "near singularity
               FLAG_INFEASIBLE: "infeasible level", FLAG_QP: "qp"}
 
 
+def _clamp(x: np.ndarray, m: float) -> np.ndarray:
+    return x if m == math.inf else np.minimum(np.maximum(x, -m), m)
+
+
 @dataclass
 class TickResult:
     qdot: np.ndarray
@@ -68,6 +72,10 @@ class Controller:
         self.z_d = np.zeros(n)
         """desired value per row (for force rows: the z where the model force is F_d)"""
         self.F_d = np.zeros(task.n_force)
+        self.err = np.zeros(n)
+        """error per row, in the constraint's own quantity: z - z_d [m, rad] for a
+        geometric equality, F_m - F_d [N] for a force equality, and the amount
+        by which an inequality is violated (0 when it holds)"""
         self.rate = np.zeros(n)
         self.rate_lo = np.full(n, -np.inf)
         self.rate_hi = np.full(n, np.inf)
@@ -88,7 +96,8 @@ class Controller:
         self._levels = []
         for lv in task.levels:
             rows = lv.rows
-            self._levels.append((rows[self.is_eq[rows]], rows[~self.is_eq[rows]], lv.posture))
+            H0 = np.diag(self.damping_diag + (self.posture_diag if lv.posture else 0.0))
+            self._levels.append((rows[self.is_eq[rows]], rows[~self.is_eq[rows]], lv.posture, H0))
 
     # -------------------------------------------------------------- sensing
 
@@ -110,27 +119,31 @@ class Controller:
                     Fd, Fdot, _ = c.target.at(t)
                     self.F_d[c.force_slice] = Fd
                     self.z_d[r] = Fd / ks
-                    self.rate[r] = np.clip((Fdot + c.gain * (Fd - Fm)) / ks, -c.max_rate, c.max_rate)
+                    self.err[r] = Fm - Fd
+                    self.rate[r] = _clamp((Fdot + c.gain * (Fd - Fm)) / ks, c.max_rate)
                 else:
                     lo, hi = self._bounds(c, t, Fm, force=True)
+                    self.err[r] = self._violation(c, t, Fm)
                     self.F_d[c.force_slice] = np.where(np.isfinite(hi), hi, lo)
                     self.z_d[r] = self.F_d[c.force_slice] / ks
                     # dividing by k sign < 0 swaps the bounds
                     a, b = lo / ks, hi / ks
-                    self.rate_lo[r] = np.clip(np.minimum(a, b), -c.max_rate, math.inf)
-                    self.rate_hi[r] = np.clip(np.maximum(a, b), -math.inf, c.max_rate)
+                    self.rate_lo[r] = np.maximum(np.minimum(a, b), -c.max_rate)
+                    self.rate_hi[r] = np.minimum(np.maximum(a, b), c.max_rate)
                 continue
             if c.relation == EQ:
                 zd, zdot, _ = c.target.at(t)
                 self.z_d[r] = zd
                 err = zd - zc
-                if c.angular.any():
+                if c.any_angular:
                     err = np.where(c.angular, wrap_angle(err), err)
-                self.rate[r] = np.clip(zdot + c.gain * err, -c.max_rate, c.max_rate)
+                self.err[r] = -err
+                self.rate[r] = _clamp(zdot + c.gain * err, c.max_rate)
             else:
                 lo, hi = self._bounds(c, t, zc, force=False)
-                self.rate_lo[r] = np.clip(lo, -c.max_rate, math.inf)
-                self.rate_hi[r] = np.clip(hi, -math.inf, c.max_rate)
+                self.err[r] = self._violation(c, t, zc)
+                self.rate_lo[r] = np.maximum(lo, -c.max_rate)
+                self.rate_hi[r] = np.minimum(hi, c.max_rate)
 
     def _bounds(self, c, t, meas, *, force: bool):
         """Rate bounds (lo, hi) for an inequality row: bdot + K (b - measured)."""
@@ -154,6 +167,14 @@ class Controller:
             if not force:
                 self.z_d[c.rows] = 0.5 * (bl + bu)
         return lo, hi
+
+    @staticmethod
+    def _violation(c, t, meas) -> np.ndarray:
+        if c.relation == LE:
+            return np.maximum(meas - c.target.at(t)[0], 0.0)
+        if c.relation == GE:
+            return np.maximum(c.target.at(t)[0] - meas, 0.0)
+        return np.maximum(c.lower.at(t)[0] - meas, 0.0) + np.maximum(meas - c.upper.at(t)[0], 0.0)
 
     def velocity_bounds(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         task = self.task
@@ -181,56 +202,49 @@ class Controller:
     def _control(self, t, q, F_m) -> TickResult:
         self.desired_rates(t, F_m)
         J = self.kin.J
-        nv = self.task.nv
         lb, ub = self.velocity_bounds(q)
         flags = FLAG_SINGULAR if self.kin.singular else 0
         status = OPTIMAL
-        A_rows: list[np.ndarray] = []
-        b_vals: list[np.ndarray] = []
-        C_rows: list[np.ndarray] = []
-        l_vals: list[np.ndarray] = []
-        u_vals: list[np.ndarray] = []
-        x = np.zeros(nv)
+        # Hard rows handed down from level to level: A x = b (equalities at the
+        # rate they reached) and l <= C x <= u (inequalities, widened to include
+        # the rate they reached, so that a lower level can never be infeasible
+        # because of a higher one).
+        A = b = C = l = u = None
+        x = None
         posture_rate = None
-        for eq_rows, in_rows, with_posture in self._levels:
-            H = np.diag(self.damping_diag)
-            g = np.zeros(nv)
+        for eq_rows, in_rows, with_posture, H0 in self._levels:
+            H = H0.copy()
             if len(eq_rows):
                 Je = J[eq_rows]
-                w = self.weight[eq_rows]
-                H += Je.T @ (w[:, None] * Je)
-                g -= Je.T @ (w * self.rate[eq_rows])
+                WJ = self.weight[eq_rows, None] * Je
+                H += Je.T @ WJ
+                g = -(WJ.T @ self.rate[eq_rows])
+            else:
+                g = np.zeros(len(H))
             if with_posture:
                 if posture_rate is None:
                     posture_rate = self.posture_gain * pin.difference(self.task.model, q, self.task.q_rest)
-                H[np.diag_indices(nv)] += self.posture_diag
                 g -= self.posture_diag * posture_rate
             if len(in_rows):
-                C_rows.append(J[in_rows])
-                l_vals.append(self.rate_lo[in_rows])
-                u_vals.append(self.rate_hi[in_rows])
-            A = np.vstack(A_rows) if A_rows else None
-            b = np.concatenate(b_vals) if b_vals else None
-            C = np.vstack(C_rows) if C_rows else None
-            l = np.concatenate(l_vals) if l_vals else None
-            u = np.concatenate(u_vals) if u_vals else None
+                Ci = J[in_rows]
+                C = Ci if C is None else np.vstack((C, Ci))
+                l = self.rate_lo[in_rows] if l is None else np.concatenate((l, self.rate_lo[in_rows]))
+                u = self.rate_hi[in_rows] if u is None else np.concatenate((u, self.rate_hi[in_rows]))
             x, st, used_qp = solve_level(self.backend, H, g, A, b, C, l, u, lb, ub, shortcut=self.shortcut)
             if used_qp:
                 flags |= FLAG_QP
-            if st > status:
-                status = st
-            # Hold what this level reached: equalities at their achieved rate,
-            # inequality bounds widened to include the achieved rate.
+            status = max(status, st)
             if len(eq_rows):
-                A_rows.append(J[eq_rows])
-                b_vals.append(J[eq_rows] @ x)
+                bx = Je @ x
+                A = Je if A is None else np.vstack((A, Je))
+                b = bx if b is None else np.concatenate((b, bx))
             if len(in_rows):
-                a = C_rows[-1] @ x
-                l_vals[-1] = np.minimum(l_vals[-1], a)
-                u_vals[-1] = np.maximum(u_vals[-1], a)
+                k = len(in_rows)
+                a = Ci @ x
+                l[-k:] = np.minimum(l[-k:], a)
+                u[-k:] = np.maximum(u[-k:], a)
         if status != OPTIMAL:
             flags |= FLAG_INFEASIBLE
-        tol = 1e-9
-        if np.any(x <= lb + tol) or np.any(x >= ub - tol):
+        if (x <= lb + 1e-9).any() or (x >= ub - 1e-9).any():
             flags |= FLAG_LIMIT
         return TickResult(x, status, flags)

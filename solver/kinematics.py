@@ -57,32 +57,47 @@ class Kinematics:
             if f.mask is None:
                 self.R[i] = f.R_off
                 self.p[i] = f.p_off
-        # Per-constraint flags, decided once: which blocks of rows are needed.
-        self._plan = []
+        # Rows are grouped by feature pair, so that constraints on the same
+        # (f1, f2) (e.g. a distance and two angles) share one evaluation.
+        pairs: dict[tuple[int, int], tuple[list[int], list[int], list[int], list[int]]] = {}
         for c in task.constraints:
-            pos = c.sel[c.sel < 3]
-            ang = c.sel[c.sel >= 3] - 3
-            pos_rows = np.nonzero(c.sel < 3)[0] + c.rows.start
-            ang_rows = np.nonzero(c.sel >= 3)[0] + c.rows.start
-            self._plan.append((c.f1, c.f2, pos, ang, pos_rows, ang_rows, self._world[c.f1], self._world[c.f2]))
+            pos, pos_rows, ang, ang_rows = pairs.setdefault((c.f1, c.f2), ([], [], [], []))
+            for j, s in enumerate(c.sel):
+                if s < 3:
+                    pos.append(int(s))
+                    pos_rows.append(c.rows.start + j)
+                else:
+                    ang.append(int(s) - 3)
+                    ang_rows.append(c.rows.start + j)
+        self._plan = [
+            (f1, f2, np.array(pos, dtype=int), np.array(ang, dtype=int), np.array(pr, dtype=int),
+             np.array(ar, dtype=int), self._world[f1], self._world[f2])
+            for (f1, f2), (pos, pr, ang, ar) in pairs.items()
+        ]
+        # Features whose joint is moved by every velocity coordinate need no mask.
+        self._robot_features = [
+            (i, f.joint, f.R_off, f.p_off, None if f.mask.all() else f.mask)
+            for i, f in enumerate(task.features) if f.mask is not None
+        ]
 
     def update(self, q: np.ndarray) -> None:
         model, data = self.model, self.data
         pin.computeJointJacobians(model, data, q)
         J = data.J
         Jlin, Jang = J[:3], J[3:]
-        for i, f in enumerate(self.task.features):
-            if f.mask is None:
-                continue
-            M = data.oMi[f.joint]
+        for i, joint, R_off, p_off, mask in self._robot_features:
+            M = data.oMi[joint]
             Rj = M.rotation
-            R = Rj @ f.R_off
-            p = Rj @ f.p_off + M.translation
-            self.R[i] = R
+            p = Rj @ p_off + M.translation
+            self.R[i] = Rj @ R_off
             self.p[i] = p
-            Jw = Jang * f.mask
+            if mask is None:
+                Jw = Jang
+                self.Jv[i] = Jlin - skew(p) @ Jw
+            else:
+                Jw = Jang * mask
+                self.Jv[i] = Jlin * mask - skew(p) @ Jw
             self.Jw[i] = Jw
-            self.Jv[i] = Jlin * f.mask - skew(p) @ Jw
         self._constraints()
 
     def _constraints(self) -> None:

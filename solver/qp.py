@@ -22,6 +22,7 @@ Nothing here raises: every outcome carries a status.
 from __future__ import annotations
 
 import numpy as np
+from scipy.linalg import lapack
 
 OPTIMAL, RELAXED, FALLBACK, ERROR = 0, 1, 2, 3
 STATUS_NAMES = {OPTIMAL: "optimal", RELAXED: "relaxed", FALLBACK: "fallback", ERROR: "error"}
@@ -38,11 +39,12 @@ def solve_kkt(H: np.ndarray, g: np.ndarray, A: np.ndarray | None, b: np.ndarray 
     """argmin 1/2 x^T H x + g^T x s.t. A x = b, with a tiny regularisation of
     the (2,2) block so that dependent rows of A (two levels asking the same
     thing) do not make the system singular."""
+    # LAPACK directly: numpy.linalg.solve's checks cost 3x the solve at this size.
     if A is None or len(A) == 0:
-        try:
-            return np.linalg.solve(H, -g)
-        except np.linalg.LinAlgError:
-            return np.linalg.lstsq(H, -g, rcond=None)[0]
+        _, x, info = lapack.dposv(H, -g)
+        if info == 0:
+            return x
+        return np.linalg.lstsq(H, -g, rcond=None)[0]
     n, m = H.shape[0], A.shape[0]
     K = np.empty((n + m, n + m))
     K[:n, :n] = H
@@ -51,18 +53,18 @@ def solve_kkt(H: np.ndarray, g: np.ndarray, A: np.ndarray | None, b: np.ndarray 
     K[n:, n:] = 0.0
     K[n:, n:].flat[:: m + 1] = -_KKT_REG
     rhs = np.concatenate([-g, b])
-    try:
-        return np.linalg.solve(K, rhs)[:n]
-    except np.linalg.LinAlgError:
-        return np.linalg.lstsq(K, rhs, rcond=None)[0][:n]
+    _, _, x, info = lapack.dgesv(K, rhs)
+    if info == 0:
+        return x[:n]
+    return np.linalg.lstsq(K, rhs, rcond=None)[0][:n]
 
 
 def feasible(x, C, l, u, lb, ub, tol=_FEAS_TOL) -> bool:
-    if np.any(x < lb - tol) or np.any(x > ub + tol):
+    if (x < lb - tol).any() or (x > ub + tol).any():
         return False
     if C is not None and len(C):
         Cx = C @ x
-        if np.any(Cx < l - tol) or np.any(Cx > u + tol):
+        if (Cx < l - tol).any() or (Cx > u + tol).any():
             return False
     return True
 
