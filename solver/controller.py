@@ -89,10 +89,13 @@ class Controller:
         self.damping_diag = ctl.damping * task.w_q + 1e-12
         self.posture_diag = post.weight * task.w_q
         self.posture_gain = post.gain
+        self.lm_damping = ctl.lm_damping
+        self._w_q = task.w_q
         self._limit_factor = ctl.limit_gain / ctl.dt
         lim = task.q_index >= 0
         self._lim_v = np.nonzero(lim)[0]
         self._lim_q = task.q_index[lim]
+        self._diag = np.diag_indices(nv)
         self._levels = []
         for lv in task.levels:
             rows = lv.rows
@@ -218,7 +221,10 @@ class Controller:
                 Je = J[eq_rows]
                 WJ = self.weight[eq_rows, None] * Je
                 H += Je.T @ WJ
-                g = -(WJ.T @ self.rate[eq_rows])
+                re = self.rate[eq_rows]
+                g = -(WJ.T @ re)
+                if self.lm_damping:
+                    H[self._diag] += (self.lm_damping * float(re @ (self.weight[eq_rows] * re))) * self._w_q
             else:
                 g = np.zeros(len(H))
             if with_posture:
@@ -230,7 +236,8 @@ class Controller:
                 C = Ci if C is None else np.vstack((C, Ci))
                 l = self.rate_lo[in_rows] if l is None else np.concatenate((l, self.rate_lo[in_rows]))
                 u = self.rate_hi[in_rows] if u is None else np.concatenate((u, self.rate_hi[in_rows]))
-            x, st, used_qp = solve_level(self.backend, H, g, A, b, C, l, u, lb, ub, shortcut=self.shortcut)
+            x, st, used_qp = solve_level(self.backend, H, g, A, b, C, l, u, lb, ub, shortcut=self.shortcut,
+                                         x_prev=x)
             if used_qp:
                 flags |= FLAG_QP
             status = max(status, st)
@@ -245,6 +252,9 @@ class Controller:
                 u[-k:] = np.maximum(u[-k:], a)
         if status != OPTIMAL:
             flags |= FLAG_INFEASIBLE
+        # Solvers meet bounds to their tolerance (~1e-9); limits are hard, so
+        # project the last bit (it moves the solution by no more than that).
+        x = np.minimum(np.maximum(x, lb), ub)
         if (x <= lb + 1e-9).any() or (x >= ub - 1e-9).any():
             flags |= FLAG_LIMIT
         return TickResult(x, status, flags)

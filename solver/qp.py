@@ -31,14 +31,14 @@ solved for least violation); fallback (the QP solver failed, least squares
 clipped to bounds); error (an exception: zero velocity commanded)."""
 
 _FEAS_TOL = 1e-9
-_KKT_REG = 1e-11
+_KKT_REG = 1e-14
 _SLACK_WEIGHT = 1e6
 
 
 def solve_kkt(H: np.ndarray, g: np.ndarray, A: np.ndarray | None, b: np.ndarray | None) -> np.ndarray:
-    """argmin 1/2 x^T H x + g^T x s.t. A x = b, with a tiny regularisation of
-    the (2,2) block so that dependent rows of A (two levels asking the same
-    thing) do not make the system singular."""
+    """argmin 1/2 x^T H x + g^T x s.t. A x = b (A of full row rank: see
+    :func:`independent_rows`), through the KKT system; a tiny regularisation
+    of its (2,2) block guards against rows that are nearly dependent."""
     # LAPACK directly: numpy.linalg.solve's checks cost 3x the solve at this size.
     if A is None or len(A) == 0:
         _, x, info = lapack.dposv(H, -g)
@@ -97,7 +97,7 @@ class QPBackend:
         s.settings.verbose = False
         s.settings.eps_abs = 1e-9
         s.settings.eps_rel = 1e-10
-        s.settings.max_iter = 100
+        s.settings.max_iter = 200
         has_A = A is not None and len(A) > 0
         has_C = C is not None and len(C) > 0
         s.setup(
@@ -129,8 +129,29 @@ class QPBackend:
         return None if x is None or not np.all(np.isfinite(x)) else np.asarray(x)
 
 
-def solve_level(backend: QPBackend, H, g, A, b, C, l, u, lb, ub, *, shortcut: bool = True):
-    """Solve one level; returns (x, status, used_qp)."""
+def independent_rows(A: np.ndarray, b: np.ndarray, rtol: float = 1e-7) -> tuple[np.ndarray, np.ndarray]:
+    """An equivalent system with full row rank for a consistent A x = b.
+
+    Holds handed down from several levels are often dependent (two levels
+    constraining overlapping directions); interior-point solvers stall on
+    dependent equality rows. With A = U S V^T, the rows V_k^T x = S_k^-1 U_k^T b
+    (singular values above rtol * S_max) describe the same affine set."""
+    U, S, Vt, info = lapack.dgesdd(A, full_matrices=0)
+    if info != 0:
+        U, S, Vt = np.linalg.svd(A, full_matrices=False)
+    k = int(np.count_nonzero(S > rtol * S[0])) if len(S) and S[0] > 0 else 0
+    return Vt[:k], (U[:, :k].T @ b) / S[:k]
+
+
+def solve_level(backend: QPBackend, H, g, A, b, C, l, u, lb, ub, *, shortcut: bool = True,
+                x_prev: np.ndarray | None = None):
+    """Solve one level; returns (x, status, used_qp).
+
+    ``x_prev`` is the solution of the level above (it satisfies every hold
+    and bound): if this level's QP fails it is kept, so a failure below can
+    never cost a higher priority anything."""
+    if A is not None and len(A):
+        A, b = independent_rows(A, b)
     x0 = solve_kkt(H, g, A, b)
     if shortcut and feasible(x0, C, l, u, lb, ub):
         return x0, OPTIMAL, False
@@ -151,4 +172,6 @@ def solve_level(backend: QPBackend, H, g, A, b, C, l, u, lb, ub, *, shortcut: bo
         xs = backend.solve(Hs, gs, As, b, Cs, l, u, lbs, ubs)
         if xs is not None:
             return xs[:n], RELAXED, True
+    if x_prev is not None:
+        return x_prev, FALLBACK, True
     return np.clip(x0, lb, ub), FALLBACK, True

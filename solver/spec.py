@@ -320,6 +320,11 @@ class ControlSpec(_Model):
     duration: float = Field(10.0, gt=0, description="[s]")
     solver: str = Field("piqp", description="any qpsolvers backend; 'piqp' is called directly")
     damping: float = Field(1e-6, ge=0, description="Tikhonov term per level, W_q weighted")
+    lm_damping: float = Field(
+        1e-2, ge=0,
+        description="Levenberg-Marquardt term: each level adds lm_damping * |its weighted rate residual|^2 "
+                    "to its Tikhonov term, so unreachable targets do not drive large velocities",
+    )
     limit_gain: float = Field(
         0.5, gt=0, le=1, description="fraction of the distance to a position limit allowed per tick"
     )
