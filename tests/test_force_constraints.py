@@ -1,0 +1,143 @@
+"""Force constraints through stiffness (paper III, eqs. 11-12, 15) on a small
+task: the Panda's tool tip pressing on a horizontal table."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from solver.compile import compile_task
+from solver.contact import ContactModel
+from solver.runner import simulate
+from solver.taskfile import parse_task
+
+K = 5000.0  # N/m
+
+
+def table_task(constraints, *, contacts=None, sensor=None, duration=3.0):
+    """Tool tip 1 cm above a table (normal +z); plus whatever constraints."""
+    d = {
+        "format": 1,
+        "name": "press",
+        "robots": [{"name": "panda", "source": "example-robot-data:panda",
+                    "locked_joints": ["panda_finger_joint1", "panda_finger_joint2"]}],
+        "objects": [
+            {"name": "table", "pose": {"xyz": [0.307, 0.0, 0.477]}, "shape": {"type": "plane"}},
+            {"name": "tool", "parent": "panda/panda_hand_tcp"},
+        ],
+        "features": [{"name": "surface", "object": "table"},
+                     {"name": "tip", "object": "tool", "pose": {"rpy": [np.pi, 0.0, 0.0]}}],
+        "constraints": [
+            {"name": "level", "f1": "surface", "f2": "tip", "coords": ["x", "y", "alpha", "beta", "gamma"],
+             "target": {"type": "constant", "value": [0.0, 0.0, 0.0, 0.0, 0.0]}, "gain": 5.0},
+            *constraints,
+        ],
+        "control": {"dt": 0.001, "duration": duration},
+        "simulation": {"contacts": contacts or {}, "force_sensor": sensor or {}},
+    }
+    return parse_task(d)
+
+
+def press(F=10.0, gain=10.0, **kw):
+    c = {"name": "press", "f1": "surface", "f2": "tip", "coords": ["z"], "kind": "force",
+         "target": {"type": "constant", "value": F}, "gain": gain, "max_rate": 0.05, "force": {"stiffness": K}}
+    c.update(kw)
+    return c
+
+
+def test_force_converges_first_order_without_overshoot():
+    """In contact, Fdot = k zdot = K_PF (F_d - F): F approaches F_d
+    exponentially with time constant 1/K_PF."""
+    log = simulate(table_task([press()]), progress=False)
+    t, F = log["t"], log["press/F_true"][:, 0]
+    assert F.max() <= 10.0 + 1e-6
+    assert abs(F[-1] - 10.0) < 1e-3
+    t_contact = t[np.argmax(F > 0)]
+    # free-space approach at K_PF F_d / k = 2 cm/s from 1 cm: contact after ~0.5 s
+    assert t_contact == pytest.approx(0.5, abs=0.02)
+    # one time constant (0.1 s) after contact: 1 - 1/e of the way
+    i = np.searchsorted(t, t_contact + 0.1)
+    assert F[i] == pytest.approx(10.0 * (1 - np.exp(-1.0)), abs=0.3)
+
+
+def test_stiffer_real_world_speeds_up_the_loop_but_converges():
+    """k_real = 2 k: the loop gain doubles (time constant 1/(2 K_PF)); the
+    force still settles at F_d because the feedback is on the measured force."""
+    log = simulate(table_task([press()], contacts={"press": {"stiffness": 2 * K}}), progress=False)
+    t, F = log["t"], log["press/F_true"][:, 0]
+    t_contact = t[np.argmax(F > 0)]
+    i = np.searchsorted(t, t_contact + 0.05)
+    assert F[i] == pytest.approx(10.0 * (1 - np.exp(-1.0)), abs=0.4)
+    assert abs(F[-1] - 10.0) < 1e-3
+    # penetration is F / k_real, half of what the model expects
+    assert log["press/z"][-1, 0] == pytest.approx(-10.0 / (2 * K), rel=1e-3)
+
+
+def test_max_rate_clamps_the_approach():
+    log = simulate(table_task([press(max_rate=0.005)]), progress=False)
+    z = log["press/z"][:, 0]
+    speed = -np.diff(z) / 0.001
+    assert speed.max() <= 0.005 + 1e-9
+    assert speed.max() > 0.0049  # the clamp, not the gain, set the speed
+
+
+def test_force_inequality_limits_a_geometric_push():
+    """A geometric constraint at priority 1 pushes 5 mm into the table; a force
+    constraint F <= 8 N at priority 0 stops it at 8 N."""
+    push = {"name": "push", "f1": "surface", "f2": "tip", "coords": ["z"], "target": {"type": "constant",
+            "value": -0.005}, "gain": 5.0, "priority": 1}
+    limit = press(F=8.0, relation="<=")
+    log = simulate(table_task([limit, push]), progress=False)
+    F = log["press/F_true"][:, 0]
+    assert F.max() <= 8.0 + 1e-6
+    assert F[-1] == pytest.approx(8.0, abs=1e-3)
+    assert log["push/error"][-1, 0] > 0.003  # the push did not get its 5 mm
+    assert np.all(log["press/error"] <= 1e-6)  # the inequality never was violated
+
+
+@pytest.mark.parametrize("force_first", [True, False])
+def test_force_and_geometry_obey_priorities(force_first):
+    """A force of 10 N (2 mm deep) against a geometric 'stay 1 mm deep': the
+    higher priority wins exactly, the lower one keeps the difference."""
+    geo = {"name": "depth", "f1": "surface", "f2": "tip", "coords": ["z"],
+           "target": {"type": "constant", "value": -0.001}, "gain": 5.0, "priority": 1 if force_first else 0}
+    frc = press(priority=0 if force_first else 1)
+    log = simulate(table_task([frc, geo], duration=4.0), progress=False)
+    F = log["press/F_true"][-1, 0]
+    z = log["depth/z"][-1, 0]
+    if force_first:
+        assert F == pytest.approx(10.0, abs=1e-3)
+        assert z == pytest.approx(-0.002, abs=1e-6)
+    else:
+        assert z == pytest.approx(-0.001, abs=1e-6)
+        assert F == pytest.approx(5.0, abs=1e-2)
+
+
+def test_sensor_noise_is_seeded_and_filtered():
+    spec = table_task([press()], sensor={"noise_std": 0.5, "filter_time_constant": 0.0, "seed": 3})
+    task = compile_task(spec)
+    a, b = ContactModel(task), ContactModel(task)
+    F = np.array([5.0])
+    ra = np.array([a.measure(F, n, None)[0] for n in range(5000)])
+    rb = np.array([b.measure(F, n, None)[0] for n in range(5000)])
+    assert np.array_equal(ra, rb)
+    assert np.std(ra) == pytest.approx(0.5, rel=0.05)
+    assert np.mean(ra) == pytest.approx(5.0, abs=0.03)
+    # the noise at tick n does not depend on which ticks were measured before
+    c = ContactModel(task)
+    assert c.measure(F, 4321, None)[0] == ra[4321]
+    other = compile_task(table_task([press()], sensor={"noise_std": 0.5, "seed": 4}))
+    assert ContactModel(other).measure(F, 10, None)[0] != ra[10]
+
+
+def test_first_order_filter_time_constant():
+    tau, dt = 0.05, 0.001
+    task = compile_task(table_task([press()], sensor={"filter_time_constant": tau}))
+    m = ContactModel(task)
+    y = m.measure(np.array([0.0]), 0, None)
+    out = []
+    for n in range(1, 400):
+        y = m.measure(np.array([1.0]), n, y)
+        out.append(y[0])
+    # step response of y' = (u - y)/tau: 63 % after tau
+    assert out[int(tau / dt) - 1] == pytest.approx(1 - np.exp(-1.0), abs=0.01)
