@@ -125,10 +125,10 @@ class Controller:
                     self.err[r] = Fm - Fd
                     self.rate[r] = _clamp((Fdot + c.gain * (Fd - Fm)) / ks, c.max_rate)
                 else:
-                    lo, hi = self._bounds(c, t, Fm, force=True)
+                    lo, hi, Fb = self._bounds(c, t, Fm)
                     self.err[r] = self._violation(c, t, Fm)
-                    self.F_d[c.force_slice] = np.where(np.isfinite(hi), hi, lo)
-                    self.z_d[r] = self.F_d[c.force_slice] / ks
+                    self.F_d[c.force_slice] = Fb
+                    self.z_d[r] = Fb / ks
                     # dividing by k sign < 0 swaps the bounds
                     a, b = lo / ks, hi / ks
                     self.rate_lo[r] = np.maximum(np.minimum(a, b), -c.max_rate)
@@ -143,33 +143,30 @@ class Controller:
                 self.err[r] = -err
                 self.rate[r] = _clamp(zdot + c.gain * err, c.max_rate)
             else:
-                lo, hi = self._bounds(c, t, zc, force=False)
+                lo, hi, self.z_d[r] = self._bounds(c, t, zc)
                 self.err[r] = self._violation(c, t, zc)
                 self.rate_lo[r] = np.maximum(lo, -c.max_rate)
                 self.rate_hi[r] = np.minimum(hi, c.max_rate)
 
-    def _bounds(self, c, t, meas, *, force: bool):
-        """Rate bounds (lo, hi) for an inequality row: bdot + K (b - measured)."""
+    @staticmethod
+    def _bounds(c, t, meas):
+        """Inequality row: rate bounds ``bdot + K (b - measured)`` and the bound
+        itself (the midpoint for a range), in the row's own quantity."""
         inf = np.full(len(meas), np.inf)
         lo, hi = -inf, inf
         if c.relation == LE:
             b, bdot, _ = c.target.at(t)
             hi = bdot + c.gain * (b - meas)
-            if not force:
-                self.z_d[c.rows] = b
         elif c.relation == GE:
             b, bdot, _ = c.target.at(t)
             lo = bdot + c.gain * (b - meas)
-            if not force:
-                self.z_d[c.rows] = b
-        elif c.relation == RANGE:
+        else:
             bl, bldot, _ = c.lower.at(t)
             bu, budot, _ = c.upper.at(t)
             lo = bldot + c.gain * (bl - meas)
             hi = budot + c.gain * (bu - meas)
-            if not force:
-                self.z_d[c.rows] = 0.5 * (bl + bu)
-        return lo, hi
+            b = 0.5 * (bl + bu)
+        return lo, hi, b
 
     @staticmethod
     def _violation(c, t, meas) -> np.ndarray:
@@ -187,12 +184,10 @@ class Controller:
         v = self._lim_v
         lb[v] = np.maximum(lb[v], self._limit_factor * (task.q_lower[v] - qi))
         ub[v] = np.minimum(ub[v], self._limit_factor * (task.q_upper[v] - qi))
-        # Outside a limit already: allow moving back in, never further out.
-        bad = lb > ub
-        if bad.any():
-            mid = np.where(ub[bad] < 0, ub[bad], lb[bad])
-            lb[bad] = np.minimum(mid, 0.0)
-            ub[bad] = np.maximum(mid, 0.0)
+        # Beyond a limit by more than v_max dt already: move back at v_max.
+        v = task.v_max
+        np.minimum(lb, v, out=lb)
+        np.maximum(ub, -v, out=ub)
         return lb, ub
 
     def control(self, t: float, q: np.ndarray, F_m: np.ndarray) -> TickResult:

@@ -56,8 +56,8 @@ CATALOG: dict[str, CatalogEntry] = {
                           "gripper_left_joint", base="free-flyer", description="PAL Talos humanoid (reduced)"),
     "tiago": CatalogEntry("tiago_description/robots/tiago_no_hand.urdf", None, None, "arm_tool_link",
                           description="PAL TIAGo"),
-    "baxter": CatalogEntry("baxter_description/urdf/baxter.urdf", None, None, "left_hand", description="Rethink Baxter"),
-    "so101": CatalogEntry("so_arm_description/urdf/so101.urdf", None, None, None, description="SO-101 arm"),
+    "baxter": CatalogEntry("baxter_description/urdf/baxter.urdf", None, None, "left_gripper", description="Rethink Baxter"),
+    "so101": CatalogEntry("so_arm_description/urdf/so101.urdf", None, None, "gripper_frame_link", description="SO-101 arm"),
 }
 """Robots of example-robot-data by short name. There is no KUKA model in it."""
 
@@ -116,17 +116,30 @@ class RobotSystem:
 
 
 def _prefix(model: pin.Model, prefix: str) -> None:
+    """Rename joints and frames '<prefix>/<name>'. Some URDFs (z1) give a joint
+    and a link the same name; a later duplicate becomes '<name>~2' so that every
+    frame name is unique (appendModel and task files look frames up by name)."""
     for i in range(1, model.njoints):
         model.names[i] = f"{prefix}/{model.names[i]}"
-    for i in range(len(model.frames)):
+    names = [f.name for f in model.frames]
+    body = pin.FrameType.BODY
+    order = sorted(range(len(names)), key=lambda i: model.frames[i].type != body)  # links keep their name
+    seen: dict[str, int] = {}
+    for i in order:
         f = model.frames[i]
-        if f.name != "universe":
-            f.name = f"{prefix}/{f.name}"
-            model.frames[i] = f
+        if f.name == "universe":
+            continue
+        name = f"{prefix}/{f.name}"
+        seen[name] = seen.get(name, 0) + 1
+        f.name = name if seen[name] == 1 else f"{name}~{seen[name]}"
+        model.frames[i] = f
 
 
 def _load_one(spec: RobotSpec, path: str) -> tuple[pin.Model, np.ndarray, tuple[Path, list[str]], list[int]]:
-    urdf, srdf, package_dirs, entry = resolve_source(spec.source)
+    try:
+        urdf, srdf, package_dirs, entry = resolve_source(spec.source)
+    except RobotNotFound as e:
+        raise RobotNotFound([Issue(f"{path}.source", i.message) for i in e.issues]) from None
     try:
         if spec.base == "free-flyer":
             model = pin.buildModelFromUrdf(str(urdf), pin.JointModelFreeFlyer())
@@ -145,8 +158,11 @@ def _load_one(spec: RobotSpec, path: str) -> tuple[pin.Model, np.ndarray, tuple[
     elif spec.reference is not None:
         raise TaskError([Issue(f"{path}.reference", "this robot has no SRDF with reference configurations")])
     if spec.base == "free-flyer":
-        M = pose_to_se3(spec.base_pose)
-        q[:7] = pin.SE3ToXYZQUAT(M)
+        # base_pose places the robot's origin frame, as for a fixed base; the
+        # reference configuration's root pose (e.g. half_sitting's pelvis
+        # height) is relative to it.
+        root = pin.XYZQUATToSE3(q[:7])
+        q[:7] = pin.SE3ToXYZQUAT(pose_to_se3(spec.base_pose) * root)
     for jname, value in spec.initial_q.items():
         if not model.existJointName(jname):
             raise TaskError([Issue(f"{path}.initial_q.{jname}", f"no joint '{jname}' in {spec.name}")])
@@ -205,7 +221,10 @@ def build_system(robots: list[RobotSpec]) -> RobotSystem:
                 raise TaskError([Issue(f"robots[{i}].mount", f"no frame '{spec.mount}'")])
             parent = model.getFrameId(spec.mount)
         placement = pin.SE3.Identity() if spec.base == "free-flyer" else pose_to_se3(spec.base_pose)
-        model = pin.appendModel(model, m, parent, placement)
+        try:
+            model = pin.appendModel(model, m, parent, placement)
+        except (ValueError, RuntimeError) as e:
+            raise TaskError([Issue(f"robots[{i}].source", f"cannot append '{spec.name}': {e}")]) from None
         joint_robot += [spec.name] * (m.njoints - 1)
         qs.append(q)
     q0 = np.concatenate(qs) if qs else np.zeros(0)

@@ -201,7 +201,7 @@ def to_dict(spec: TaskSpec) -> dict:
 
 def dumps(spec: TaskSpec) -> str:
     """The canonical JSON text of a task (2-space indent, trailing newline)."""
-    return json.dumps(to_dict(spec), indent=2) + "\n"
+    return json.dumps(to_dict(spec), indent=2, allow_nan=False) + "\n"
 
 
 def save_task(spec: TaskSpec, path: str | os.PathLike) -> Path:

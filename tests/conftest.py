@@ -1,0 +1,56 @@
+"""Shared helpers of the core tests: small task dicts and seeded random
+configurations. Kept small on purpose; tests build their own scenes."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+if str(ROOT) not in sys.path:  # run from any folder, installed or not
+    sys.path.insert(0, str(ROOT))
+
+PANDA_FINGERS = ["panda_finger_joint1", "panda_finger_joint2"]
+
+
+def panda(name: str = "panda", **extra) -> dict:
+    """A Panda with its two finger joints locked (7 DOF)."""
+    return {"name": name, "source": "example-robot-data:panda", "locked_joints": list(PANDA_FINGERS), **extra}
+
+
+def task_dict(*, robots=None, objects=(), features=(), constraints=(), **sections) -> dict:
+    """A format-1 task as a plain dict (what a JSON file holds)."""
+    d = {"format": 1, "name": "test", "robots": list(robots if robots is not None else [panda()]),
+         "objects": list(objects), "features": list(features), "constraints": list(constraints)}
+    d.update(sections)
+    return d
+
+
+def random_configuration(model, rng: np.random.Generator, *, margin: float = 0.05) -> np.ndarray:
+    """A configuration drawn with ``rng`` inside the joint limits (shrunk by
+    ``margin`` of each range): revolute/prismatic joints uniform in their
+    limits (or [-pi, pi] if unlimited), continuous joints (nq=2, nv=1) a
+    uniform angle, free-flyers a position in [-1, 1]^3 and a uniform
+    rotation."""
+    q = np.zeros(model.nq)
+    for j in model.joints[1:]:
+        iq, nq, nv = j.idx_q, j.nq, j.nv
+        if nq == 1 and nv == 1:
+            lo, hi = model.lowerPositionLimit[iq], model.upperPositionLimit[iq]
+            if not (np.isfinite(lo) and np.isfinite(hi)) or hi - lo > 4 * np.pi or hi <= lo:
+                lo, hi = -np.pi, np.pi
+            pad = margin * (hi - lo)
+            q[iq] = rng.uniform(lo + pad, hi - pad)
+        elif nq == 2 and nv == 1:
+            a = rng.uniform(-np.pi, np.pi)
+            q[iq : iq + 2] = np.cos(a), np.sin(a)
+        elif nq == 7 and nv == 6:
+            quat = rng.normal(size=4)
+            q[iq : iq + 3] = rng.uniform(-1, 1, 3)
+            q[iq + 3 : iq + 7] = quat / np.linalg.norm(quat)
+        else:  # pragma: no cover - no such joint in the robots tested
+            raise NotImplementedError(j.shortname())
+    return q
+
