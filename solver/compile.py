@@ -175,6 +175,13 @@ def compile_task(spec: TaskSpec) -> CompiledTask:
         raise TaskError(issues)
     system = build_system(spec.robots)
     model = system.model
+    if spec.control.mode == "torque":
+        for i, r in enumerate(spec.robots):
+            if r.base == "free-flyer":
+                issues.append(Issue("control.mode", f"torque mode needs fixed-base robots: robots[{i}] "
+                                                    f"('{r.name}') is a free-flyer with no contact model"))
+        if issues:
+            raise TaskError(issues)
     features, feature_index = compile_features(spec, model)
     dt = spec.control.dt
 
@@ -183,9 +190,13 @@ def compile_task(spec: TaskSpec) -> CompiledTask:
     frow = 0
     for i, c in enumerate(spec.constraints):
         p = f"constraints[{i}]"
-        if c.gain * dt >= 1.0:
+        if spec.control.mode == "velocity" and c.gain * dt >= 1.0:
             issues.append(Issue(f"{p}.gain", f"K_P dt = {c.gain * dt:.3g} >= 1: the discrete loop would overshoot; "
                                              "lower the gain or control.dt"))
+        kd = c.gain_d if c.gain_d is not None else 2.0 * math.sqrt(c.gain)
+        if spec.control.mode != "velocity" and (kd * dt >= 1.0 or c.gain * dt * dt >= 0.25):
+            issues.append(Issue(f"{p}.gain", f"K_D dt = {kd * dt:.3g}, K_P dt^2 = {c.gain * dt * dt:.3g}: too stiff "
+                                             "for control.dt (need K_D dt < 1 and K_P dt^2 < 0.25)"))
         if not c.enabled:
             continue
         k = len(c.coords)

@@ -19,6 +19,16 @@ Level p (priorities ascending, 0 first) solves
 
 with the velocity bounds from the joint limits:
 ``lb = max(-v_max, gamma_l (q_min - q) / dt)``, ``ub = min(v_max, gamma_l (q_max - q) / dt)``.
+
+Acceleration-resolved control (IV.B, eqs. 16-20) solves the same levels for
+qddot, with rows ``J_Z qddot = zddot_ff + K_D (zdot_d - zdot) + K_P (z_d - z) - Jdot_Z qdot``
+(force rows: ``(Fddot_ff + K_DF (Fdot_d - Fdot_m) + K_PF (F_d - F_m)) / (k sign)``
+with ``Fdot_m = k sign J_Z qdot``, the paper's remark (ii)). ``Jdot_Z qdot`` is the
+central difference of J_Z along q(s) = q (+) s qdot (remark (i)). Bounds become
+acceleration bounds: ``|qddot| <= a_max``, and the next velocity within the
+velocity bounds, the position ones tightened to the braking distance
+``sqrt(2 a_max (q_max - q))``. Torque mode (IV.C) adds the torque limits as hard
+rows ``-tau_max - h <= M qddot <= tau_max - h`` and returns ``tau = M qddot + h``.
 """
 
 from __future__ import annotations
@@ -53,19 +63,37 @@ def _clamp(x: np.ndarray, m: float) -> np.ndarray:
 @dataclass
 class TickResult:
     qdot: np.ndarray
+    """the command: joint velocity (velocity mode) or joint acceleration"""
     status: int
     flags: int
     message: str = ""
+    tau: np.ndarray | None = None
+    """joint torques (torque mode)"""
 
 
 class Controller:
-    """The control law of a compiled task. ``sense(q)`` evaluates the
-    kinematics; ``control(t, q, F_m)`` returns the commanded joint velocity.
-    Both are pure functions of their arguments and the compiled task."""
+    """The control law of a compiled task. ``sense(q, qdot)`` evaluates the
+    kinematics; ``control(t, q, F_m, qdot)`` returns the command (joint
+    velocity, or acceleration in the acceleration and torque modes). Both are
+    pure functions of their arguments and the compiled task."""
+
+    DRIFT_STEP = 1e-5
+    """[s] step of the central difference giving Jdot_Z qdot"""
 
     def __init__(self, task: CompiledTask):
         self.task = task
         self.kin = Kinematics(task)
+        ctl = task.spec.control
+        self.mode = ctl.mode
+        self.second_order = ctl.mode != "velocity"
+        if self.second_order:
+            self._kin_fd = (Kinematics(task), Kinematics(task))
+            self.zdot = np.zeros(task.n_rows)
+            self.drift = np.zeros(task.n_rows)
+            self.a_max = ctl.acceleration_limit
+            self.tau_max = np.asarray(task.model.effortLimit, dtype=float) * ctl.torque_scale
+            self.tau_max[~np.isfinite(self.tau_max) | (self.tau_max <= 0)] = np.inf
+            self._dyn = task.model.createData()
         self.backend = QPBackend(task.spec.control.solver)
         self.shortcut = task.spec.control.shortcut
         n, nv = task.n_rows, task.nv
@@ -73,9 +101,13 @@ class Controller:
         """desired value per row (for force rows: the z where the model force is F_d)"""
         self.F_d = np.zeros(task.n_force)
         self.err = np.zeros(n)
+        self._err_z = np.zeros(n)
         """error per row, in the constraint's own quantity: z - z_d [m, rad] for a
         geometric equality, F_m - F_d [N] for a force equality, and the amount
         by which an inequality is violated (0 when it holds)"""
+        self.err_z = self._err_z
+        """the same error in the row's geometric unit [m, rad] (force errors
+        divided by k sign): what the Levenberg-Marquardt damping weighs"""
         self.rate = np.zeros(n)
         self.rate_lo = np.full(n, -np.inf)
         self.rate_hi = np.full(n, np.inf)
@@ -84,11 +116,11 @@ class Controller:
         for c in task.constraints:
             self.is_eq[c.rows] = c.relation == EQ
             self.weight[c.rows] = c.weight
-        ctl = task.spec.control
         post = task.spec.posture
         self.damping_diag = ctl.damping * task.w_q + 1e-12
         self.posture_diag = post.weight * task.w_q
         self.posture_gain = post.gain
+        self.posture_gain_d = post.gain_d if post.gain_d is not None else 2.0 * math.sqrt(post.gain)
         self.lm_damping = ctl.lm_damping
         self._w_q = task.w_q
         self._limit_factor = ctl.limit_gain / ctl.dt
@@ -104,8 +136,16 @@ class Controller:
 
     # -------------------------------------------------------------- sensing
 
-    def sense(self, q: np.ndarray) -> None:
+    def sense(self, q: np.ndarray, qdot: np.ndarray | None = None) -> None:
         self.kin.update(q)
+        if self.second_order:
+            v = np.zeros(self.task.nv) if qdot is None else qdot
+            self.zdot[:] = self.kin.J @ v
+            h = self.DRIFT_STEP
+            kp, km = self._kin_fd
+            kp.update(pin.integrate(self.task.model, q, v * h))
+            km.update(pin.integrate(self.task.model, q, -v * h))
+            self.drift[:] = (kp.J - km.J) @ v / (2 * h)
 
     # -------------------------------------------------------------- control law
 
@@ -123,6 +163,7 @@ class Controller:
                     self.F_d[c.force_slice] = Fd
                     self.z_d[r] = Fd / ks
                     self.err[r] = Fm - Fd
+                    self._err_z[r] = (Fm - Fd) / ks
                     self.rate[r] = _clamp((Fdot + c.gain * (Fd - Fm)) / ks, c.max_rate)
                 else:
                     lo, hi, Fb = self._bounds(c, t, Fm)
@@ -141,12 +182,77 @@ class Controller:
                 if c.any_angular:
                     err = np.where(c.angular, wrap_angle(err), err)
                 self.err[r] = -err
+                self._err_z[r] = -err
                 self.rate[r] = _clamp(zdot + c.gain * err, c.max_rate)
             else:
                 lo, hi, self.z_d[r] = self._bounds(c, t, zc)
                 self.err[r] = self._violation(c, t, zc)
                 self.rate_lo[r] = np.maximum(lo, -c.max_rate)
                 self.rate_hi[r] = np.minimum(hi, c.max_rate)
+
+    def desired_accelerations(self, t: float, F_m: np.ndarray) -> None:
+        """Acceleration mode: rate / rate_lo / rate_hi become the right-hand
+        sides of J_Z qddot (drift Jdot_Z qdot already subtracted)."""
+        z, zdot, drift = self.kin.z, self.zdot, self.drift
+        for c in self.task.constraints:
+            r = c.rows
+            kp, kd = c.gain, c.gain_d
+            if c.kind == "force":
+                ks = c.stiffness
+                Fm = F_m[c.force_slice]
+                Fdot_m = ks * zdot[r]
+                if c.relation == EQ:
+                    Fd, Fdot, Fddot = c.target.at(t)
+                    self.F_d[c.force_slice] = Fd
+                    self.z_d[r] = Fd / ks
+                    self.err[r] = Fm - Fd
+                    self._err_z[r] = (Fm - Fd) / ks
+                    self.rate[r] = (Fddot + kd * (Fdot - Fdot_m) + kp * (Fd - Fm)) / ks - drift[r]
+                else:
+                    lo, hi, Fb = self._bounds2(c, t, Fm, Fdot_m)
+                    self.err[r] = self._violation(c, t, Fm)
+                    self.F_d[c.force_slice] = Fb
+                    self.z_d[r] = Fb / ks
+                    a, b = lo / ks, hi / ks
+                    self.rate_lo[r] = np.minimum(a, b) - drift[r]
+                    self.rate_hi[r] = np.maximum(a, b) - drift[r]
+                continue
+            zc = z[r]
+            if c.relation == EQ:
+                zd, zd_dot, zd_ddot = c.target.at(t)
+                self.z_d[r] = zd
+                err = zd - zc
+                if c.any_angular:
+                    err = np.where(c.angular, wrap_angle(err), err)
+                self.err[r] = -err
+                self._err_z[r] = -err
+                self.rate[r] = zd_ddot + kd * (zd_dot - zdot[r]) + kp * err - drift[r]
+            else:
+                lo, hi, self.z_d[r] = self._bounds2(c, t, zc, zdot[r])
+                self.err[r] = self._violation(c, t, zc)
+                self.rate_lo[r] = lo - drift[r]
+                self.rate_hi[r] = hi - drift[r]
+
+    @staticmethod
+    def _bounds2(c, t, meas, meas_dot):
+        """Second-order inequality: ``zddot <= bddot + K_D (bdot - zdot) + K_P (b - z)``."""
+        inf = np.full(len(meas), np.inf)
+        lo, hi = -inf, inf
+        kp, kd = c.gain, c.gain_d
+        if c.relation in (LE, GE):
+            b, bdot, bddot = c.target.at(t)
+            acc = bddot + kd * (bdot - meas_dot) + kp * (b - meas)
+            if c.relation == LE:
+                hi = acc
+            else:
+                lo = acc
+        else:
+            bl, bldot, blddot = c.lower.at(t)
+            bu, budot, buddot = c.upper.at(t)
+            lo = blddot + kd * (bldot - meas_dot) + kp * (bl - meas)
+            hi = buddot + kd * (budot - meas_dot) + kp * (bu - meas)
+            b = 0.5 * (bl + bu)
+        return lo, hi, b
 
     @staticmethod
     def _bounds(c, t, meas):
@@ -182,25 +288,53 @@ class Controller:
         ub = task.v_max.copy()
         qi = q[self._lim_q]
         v = self._lim_v
-        lb[v] = np.maximum(lb[v], self._limit_factor * (task.q_lower[v] - qi))
-        ub[v] = np.minimum(ub[v], self._limit_factor * (task.q_upper[v] - qi))
+        d_lo = task.q_lower[v] - qi
+        d_hi = task.q_upper[v] - qi
+        lb[v] = np.maximum(lb[v], self._limit_factor * d_lo)
+        ub[v] = np.minimum(ub[v], self._limit_factor * d_hi)
+        if self.second_order:
+            # No faster than we can still brake before the limit: from the next
+            # velocity v, braking at a (semi-implicit Euler) covers
+            # v^2 / 2a + v dt / 2, so v <= -a dt/2 + sqrt(a^2 dt^2/4 + 2 a d).
+            # 90 % of a_max, to keep some authority for the task while braking.
+            a, dt = 0.9 * self.a_max, task.dt
+            half = 0.5 * a * dt
+            lb[v] = np.maximum(lb[v], half - np.sqrt(half * half + 2 * a * np.maximum(-d_lo, 0.0)))
+            ub[v] = np.minimum(ub[v], -half + np.sqrt(half * half + 2 * a * np.maximum(d_hi, 0.0)))
         # Beyond a limit by more than v_max dt already: move back at v_max.
         v = task.v_max
         np.minimum(lb, v, out=lb)
         np.maximum(ub, -v, out=ub)
         return lb, ub
 
-    def control(self, t: float, q: np.ndarray, F_m: np.ndarray) -> TickResult:
-        """Commanded qdot at time t (after :meth:`sense` at q). Never raises."""
-        try:
-            return self._control(t, q, F_m)
-        except Exception as e:  # the loop must survive anything: report, stand still
-            return TickResult(np.zeros(self.task.nv), ERROR, 0, f"{type(e).__name__}: {e}")
+    def acceleration_bounds(self, q: np.ndarray, qdot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """|qddot| <= a_max, and qdot + qddot dt within the velocity bounds."""
+        lbv, ubv = self.velocity_bounds(q)
+        dt, a = self.task.dt, self.a_max
+        lb = np.clip((lbv - qdot) / dt, -a, a)
+        ub = np.clip((ubv - qdot) / dt, -a, a)
+        return lb, ub
 
-    def _control(self, t, q, F_m) -> TickResult:
-        self.desired_rates(t, F_m)
+    def control(self, t: float, q: np.ndarray, F_m: np.ndarray, qdot: np.ndarray | None = None) -> TickResult:
+        """The command at time t (after :meth:`sense` at q, qdot). Never raises."""
+        try:
+            return self._control(t, q, F_m, qdot)
+        except Exception as e:  # the loop must survive anything: report, stand still
+            stop = np.zeros(self.task.nv)
+            if self.second_order and qdot is not None:  # brake as hard as allowed
+                stop = np.clip(-qdot / self.task.dt, -self.a_max, self.a_max)
+            return TickResult(stop, ERROR, 0, f"{type(e).__name__}: {e}")
+
+    def _control(self, t, q, F_m, qdot=None) -> TickResult:
+        nv = self.task.nv
+        if self.second_order:
+            qdot = np.zeros(nv) if qdot is None else qdot
+            self.desired_accelerations(t, F_m)
+            lb, ub = self.acceleration_bounds(q, qdot)
+        else:
+            self.desired_rates(t, F_m)
+            lb, ub = self.velocity_bounds(q)
         J = self.kin.J
-        lb, ub = self.velocity_bounds(q)
         flags = FLAG_SINGULAR if self.kin.singular else 0
         status = OPTIMAL
         # Hard rows handed down from level to level: A x = b (equalities at the
@@ -210,6 +344,17 @@ class Controller:
         A = b = C = l = u = None
         x = None
         posture_rate = None
+        M = h = None
+        if self.mode == "torque":
+            # Torque limits as hard rows of every level: tau = M qddot + h.
+            M = pin.crba(self.task.model, self._dyn, q)
+            M = np.triu(M) + np.triu(M, 1).T
+            h = pin.nonLinearEffects(self.task.model, self._dyn, q, qdot)
+            lim = np.isfinite(self.tau_max)
+            if lim.any():
+                C = M[lim]
+                l = -self.tau_max[lim] - h[lim]
+                u = self.tau_max[lim] - h[lim]
         for eq_rows, in_rows, with_posture, H0 in self._levels:
             H = H0.copy()
             if len(eq_rows):
@@ -219,12 +364,15 @@ class Controller:
                 re = self.rate[eq_rows]
                 g = -(WJ.T @ re)
                 if self.lm_damping:
-                    H[self._diag] += (self.lm_damping * float(re @ (self.weight[eq_rows] * re))) * self._w_q
+                    ez = self._err_z[eq_rows]
+                    H[self._diag] += (self.lm_damping * float(ez @ (self.weight[eq_rows] * ez))) * self._w_q
             else:
                 g = np.zeros(len(H))
             if with_posture:
                 if posture_rate is None:
                     posture_rate = self.posture_gain * pin.difference(self.task.model, q, self.task.q_rest)
+                    if self.second_order:
+                        posture_rate -= self.posture_gain_d * qdot
                 g -= self.posture_diag * posture_rate
             if len(in_rows):
                 Ci = J[in_rows]
@@ -252,4 +400,5 @@ class Controller:
         x = np.minimum(np.maximum(x, lb), ub)
         if (x <= lb + 1e-9).any() or (x >= ub - 1e-9).any():
             flags |= FLAG_LIMIT
-        return TickResult(x, status, flags)
+        tau = M @ x + h if M is not None else None
+        return TickResult(x, status, flags, tau=tau)

@@ -37,7 +37,7 @@ _SLACK_WEIGHT = 1e6
 
 def solve_kkt(H: np.ndarray, g: np.ndarray, A: np.ndarray | None, b: np.ndarray | None) -> np.ndarray:
     """argmin 1/2 x^T H x + g^T x s.t. A x = b (A of full row rank: see
-    :func:`independent_rows`), through the KKT system; a tiny regularisation
+    :func:`split_holds`), through the KKT system; a tiny regularisation
     of its (2,2) block guards against rows that are nearly dependent."""
     # LAPACK directly: numpy.linalg.solve's checks cost 3x the solve at this size.
     if A is None or len(A) == 0:
@@ -95,8 +95,8 @@ class QPBackend:
         piqp = self._piqp
         s = piqp.DenseSolver()
         s.settings.verbose = False
-        s.settings.eps_abs = 1e-9
-        s.settings.eps_rel = 1e-10
+        s.settings.eps_abs = 1e-8
+        s.settings.eps_rel = 1e-9
         s.settings.max_iter = 200
         has_A = A is not None and len(A) > 0
         has_C = C is not None and len(C) > 0
@@ -108,7 +108,11 @@ class QPBackend:
         )
         status = s.solve()
         if status != piqp.PIQP_SOLVED:
-            return None
+            # Stalling just above a tight tolerance is common with many active
+            # rows; a point that is feasible to 1e-6 is still the answer.
+            info = s.result.info
+            if status != piqp.PIQP_MAX_ITER_REACHED or not (info.primal_res < 1e-6 and info.dual_res < 1e-6):
+                return None
         x = np.array(s.result.x)
         return x if np.all(np.isfinite(x)) else None
 
@@ -129,18 +133,39 @@ class QPBackend:
         return None if x is None or not np.all(np.isfinite(x)) else np.asarray(x)
 
 
-def independent_rows(A: np.ndarray, b: np.ndarray, rtol: float = 1e-7) -> tuple[np.ndarray, np.ndarray]:
-    """An equivalent system with full row rank for a consistent A x = b.
+HOLD_RTOL = 1e-4
+"""directions of the held rows with singular value below HOLD_RTOL * S_max
+are held by a penalty instead of exactly"""
+HOLD_PENALTY = 1e10
+"""weight of that penalty: sigma^2 * HOLD_PENALTY per direction"""
+
+
+def split_holds(A: np.ndarray, b: np.ndarray, H: np.ndarray, g: np.ndarray):
+    """Hard rows of full row rank for a consistent A x = b, and the rest as a
+    penalty added to (H, g).
 
     Holds handed down from several levels are often dependent (two levels
-    constraining overlapping directions); interior-point solvers stall on
-    dependent equality rows. With A = U S V^T, the rows V_k^T x = S_k^-1 U_k^T b
-    (singular values above rtol * S_max) describe the same affine set."""
+    constraining overlapping directions): interior-point solvers stall on
+    dependent equality rows, and a direction that is only nearly dependent
+    (sigma ~ 1e-6, near a singularity) would make the lower level swing the
+    robot to obey it exactly. With A = U S V^T and c = S^-1 U^T b, directions
+    with S_i >= HOLD_RTOL S_max are held exactly (V_i^T x = c_i); weaker ones
+    contribute HOLD_PENALTY S_i^2 (V_i^T x - c_i)^2, which is what A x = b
+    costs in them, scaled. Returns (A', b', H', g')."""
     U, S, Vt, info = lapack.dgesdd(A, full_matrices=0)
     if info != 0:
         U, S, Vt = np.linalg.svd(A, full_matrices=False)
-    k = int(np.count_nonzero(S > rtol * S[0])) if len(S) and S[0] > 0 else 0
-    return Vt[:k], (U[:, :k].T @ b) / S[:k]
+    if not len(S) or S[0] <= 0:
+        return None, None, H, g
+    c = (U.T @ b) / np.where(S > 0, S, 1.0)
+    strong = S >= HOLD_RTOL * S[0]
+    weak = ~strong & (S > 0)
+    if weak.any():
+        Vw = Vt[weak]
+        wts = HOLD_PENALTY * S[weak] ** 2
+        H = H + Vw.T @ (wts[:, None] * Vw)
+        g = g - Vw.T @ (wts * c[weak])
+    return Vt[strong], c[strong], H, g
 
 
 def solve_level(backend: QPBackend, H, g, A, b, C, l, u, lb, ub, *, shortcut: bool = True,
@@ -151,7 +176,7 @@ def solve_level(backend: QPBackend, H, g, A, b, C, l, u, lb, ub, *, shortcut: bo
     and bound): if this level's QP fails it is kept, so a failure below can
     never cost a higher priority anything."""
     if A is not None and len(A):
-        A, b = independent_rows(A, b)
+        A, b, H, g = split_holds(A, b, H, g)
     x0 = solve_kkt(H, g, A, b)
     if shortcut and feasible(x0, C, l, u, lb, ub):
         return x0, OPTIMAL, False

@@ -2,7 +2,8 @@
 
 Outputs in ``out_dir``:
 
-- ``log.npz``: ``t`` (T,), ``q`` (T, nq), ``qdot`` (T, nv); per constraint C
+- ``log.npz``: ``t`` (T,), ``q`` (T, nq), ``qdot`` (T, nv) (and ``qddot``, and
+  ``tau`` in torque mode); per constraint C
   ``C/z``, ``C/z_d``, ``C/error`` (T, k) in the order of its coordinates; per
   force constraint ``C/F``, ``C/F_true``, ``C/F_d`` (T, k); ``solver/time_us``,
   ``solver/status``, ``solver/flags`` (T,).
@@ -71,6 +72,9 @@ def simulate(task: CompiledTask | TaskSpec, *, duration: float | None = None, pr
     F_log = np.empty((T, nf))
     Ft_log = np.empty((T, nf))
     Fd_log = np.empty((T, nf))
+    second_order = task.spec.control.mode != "velocity"
+    a_log = np.empty((T, nv)) if second_order else None
+    tau_log = np.empty((T, nv)) if task.spec.control.mode == "torque" else None
     us = np.empty(T)
     status = np.empty(T, dtype=np.int8)
     flags = np.empty(T, dtype=np.int8)
@@ -98,6 +102,10 @@ def simulate(task: CompiledTask | TaskSpec, *, duration: float | None = None, pr
         us[n] = r.time_us
         status[n] = r.status
         flags[n] = r.flags
+        if a_log is not None:
+            a_log[n] = r.qddot
+        if tau_log is not None:
+            tau_log[n] = r.tau
         if r.message and (not messages or messages[-1][1] != r.message):
             messages.append((r.t, r.message))
         if bar is not None and n % chunk == 0:
@@ -106,6 +114,10 @@ def simulate(task: CompiledTask | TaskSpec, *, duration: float | None = None, pr
     if bar is not None:
         bar.close()
     arrays: dict[str, np.ndarray] = {"t": t_log, "q": q_log, "qdot": v_log}
+    if a_log is not None:
+        arrays["qddot"] = a_log
+    if tau_log is not None:
+        arrays["tau"] = tau_log
     for c in task.constraints:
         arrays[f"{c.name}/z"] = z_log[:, c.rows]
         arrays[f"{c.name}/z_d"] = zd_log[:, c.rows]
@@ -169,6 +181,10 @@ def _csv(log: RunLog, path: Path) -> None:
     qn, vn = _coordinate_names(model)
     cols += [a["q"], a["qdot"]]
     names += [f"q[{n}]" for n in qn] + [f"qdot[{n}]" for n in vn]
+    for key in ("qddot", "tau"):
+        if key in a:
+            cols.append(a[key])
+            names += [f"{key}[{n}]" for n in vn]
     for c in log.task.constraints:
         for key in ("z", "z_d", "error", "F", "F_true", "F_d"):
             k = f"{c.name}/{key}"

@@ -6,8 +6,11 @@ output. One :meth:`Simulation.step`:
 1. kinematics at q (features, z, J_Z);
 2. contact model: true and measured forces from z;
 3. controller: commanded qdot from (t, q, F_m);
-4. integrate ``q <- pin.integrate(q, qdot dt)`` (the robot tracks qdot
-   exactly: velocity-resolved control on an ideal inner loop).
+4. integrate. Velocity mode: ``q <- pin.integrate(q, qdot dt)`` (the robot
+   tracks qdot exactly: an ideal inner velocity loop). Acceleration mode:
+   ``qdot <- qdot + qddot dt``, then ``q <- pin.integrate(q, qdot dt)``
+   (semi-implicit Euler). Torque mode: the same with qddot from forward
+   dynamics, ``pin.aba(q, qdot, tau)``.
 
 No wall clock and no unseeded randomness enter the state, so the GUI's run
 and ``taskspec run`` of the same file are identical tick by tick.
@@ -44,6 +47,8 @@ class TickRecord:
     flags: int
     time_us: float
     message: str
+    qddot: np.ndarray | None = None
+    tau: np.ndarray | None = None
 
 
 class Simulation:
@@ -53,6 +58,7 @@ class Simulation:
         self.task = task
         self.controller = Controller(task)
         self.contact = ContactModel(task)
+        self._data = task.model.createData()
         self.reset()
 
     @property
@@ -73,10 +79,14 @@ class Simulation:
             task = compile_task(task)
         same_robots = task.model.nq == self.task.model.nq and task.spec.robots == self.task.spec.robots
         n, q, F_m = self.n, self.q, self.F_m
+        qdot = self.qdot
         self.task = task
         self.controller = Controller(task)
         self.contact = ContactModel(task)
+        self._data = task.model.createData()
         self.reset(q if same_robots else None)
+        if same_robots and task.spec.control.mode != "velocity":
+            self.qdot = qdot.copy()
         if same_robots:
             self.n = n
             if F_m is not None and len(F_m) == task.n_force:
@@ -85,16 +95,26 @@ class Simulation:
     def step(self) -> TickRecord:
         t0 = time.perf_counter()
         ctrl = self.controller
-        ctrl.sense(self.q)
+        second_order = ctrl.second_order
+        ctrl.sense(self.q, self.qdot if second_order else None)
         z = ctrl.kin.z
         F_true = self.contact.true_force(z)
         self.F_m = self.contact.measure(F_true, self.n, self.F_m)
-        res: TickResult = ctrl.control(self.t, self.q, self.F_m)
+        res: TickResult = ctrl.control(self.t, self.q, self.F_m, self.qdot if second_order else None)
         elapsed = (time.perf_counter() - t0) * 1e6
-        rec = TickRecord(self.n, self.t, self.q, res.qdot, z, ctrl.z_d, self.F_m, F_true, ctrl.F_d,
-                         res.status, res.flags, elapsed, res.message)
-        self.qdot = res.qdot
-        self.q = pin.integrate(self.task.model, self.q, res.qdot * self.task.dt)
+        model, dt = self.task.model, self.task.dt
+        if not second_order:
+            rec = TickRecord(self.n, self.t, self.q, res.qdot, z, ctrl.z_d, self.F_m, F_true, ctrl.F_d,
+                             res.status, res.flags, elapsed, res.message)
+            self.qdot = res.qdot
+        else:
+            qddot = res.qdot
+            if res.tau is not None:
+                qddot = pin.aba(model, self._data, self.q, self.qdot, res.tau).copy()
+            rec = TickRecord(self.n, self.t, self.q, self.qdot, z, ctrl.z_d, self.F_m, F_true, ctrl.F_d,
+                             res.status, res.flags, elapsed, res.message, qddot=qddot, tau=res.tau)
+            self.qdot = self.qdot + qddot * dt
+        self.q = pin.integrate(model, self.q, self.qdot * dt)
         self.n += 1
         self.last = rec
         return rec

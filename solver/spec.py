@@ -267,7 +267,7 @@ class ConstraintSpec(_Model):
     )
     lower: Profile | None = Field(None, description="lower bound for relation 'range'")
     upper: Profile | None = Field(None, description="upper bound for relation 'range'")
-    gain: float = Field(10.0, ge=0, description="K_P (or K_PF for force) [1/s]")
+    gain: float = Field(10.0, ge=0, description="K_P (or K_PF for force) [1/s; 1/s^2 in acceleration and torque modes]")
     gain_d: float | None = Field(None, ge=0, description="K_D [1/s] (acceleration mode); default 2 sqrt(K_P)")
     weight: Scalars = Field(1.0, description="task-space weight of each row (conflict resolution)")
     priority: int = Field(0, ge=0, description="0 is the highest")
@@ -304,7 +304,8 @@ class PostureSpec(_Model):
     constraint, so they never bias a constraint."""
 
     weight: float = Field(1.0, ge=0)
-    gain: float = Field(1.0, ge=0, description="[1/s]")
+    gain: float = Field(1.0, ge=0, description="[1/s] (K_P, [1/s^2], in acceleration and torque modes)")
+    gain_d: float | None = Field(None, ge=0, description="K_D [1/s] (acceleration and torque modes); default 2 sqrt(K_P)")
     rest: dict[str, float] = Field(
         default_factory=dict, description="'<robot>/<joint>' -> rest position; default: initial q"
     )
@@ -315,20 +316,32 @@ class PostureSpec(_Model):
 
 
 class ControlSpec(_Model):
-    mode: Literal["velocity"] = "velocity"
+    """How the constraints become joint commands (paper IV).
+
+    ``velocity``: the QP's unknowns are joint velocities (eqs. 13-15), the
+    robot tracks them exactly. ``acceleration``: joint accelerations (eqs.
+    16-20), integrated twice. ``torque``: joint accelerations with torque
+    limits, turned into torques by inverse dynamics (tau = M qddot + h,
+    eq. 21) and simulated by forward dynamics (``pin.aba``)."""
+
+    mode: Literal["velocity", "acceleration", "torque"] = "velocity"
     dt: float = Field(1e-3, gt=0, le=0.1, description="control period [s]")
     duration: float = Field(10.0, gt=0, description="[s]")
     solver: str = Field("piqp", description="any qpsolvers backend; 'piqp' is called directly")
     damping: float = Field(1e-6, ge=0, description="Tikhonov term per level, W_q weighted")
     lm_damping: float = Field(
-        1e-2, ge=0,
-        description="Levenberg-Marquardt term: each level adds lm_damping * |its weighted rate residual|^2 "
-                    "to its Tikhonov term, so unreachable targets do not drive large velocities",
+        0.1, ge=0,
+        description="Levenberg-Marquardt term [1/m^2, 1/rad^2]: each level adds lm_damping * |its weighted "
+                    "error|^2 to its Tikhonov term, so unreachable targets do not drive large velocities",
     )
     limit_gain: float = Field(
         0.5, gt=0, le=1, description="fraction of the distance to a position limit allowed per tick"
     )
     velocity_scale: float = Field(1.0, gt=0, le=1, description="fraction of URDF velocity limits")
+    acceleration_limit: float = Field(
+        30.0, gt=0, description="joint acceleration bound [rad/s^2, m/s^2] (acceleration and torque modes)"
+    )
+    torque_scale: float = Field(1.0, gt=0, le=1, description="fraction of URDF effort limits (torque mode)")
     shortcut: bool = Field(
         True,
         description="solve a level in closed form when no bound or inequality is active (same optimum)",

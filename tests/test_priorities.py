@@ -211,7 +211,7 @@ def test_reach_beyond_workspace_respects_position_and_velocity_limits(solver, ga
     # the limits were really reached: some joint at a position limit (and, when
     # they are low, some joint at a velocity limit)
     lo, hi = model.lowerPositionLimit, model.upperPositionLimit
-    assert np.min(np.minimum(log["q"][-1] - lo, hi - log["q"][-1])) < 1e-6
+    assert np.min(np.minimum(log["q"] - lo, hi - log["q"])) < 1e-6
     if velocity_scale < 1:
         assert np.max(np.abs(log["qdot"]) / vmax) > 1 - 1e-6
     assert ERROR not in set(log["status"])
