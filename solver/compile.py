@@ -173,6 +173,13 @@ def compile_task(spec: TaskSpec) -> CompiledTask:
     issues = check_references(spec)
     if issues:
         raise TaskError(issues)
+    solver = spec.control.solver
+    if solver != "piqp":
+        import qpsolvers
+
+        if solver not in qpsolvers.available_solvers:
+            raise TaskError([Issue("control.solver", f"QP solver '{solver}' is not installed; "
+                                                     f"available: {', '.join(['piqp', *qpsolvers.available_solvers])}")])
     system = build_system(spec.robots)
     model = system.model
     if spec.control.mode == "torque":

@@ -105,14 +105,6 @@ class RobotSystem:
     urdfs: dict[str, tuple[Path, list[str]]]
     joint_robot: list[str] = field(default_factory=list)
     """robot name of every joint (index 0, the universe, is 'world')"""
-    _visual: pin.GeometryModel | None = None
-
-    def visual_model(self) -> pin.GeometryModel:
-        """Visual geometry of every robot (loaded on first use: the GUI needs
-        it, the headless runner does not)."""
-        if self._visual is None:
-            self._visual = _build_visual(self)
-        return self._visual
 
 
 def _prefix(model: pin.Model, prefix: str) -> None:
@@ -205,7 +197,7 @@ def build_system(robots: list[RobotSpec]) -> RobotSystem:
     cached = _CACHE.get(key)
     if cached is not None:
         return RobotSystem(cached.model, cached.q0.copy(), list(cached.robot_names), cached.urdfs,
-                           list(cached.joint_robot), cached._visual)
+                           list(cached.joint_robot))
     model = pin.Model()
     qs: list[np.ndarray] = []
     urdfs: dict[str, tuple[Path, list[str]]] = {}
@@ -231,27 +223,6 @@ def build_system(robots: list[RobotSpec]) -> RobotSystem:
     system = RobotSystem(model, q0, [r.name for r in robots], urdfs, joint_robot)
     _CACHE[key] = system
     return build_system(robots)
-
-
-def _build_visual(system: RobotSystem) -> pin.GeometryModel:
-    """Visual geometry for the combined model: each robot's URDF geometry is
-    loaded against a model of that robot alone and re-parented by frame name."""
-    out = pin.GeometryModel()
-    for name in system.robot_names:
-        urdf, package_dirs = system.urdfs[name]
-        single = pin.buildModelFromUrdf(str(urdf))
-        geom = pin.buildGeomFromUrdf(single, str(urdf), pin.GeometryType.VISUAL, package_dirs=package_dirs)
-        for g in geom.geometryObjects:
-            fname = f"{name}/{single.frames[g.parentFrame].name}"
-            if not system.model.existFrame(fname):
-                continue  # its link was merged away by a locked joint: hang it on the merged frame below
-            fid = system.model.getFrameId(fname)
-            g.name = f"{name}/{g.name}"
-            g.parentFrame = fid
-            g.parentJoint = system.model.frames[fid].parentJoint
-            g.placement = g.placement  # relative to the frame: unchanged
-            out.addGeometryObject(g)
-    return out
 
 
 def joint_limits(model: pin.Model) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:

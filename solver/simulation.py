@@ -71,24 +71,24 @@ class Simulation:
         self.qdot = np.zeros(self.task.nv)
         self.F_m: np.ndarray | None = None
         self.last: TickRecord | None = None
+        self.controller.sense(self.q, self.qdot)  # feature poses are valid before the first step
 
     def set_task(self, task: CompiledTask | TaskSpec) -> None:
         """Swap in an edited task, keeping time and state where the robots
-        are unchanged (a GUI edit while running)."""
+        are unchanged (a GUI edit while running). Everything new is built
+        before anything is replaced: a failure leaves the simulation as it was."""
         if isinstance(task, TaskSpec):
             task = compile_task(task)
+        controller, contact = Controller(task), ContactModel(task)
         same_robots = task.model.nq == self.task.model.nq and task.spec.robots == self.task.spec.robots
-        n, q, F_m = self.n, self.q, self.F_m
-        qdot = self.qdot
-        self.task = task
-        self.controller = Controller(task)
-        self.contact = ContactModel(task)
+        t, q, qdot, F_m = self.t, self.q, self.qdot, self.F_m
+        self.task, self.controller, self.contact = task, controller, contact
         self._data = task.model.createData()
         self.reset(q if same_robots else None)
-        if same_robots and task.spec.control.mode != "velocity":
-            self.qdot = qdot.copy()
         if same_robots:
-            self.n = n
+            self.n = int(round(t / task.dt))  # the same time, also when dt changed
+            if task.spec.control.mode != "velocity":
+                self.qdot = qdot.copy()
             if F_m is not None and len(F_m) == task.n_force:
                 self.F_m = F_m
 

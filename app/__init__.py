@@ -1,0 +1,7 @@
+"""taskspec's browser GUI (viser): author tasks with gizmos and panels, watch
+the live simulation, save and open task files. A client of ``solver``'s
+public API only; ``solver`` never imports this package."""
+
+from .server import TaskspecApp, main, run_gui
+
+__all__ = ["TaskspecApp", "main", "run_gui"]

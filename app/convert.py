@@ -1,0 +1,139 @@
+"""Conversions at the GUI boundary: poses and quaternions, numbers typed as text.
+
+Quaternions: task files and Pinocchio use xyzw, viser uses wxyz; this module
+is the only place that swaps them. Angles are shown in degrees in the panels
+and stored in radians in the task.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pinocchio as pin
+
+from solver.poses import pose_to_se3
+from solver.spec import Pose
+
+DIGITS = 9
+"""Gizmo poses are rounded to 1e-9 (m, rad): far below any physical meaning,
+and it keeps float noise like 0.30000000000000004 out of saved files."""
+
+
+def se3_wxyz(M: pin.SE3) -> tuple[float, float, float, float]:
+    q = pin.Quaternion(M.rotation).normalized()
+    return (float(q.w), float(q.x), float(q.y), float(q.z))
+
+
+def pose_wxyz_xyz(pose: Pose) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """A task pose as viser's (wxyz, position)."""
+    M = pose_to_se3(pose)
+    return se3_wxyz(M), tuple(float(v) for v in M.translation)
+
+
+def se3_from_wxyz(wxyz, xyz) -> pin.SE3:
+    w, x, y, z = (float(v) for v in wxyz)
+    R = pin.Quaternion(w, x, y, z).normalized().toRotationMatrix()
+    return pin.SE3(R, np.asarray(xyz, dtype=float))
+
+
+def _clean(v: float) -> float:
+    r = round(float(v), DIGITS)
+    return 0.0 if r == 0.0 else r  # no -0.0 in files
+
+
+def gizmo_pose(wxyz, xyz, like: Pose | None = None) -> dict:
+    """A gizmo's (wxyz, position) as a task pose (JSON dict), written in the
+    rotation form of ``like``: quaternion if it had one, else roll-pitch-yaw,
+    and no rotation at all when it is the identity and ``like`` had none."""
+    M = se3_from_wxyz(wxyz, xyz)
+    out: dict = {"xyz": [_clean(v) for v in M.translation]}
+    if like is not None and np.max(np.abs(pose_to_se3(like).rotation - M.rotation)) < 1e-9:
+        # a pure translation keeps the rotation exactly as the file had it
+        if like.rpy is not None:
+            out["rpy"] = list(like.rpy)
+        if like.quat_xyzw is not None:
+            out["quat_xyzw"] = list(like.quat_xyzw)
+        return out
+    if like is not None and like.quat_xyzw is not None:
+        q = pin.Quaternion(M.rotation).normalized()
+        out["quat_xyzw"] = [float(q.x), float(q.y), float(q.z), float(q.w)]
+        return out
+    rpy = [_clean(v) for v in pin.rpy.matrixToRpy(M.rotation)]
+    if any(rpy) or (like is not None and like.rpy is not None):
+        out["rpy"] = rpy
+    return out
+
+
+def rpy_degrees(pose: Pose) -> tuple[float, float, float]:
+    """The pose's rotation as roll-pitch-yaw in degrees (for a panel)."""
+    if pose.rpy is not None:
+        rpy = pose.rpy
+    elif pose.quat_xyzw is not None:
+        rpy = pin.rpy.matrixToRpy(pose_to_se3(pose).rotation)
+    else:
+        rpy = (0.0, 0.0, 0.0)
+    return tuple(math.degrees(float(a)) for a in rpy)
+
+
+def parse_scalars(text: str) -> float | list[float]:
+    """'0.5' -> 0.5; '0.007, 0.035' or '[0.007, 0.035]' -> a list.
+
+    Raises ValueError with a readable reason."""
+    s = text.strip()
+    if not s:
+        raise ValueError("empty: give a number, or one number per coordinate separated by commas")
+    if not s.startswith("["):
+        s = f"[{s}]"
+    try:
+        v = json.loads(s)
+    except json.JSONDecodeError:
+        raise ValueError(f"'{text}' is not a number or a comma-separated list of numbers") from None
+    if not isinstance(v, list) or not v or not all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in v):
+        raise ValueError(f"'{text}' is not a number or a comma-separated list of numbers")
+    v = [float(x) for x in v]
+    return v[0] if len(v) == 1 and not text.strip().startswith("[") else v
+
+
+def format_scalars(v) -> str:
+    if v is None:
+        return ""
+    if isinstance(v, (list, tuple)):
+        return ", ".join(_num(x) for x in v) if len(v) != 1 else f"[{_num(v[0])}]"
+    return _num(v)
+
+
+def _num(x: float) -> str:
+    return repr(float(x)) if not float(x).is_integer() else str(float(x))
+
+
+def parse_optional_number(text: str) -> float | None:
+    """'' -> None (the model's default), else a float."""
+    s = text.strip()
+    if not s:
+        return None
+    try:
+        return float(s)
+    except ValueError:
+        raise ValueError(f"'{text}' is not a number (leave empty for the default)") from None
+
+
+def parse_json(text: str, kind: type, what: str):
+    try:
+        v = json.loads(text) if text.strip() else kind()
+    except json.JSONDecodeError as e:
+        raise ValueError(f"{what}: not valid JSON ({e.msg})") from None
+    if not isinstance(v, kind):
+        raise ValueError(f"{what}: expected a JSON {kind.__name__}")
+    return v
+
+
+def parse_float_list(text: str) -> list[float]:
+    """'0, 1.5, 3' -> [0.0, 1.5, 3.0] (always a list)."""
+    v = parse_scalars(text)
+    return v if isinstance(v, list) else [v]
+
+
+def format_json(v) -> str:
+    return json.dumps(v)

@@ -1,0 +1,177 @@
+"""Edits of the task as a JSON dict (the full ``model_dump`` of a TaskSpec).
+
+Each function changes the dict in place; :meth:`AppState.edit` then
+validates and compiles the result and refuses it if anything is wrong. So
+these functions need not check much: they do what the user asked, and they
+keep names that refer to one another consistent (renaming an object renames
+it in its features), because a rename should never break a task.
+Removing something that others still refer to is *not* patched up: the edit
+is refused and the message says what still refers to it.
+"""
+
+from __future__ import annotations
+
+from solver.spec import COORDINATES
+
+
+def unique_name(existing, base: str) -> str:
+    names = set(existing)
+    if base not in names:
+        return base
+    i = 2
+    while f"{base}_{i}" in names:
+        i += 1
+    return f"{base}_{i}"
+
+
+def find(items: list[dict], name: str) -> dict:
+    for it in items:
+        if it["name"] == name:
+            return it
+    raise KeyError(f"no '{name}'")
+
+
+def remove(items: list[dict], name: str) -> None:
+    items.remove(find(items, name))
+
+
+def rename_robot(d: dict, old: str, new: str) -> None:
+    find(d["robots"], old)["name"] = new
+
+    def moved(ref: str) -> str:
+        robot, sep, rest = ref.partition("/")
+        return f"{new}/{rest}" if sep and robot == old else ref
+
+    for r in d["robots"]:
+        r["mount"] = moved(r["mount"])
+    for o in d["objects"]:
+        o["parent"] = moved(o["parent"])
+    for key in ("rest", "joint_weights"):
+        d["posture"][key] = {moved(j): v for j, v in d["posture"][key].items()}
+
+
+def remove_robot(d: dict, name: str) -> None:
+    """Its posture entries go with it; objects on it must be moved first."""
+    remove(d["robots"], name)
+    for key in ("rest", "joint_weights"):
+        d["posture"][key] = {j: v for j, v in d["posture"][key].items() if j.partition("/")[0] != name}
+
+
+def rename_object(d: dict, old: str, new: str) -> None:
+    find(d["objects"], old)["name"] = new
+    for f in d["features"]:
+        if f["object"] == old:
+            f["object"] = new
+
+
+def remove_object(d: dict, name: str) -> None:
+    """Refused by validation while a feature is still on it."""
+    remove(d["objects"], name)
+
+
+def remove_feature(d: dict, name: str) -> None:
+    """Refused by validation while a constraint still uses it."""
+    remove(d["features"], name)
+
+
+def rename_feature(d: dict, old: str, new: str) -> None:
+    find(d["features"], old)["name"] = new
+    for c in d["constraints"]:
+        for key in ("f1", "f2"):
+            if c[key] == old:
+                c[key] = new
+
+
+def rename_constraint(d: dict, old: str, new: str) -> None:
+    find(d["constraints"], old)["name"] = new
+    contacts = d["simulation"]["contacts"]
+    if old in contacts:
+        contacts[new] = contacts.pop(old)
+
+
+def remove_constraint(d: dict, name: str) -> None:
+    """Its simulated contact goes with it."""
+    remove(d["constraints"], name)
+    d["simulation"]["contacts"].pop(name, None)
+
+
+# ------------------------------------------------------------------ constraints
+
+_PROFILE_VECTORS = ("value", "start", "end", "offset", "amplitude", "phase")
+
+
+def _resize(v, keep: list[int | None], fill):
+    """A per-coordinate list re-indexed to new coordinates (None = new entry)."""
+    if not isinstance(v, list):
+        return v
+    return [v[i] if i is not None else (fill if fill is not None else v[0]) for i in keep]
+
+
+def set_coords(c: dict, coords: list[str]) -> None:
+    """Change the constrained coordinates (kept in the canonical order x, y,
+    z, alpha, beta, gamma), carrying per-coordinate lists along: entries of
+    kept coordinates stay, new ones get 0 (targets) or the first entry
+    (weights, stiffness)."""
+    coords = [x for x in COORDINATES if x in coords]
+    old = list(c["coords"])
+    keep = [old.index(x) if x in old else None for x in coords]
+    for key in ("target", "lower", "upper"):
+        prof = c.get(key)
+        if not prof:
+            continue
+        for field in _PROFILE_VECTORS:
+            if field in prof:
+                prof[field] = _resize(prof[field], keep, 0.0)
+        if prof.get("type") == "waypoints":
+            prof["values"] = [_resize(v, keep, 0.0) for v in prof["values"]]
+    c["weight"] = _resize(c["weight"], keep, None)
+    if c.get("force"):
+        c["force"]["stiffness"] = _resize(c["force"]["stiffness"], keep, None)
+    c["coords"] = coords
+
+
+def _first_value(prof: dict | None):
+    if not prof:
+        return 0.0
+    for field in ("value", "start", "offset"):
+        if field in prof:
+            return prof[field]
+    if prof.get("values"):
+        return prof["values"][0]
+    return 0.0
+
+
+def default_profile(kind: str, like: dict | None) -> dict:
+    """A profile of type ``kind`` that starts where ``like`` starts."""
+    v = _first_value(like)
+    if kind == "constant":
+        return {"type": "constant", "value": v}
+    if kind == "ramp":
+        return {"type": "ramp", "start": v, "end": v, "t0": 0.0, "duration": 1.0}
+    if kind == "sine":
+        return {"type": "sine", "offset": v, "amplitude": 0.0, "period": 1.0, "phase": 0.0, "t0": 0.0, "t1": None}
+    if kind == "waypoints":
+        return {"type": "waypoints", "times": [0.0], "values": [v]}
+    raise ValueError(f"unknown profile type '{kind}'")
+
+
+def set_relation(c: dict, relation: str) -> None:
+    """'range' takes lower and upper profiles, the others a target: carry
+    the profiles over so that switching is one click."""
+    if relation == "range" and c["relation"] != "range":
+        base = c.get("target") or default_profile("constant", None)
+        c["lower"], c["upper"], c["target"] = dict(base), dict(base), None
+    elif relation != "range" and c["relation"] == "range":
+        c["target"] = c.get("lower") or default_profile("constant", None)
+        c["lower"] = c["upper"] = None
+    c["relation"] = relation
+
+
+def set_kind(c: dict, kind: str, d: dict) -> None:
+    """A force constraint needs force settings; a geometric one must not have them."""
+    if kind == "force" and not c.get("force"):
+        c["force"] = {"stiffness": 1000.0, "sign": -1}
+    if kind == "geometric":
+        c["force"] = None
+        d["simulation"]["contacts"].pop(c["name"], None)
+    c["kind"] = kind

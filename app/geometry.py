@@ -1,0 +1,141 @@
+"""Robot visual geometry for the scene, as GLB bytes placed relative to frames.
+
+The solver builds no visual model (the runner needs none). Placements in a
+URDF's geometry model are relative to the parent joint of that robot's
+*single* model, which is wrong in the combined model for geometry hanging on
+a robot's universe when the robot has a base pose or a mount, and for links
+merged away by locked joints. So each robot's URDF geometry is loaded
+against its single model here and re-expressed relative to its link
+*frame*; the frame exists in the combined model under ``<robot>/<link>``
+(``buildReducedModel`` keeps the frames of merged links), so
+
+    world pose of a geometry = oMf[<robot>/<link>] * M_frame_geometry
+
+holds for every base pose, mount and set of locked joints.
+
+Loading meshes costs about 0.5 s for a Panda (trimesh + pycollada for .dae),
+so the GLB bytes are cached per file, scale and colour, and the per-URDF
+geometry list is cached per URDF path.
+"""
+
+from __future__ import annotations
+
+import functools
+import io
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import trimesh
+
+from solver.compile import CompiledTask
+
+
+@dataclass(frozen=True)
+class GeometryPiece:
+    """One visual element of a robot link."""
+
+    name: str
+    """'<robot>/<geometry name>', unique in the task"""
+    frame: str
+    """'<robot>/<link frame>' in the combined model"""
+    offset: pin.SE3
+    """pose of the geometry in its link frame"""
+    glb: bytes
+
+
+@dataclass(frozen=True)
+class _UrdfPiece:
+    name: str
+    frame: str
+    offset: pin.SE3
+    mesh: str
+    scale: tuple[float, float, float]
+    color: tuple[float, float, float, float]
+    primitive: tuple | None
+
+
+@functools.cache
+def _urdf_pieces(urdf: str, package_dirs: tuple[str, ...]) -> tuple[_UrdfPiece, ...]:
+    single = pin.buildModelFromUrdf(urdf)
+    geom = pin.buildGeomFromUrdf(single, urdf, pin.GeometryType.VISUAL, package_dirs=list(package_dirs))
+    out = []
+    for g in geom.geometryObjects:
+        frame = single.frames[g.parentFrame]
+        # g.placement is relative to the parent joint; the frame's placement too.
+        offset = frame.placement.inverse() * g.placement
+        out.append(_UrdfPiece(
+            name=g.name, frame=frame.name, offset=offset, mesh=g.meshPath or "",
+            scale=tuple(float(s) for s in g.meshScale), color=tuple(float(c) for c in g.meshColor),
+            primitive=_primitive(g.geometry),
+        ))
+    return tuple(out)
+
+
+def _primitive(shape) -> tuple | None:
+    kind = type(shape).__name__
+    if kind == "Box":
+        return ("box", tuple(2.0 * float(h) for h in shape.halfSide))
+    if kind == "Sphere":
+        return ("sphere", float(shape.radius))
+    if kind in ("Cylinder", "Capsule"):
+        return (kind.lower(), float(shape.radius), 2.0 * float(shape.halfLength))
+    return None
+
+
+def _glb(obj) -> bytes:
+    with io.BytesIO() as buf:
+        obj.export(buf, file_type="glb")
+        return buf.getvalue()
+
+
+@functools.cache
+def mesh_glb(path: str, scale: tuple[float, float, float], color: tuple[float, float, float, float]) -> bytes:
+    """A mesh file as GLB, scaled; meshes without their own material get ``color``."""
+    loaded = trimesh.load(path)
+    if isinstance(loaded, trimesh.Trimesh):
+        if not getattr(loaded.visual, "defined", True):
+            loaded.visual.face_colors = np.array(color) * 255
+        loaded = trimesh.Scene(loaded)
+    if scale != (1.0, 1.0, 1.0):
+        loaded.apply_transform(np.diag([*scale, 1.0]))
+    return _glb(loaded)
+
+
+@functools.cache
+def primitive_glb(primitive: tuple, color: tuple[float, float, float, float]) -> bytes:
+    kind = primitive[0]
+    if kind == "box":
+        mesh = trimesh.creation.box(extents=primitive[1])
+    elif kind == "sphere":
+        mesh = trimesh.creation.icosphere(radius=primitive[1], subdivisions=2)
+    elif kind == "capsule":
+        mesh = trimesh.creation.capsule(radius=primitive[1], height=primitive[2])
+    else:
+        mesh = trimesh.creation.cylinder(radius=primitive[1], height=primitive[2])
+    mesh.visual.face_colors = np.array(color) * 255
+    return _glb(trimesh.Scene(mesh))
+
+
+def robot_geometry(task: CompiledTask) -> list[GeometryPiece]:
+    """Every drawable visual element of every robot of the task."""
+    model = task.model
+    out: list[GeometryPiece] = []
+    for robot in task.system.robot_names:
+        urdf, package_dirs = task.system.urdfs[robot]
+        for p in _urdf_pieces(str(urdf), tuple(package_dirs)):
+            frame = f"{robot}/{p.frame}"
+            if not model.existFrame(frame):
+                continue
+            try:
+                if p.mesh and Path(p.mesh).is_file():
+                    glb = mesh_glb(p.mesh, p.scale, p.color)
+                elif p.primitive is not None:
+                    glb = primitive_glb(p.primitive, p.color)
+                else:
+                    continue
+            except Exception:  # an unreadable mesh must not stop the GUI: draw the rest
+                continue
+            out.append(GeometryPiece(f"{robot}/{p.name}", frame, p.offset, glb))
+    return out

@@ -1,0 +1,233 @@
+"""Constraints panel: add between any two features; coordinates, kind,
+relation, target profile and its parameters, gains, weight, priority, rate
+clamp; for force constraints the stiffness model and the simulated contact.
+
+Numbers that may be one per coordinate (profile values, weights, stiffness)
+are text fields: ``0.5`` for all coordinates, ``0.007, 0.035`` for each.
+"""
+
+from __future__ import annotations
+
+from solver.spec import COORDINATES, TaskSpec
+
+from .. import edits
+from ..binding import is_syncing, set_options
+from ..convert import format_json, format_scalars, parse_float_list, parse_json, parse_optional_number
+from .common import NONE, ItemPanel
+
+PROFILE_TYPES = ("constant", "ramp", "sine", "waypoints")
+_FIELDS = {
+    "constant": {"value"},
+    "ramp": {"start", "end", "t0", "duration"},
+    "sine": {"offset", "amplitude", "period", "phase", "t0", "t1"},
+    "waypoints": {"times", "values"},
+}
+
+
+class ConstraintsPanel(ItemPanel):
+    kind = "constraint"
+    key = "constraints"
+
+    def __init__(self, gui, state, binder, refresh_all):
+        super().__init__(gui, state, binder, refresh_all)
+        self.add = gui.add_button("Add constraint", hint="between the first two features; choose f1 and f2 below")
+        self.add_rename_remove(edits.rename_constraint, edits.remove_constraint)
+        gui.add_divider()
+        b = binder
+        item, cdict = self.item, self.item_dict
+
+        def put(field, cast=lambda v: v):
+            return lambda d, v: cdict(d).__setitem__(field, cast(v))
+
+        self.f1 = b.bind(gui.add_dropdown("f1", (NONE,), hint="reference feature: coordinates are of f2 in f1"),
+                         "constraint f1", lambda s: item(s).f1, lambda d, v: _set_feature(cdict(d), "f1", v))
+        self.f2 = b.bind(gui.add_dropdown("f2", (NONE,), hint="choosing f1's feature swaps the two"),
+                         "constraint f2", lambda s: item(s).f2, lambda d, v: _set_feature(cdict(d), "f2", v))
+        self.coords = {}
+        with gui.add_folder("coordinates of f2 in f1"):
+            for x in COORDINATES:
+                self.coords[x] = b.bind(
+                    gui.add_checkbox(x, False, hint="x, y, z in f1 [m]; alpha, beta, gamma: ZYX Euler angles [rad]"),
+                    f"coordinate {x}", lambda s, x=x: x in item(s).coords,
+                    lambda d, v, x=x: edits.set_coords(
+                        cdict(d), [c for c in cdict(d)["coords"] if c != x] + ([x] if v else [])))
+        self.kind_ = b.bind(gui.add_dropdown("kind", ("geometric", "force")), "constraint kind",
+                            lambda s: item(s).kind, lambda d, v: edits.set_kind(cdict(d), v, d))
+        self.relation = b.bind(gui.add_dropdown("relation", ("=", "<=", ">=", "range")), "constraint relation",
+                               lambda s: item(s).relation, lambda d, v: edits.set_relation(cdict(d), v))
+        self.enabled = b.bind(gui.add_checkbox("enabled", True), "constraint enabled",
+                              lambda s: item(s).enabled, put("enabled", bool))
+
+        with gui.add_folder("profile z_d(t) (F_d(t) for force) [m, rad, N]"):
+            self.slot = gui.add_dropdown("profile", ("target",), hint="target; lower and upper for a range")
+            self.slot.on_update(lambda _: None if is_syncing() else refresh_all())
+            self.ptype = b.bind(gui.add_dropdown("type", PROFILE_TYPES), "profile type",
+                                lambda s: self.profile(s).type,
+                                lambda d, v: self._set_profile_type(cdict(d), v))
+            pf = self._profile_field
+            self.p = {}
+            self.p["value"] = b.bind_scalars(gui.add_text("value", "0"), "profile value", pf("value"), self._pput("value"))
+            self.p["start"] = b.bind_scalars(gui.add_text("start", "0"), "profile start", pf("start"), self._pput("start"))
+            self.p["end"] = b.bind_scalars(gui.add_text("end", "0"), "profile end", pf("end"), self._pput("end"))
+            self.p["offset"] = b.bind_scalars(gui.add_text("offset", "0"), "profile offset", pf("offset"),
+                                              self._pput("offset"))
+            self.p["amplitude"] = b.bind_scalars(gui.add_text("amplitude", "0"), "profile amplitude",
+                                                 pf("amplitude"), self._pput("amplitude"))
+            self.p["period"] = b.bind(gui.add_number("period [s]", 1.0, step=1e-3), "profile period",
+                                      pf("period"), self._pput("period", float))
+            self.p["phase"] = b.bind_scalars(gui.add_text("phase [rad]", "0"), "profile phase", pf("phase"),
+                                             self._pput("phase"))
+            self.p["t0"] = b.bind(gui.add_number("t0 [s]", 0.0, step=1e-3), "profile t0", pf("t0"),
+                                  self._pput("t0", float))
+            self.p["duration"] = b.bind(gui.add_number("duration [s]", 1.0, step=1e-3), "profile duration",
+                                        pf("duration"), self._pput("duration", float))
+            self.p["t1"] = b.bind(gui.add_text("t1 [s]", "", hint="end of the sine; empty: forever"), "profile t1",
+                                  lambda s: _opt(pf("t1")(s), self.profile(s).type == "sine"),
+                                  self._pput("t1", parse_optional_number), same=_same_opt)
+            self.p["times"] = b.bind(gui.add_text("times [s]", "0", hint="comma-separated"), "waypoint times",
+                                     lambda s: format_scalars(list(pf("times")(s))) if pf("times")(s) else None,
+                                     self._pput("times", parse_float_list),
+                                     same=lambda a, b_: _same_list(a, b_))
+            self.p["values"] = b.bind(gui.add_text("values", "[0]", hint="JSON list: one entry per time"),
+                                      "waypoint values",
+                                      lambda s: format_json(pf("values")(s)) if pf("values")(s) else None,
+                                      self._pput("values", lambda v: parse_json(v, list, "values")),
+                                      same=_same_json)
+
+        with gui.add_folder("gains, weight, priority"):
+            self.gain = b.bind(gui.add_number("gain K_P [1/s]", 10.0, step=1e-3), "constraint gain",
+                               lambda s: item(s).gain, put("gain", float))
+            self.gain_d = b.bind(gui.add_text("gain K_D [1/s]", "", hint="acceleration mode; empty: 2 sqrt(K_P)"),
+                                 "constraint gain_d", lambda s: _opt(item(s).gain_d),
+                                 put("gain_d", parse_optional_number), same=_same_opt)
+            self.weight = b.bind_scalars(gui.add_text("weight", "1"), "constraint weight",
+                                         lambda s: item(s).weight, put("weight"))
+            self.priority = b.bind(gui.add_number("priority", 0, step=1, hint="0 is the highest"),
+                                   "constraint priority", lambda s: item(s).priority, put("priority", int))
+            self.max_rate = b.bind(gui.add_text("max rate", "", hint="clamp on |commanded zdot| [m/s, rad/s]; empty: none"),
+                                   "constraint max_rate", lambda s: _opt(item(s).max_rate),
+                                   put("max_rate", parse_optional_number), same=_same_opt)
+
+        self.force_folder = gui.add_folder("force (kind force)")
+        with self.force_folder:
+            self.stiffness = b.bind_scalars(gui.add_text("stiffness k [N/m]", "1000"), "force stiffness",
+                                            lambda s: item(s).force.stiffness,
+                                            lambda d, v: cdict(d)["force"].__setitem__("stiffness", v))
+            self.sign = b.bind(gui.add_dropdown("sign", ("-1", "1"), hint="-1: pushing (decreasing z) increases F"),
+                               "force sign", lambda s: str(item(s).force.sign),
+                               lambda d, v: cdict(d)["force"].__setitem__("sign", int(v)))
+            self.k_real = b.bind(gui.add_text("simulated k_real [N/m]", "", hint="the real environment; empty: k"),
+                                 "contact stiffness",
+                                 lambda s: _opt(self._contact(s).stiffness if self._contact(s) else None),
+                                 lambda d, v: self._set_contact(d, "stiffness", parse_optional_number(v)),
+                                 same=_same_opt)
+            self.surface = b.bind(gui.add_number("simulated surface offset [m]", 0.0, step=1e-4), "contact offset",
+                                  lambda s: self._contact(s).offset if self._contact(s) else 0.0,
+                                  lambda d, v: self._set_contact(d, "offset", float(v)))
+
+        def do_add(_):
+            feats = [f.name for f in state.spec.features]
+            name = edits.unique_name([c.name for c in state.spec.constraints], "constraint")
+            f1, f2 = (feats + ["", ""])[:2]
+            new = {"name": name, "f1": f1, "f2": f2, "coords": ["x", "y", "z"],
+                   "target": {"type": "constant", "value": 0.0}}
+            if state.edit(f"add constraint {name}", lambda d: d["constraints"].append(new)):
+                self.choose(name)
+
+        self.add.on_click(do_add)
+
+    # ------------------------------------------------------------------ profile helpers
+
+    def profile(self, spec: TaskSpec):
+        p = getattr(self.item(spec), self.slot.value, None)
+        if p is None:
+            raise LookupError(self.slot.value)
+        return p
+
+    def _profile_field(self, field):
+        def get(spec):
+            p = self.profile(spec)
+            return getattr(p, field) if field in _FIELDS[p.type] else None
+
+        return get
+
+    def _pput(self, field, cast=lambda v: v):
+        return lambda d, v: self.item_dict(d)[self.slot.value].__setitem__(field, cast(v))
+
+    def _set_profile_type(self, c: dict, kind: str) -> None:
+        slot = self.slot.value
+        if (c.get(slot) or {}).get("type") != kind:
+            c[slot] = edits.default_profile(kind, c.get(slot))
+
+    def _contact(self, spec: TaskSpec):
+        return spec.simulation.contacts.get(self.selected)
+
+    def _set_contact(self, d: dict, field: str, value) -> None:
+        """Edit simulation.contacts of the selected constraint; an entry with
+        only defaults is dropped, so files stay as short as the author's."""
+        contacts = d["simulation"]["contacts"]
+        entry = contacts.setdefault(self.selected, {"stiffness": None, "offset": 0.0})
+        entry[field] = value
+        if entry.get("stiffness") is None and not entry.get("offset"):
+            contacts.pop(self.selected)
+
+    # ------------------------------------------------------------------ refresh
+
+    def refresh(self, spec: TaskSpec) -> None:
+        self.refresh_common(spec)
+        feats = [f.name for f in spec.features] or [NONE]
+        set_options(self.f1, feats)
+        set_options(self.f2, feats)
+        try:
+            c = self.item(spec)
+        except LookupError:
+            c = None
+        slots = ("lower", "upper") if c is not None and c.relation == "range" else ("target",)
+        set_options(self.slot, slots)
+        try:
+            ptype = self.profile(spec).type
+        except LookupError:
+            ptype = None
+        for name, h in self.p.items():
+            h.visible = ptype is not None and name in _FIELDS[ptype]
+        is_force = c is not None and c.kind == "force"
+        for h in (self.stiffness, self.sign, self.k_real, self.surface):
+            h.visible = is_force
+        for h in (self.f1, self.f2, self.kind_, self.relation, self.enabled, self.ptype, self.rename, self.remove):
+            h.disabled = c is None
+
+
+def _set_feature(c: dict, key: str, feature: str) -> None:
+    """Choosing for f1 the feature that is f2 (or the reverse) swaps them,
+    so f1 and f2 can be set one after the other in any order."""
+    other = "f2" if key == "f1" else "f1"
+    if c[other] == feature:
+        c[other] = c[key]
+    c[key] = feature
+
+
+def _opt(v, applicable: bool = True):
+    if not applicable:
+        return None
+    return "" if v is None else repr(float(v))
+
+
+def _same_list(a: str, b: str) -> bool:
+    try:
+        return parse_float_list(a) == parse_float_list(b)
+    except ValueError:
+        return False
+
+
+def _same_json(a: str, b: str) -> bool:
+    try:
+        return parse_json(a, list, "") == parse_json(b, list, "")
+    except ValueError:
+        return False
+
+
+def _same_opt(a: str, b: str) -> bool:
+    try:
+        return parse_optional_number(a) == parse_optional_number(b)
+    except ValueError:
+        return False

@@ -1,0 +1,120 @@
+"""Live plots (viser's uPlot): z against z_d for the selected constraint,
+and F against F_d when it is a force constraint.
+
+uPlot fixes the number of series when a chart is made, so a chart is
+re-made when the selection (or its number of coordinates) changes and
+otherwise only its data is replaced. Positions are plotted in mm and angles
+in degrees, and the y range is set here with a minimum span (1 mm, 1 deg,
+1 N): uPlot's auto range zooms into sub-millimetre wiggles and then labels
+every tick "0.001"."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from solver.spec import TaskSpec
+
+from ..binding import is_syncing, set_options
+from ..state import AppState
+
+COLORS = ("#e41a1c", "#377eb8", "#4daf4a", "#984ea3", "#ff7f00", "#a65628")
+MIN_SPAN = 1.0
+"""smallest y span shown [mm, deg or N]"""
+NONE = "—"
+
+
+class PlotsPanel:
+    def __init__(self, gui, state: AppState):
+        self.gui = gui
+        self.state = state
+        self.select = gui.add_dropdown("plot constraint", (NONE,))
+        self.select.on_update(lambda _: None if is_syncing() else self.update(force=True))
+        self.z_plot = None
+        self.f_plot = None
+        self._key = None
+        self._version = -1
+        self._ranges: dict[str, tuple[float, float]] = {}
+        self.folder = gui.add_folder("plots", expand_by_default=True)
+
+    def refresh(self, spec: TaskSpec) -> None:
+        names = [c.name for c in spec.constraints if c.enabled] or [NONE]
+        set_options(self.select, names, self.select.value if self.select.value in names else names[0])
+
+    def _series(self, coords, suffix_unit: str):
+        s = [{"label": "t [s]"}]
+        for i, x in enumerate(coords):
+            color = COLORS[i % len(COLORS)]
+            s.append({"label": f"{x}{suffix_unit}", "stroke": color, "width": 1.5})
+            s.append({"label": f"{x}_d", "stroke": color, "width": 1.0, "dash": [6, 4]})
+        return tuple(s)
+
+    def update(self, force: bool = False) -> None:
+        """Redraw from the history if it changed (called a few times a second)."""
+        with self.state.lock:
+            st = self.state
+            hist = st.history
+            try:
+                c = st.task.constraint(self.select.value)
+            except KeyError:
+                c = None
+            key = (id(hist), c.name if c else None, c.rows if c else None, c.kind if c else None)
+            if not force and key == self._key and hist.version == self._version:
+                return
+            self._version = hist.version
+            idx = hist.window()
+            t = hist.t[idx] if len(idx) else np.zeros(1)
+            if c is not None:
+                unit = np.where(c.angular, 180.0 / np.pi, 1000.0)  # mm and degrees
+                z = hist.z[idx][:, c.rows] * unit if len(idx) else np.zeros((1, len(c.coords)))
+                zd = hist.z_d[idx][:, c.rows] * unit if len(idx) else np.zeros((1, len(c.coords)))
+                if c.force_slice is not None and len(idx):
+                    F, Fd = hist.F[idx][:, c.force_slice], hist.F_d[idx][:, c.force_slice]
+                else:
+                    F = Fd = np.zeros((len(t), len(c.coords)))
+        if key != self._key:
+            self._remake(key, c)
+        if c is None:
+            return
+        self._show(self.z_plot, "z", t, z, zd)
+        if self.f_plot is not None:
+            self._show(self.f_plot, "F", t, F, Fd)
+
+    def _show(self, plot, which: str, t, a, b) -> None:
+        plot.data = (t, *_interleave(a, b))
+        lo, hi = float(min(a.min(), b.min())), float(max(a.max(), b.max()))
+        if hi - lo < MIN_SPAN:
+            mid = 0.5 * (lo + hi)
+            lo, hi = mid - 0.5 * MIN_SPAN, mid + 0.5 * MIN_SPAN
+        cur = self._ranges.get(which)
+        # re-range only when the data leaves the range or fills under a quarter of it
+        if cur is None or lo < cur[0] or hi > cur[1] or (hi - lo) < 0.25 * (cur[1] - cur[0]):
+            pad = 0.1 * (hi - lo)
+            cur = (lo - pad, hi + pad)
+            self._ranges[which] = cur
+            plot.scales = {"x": {"time": False}, "y": {"auto": False, "range": cur}}
+
+    def _remake(self, key, c) -> None:
+        self._key = key
+        self._ranges = {}
+        for p in (self.z_plot, self.f_plot):
+            if p is not None:
+                p.remove()
+        self.z_plot = self.f_plot = None
+        if c is None:
+            return
+        k = len(c.coords)
+        empty = tuple(np.zeros(1) for _ in range(2 * k + 1))
+        with self.folder:
+            self.z_plot = self.gui.add_uplot(empty, self._series(c.coords, ""), title=f"{c.name}: z and z_d [mm, deg]",
+                                             aspect=1.6, scales={"x": {"time": False}})
+            if c.force_slice is not None:
+                self.f_plot = self.gui.add_uplot(empty, self._series(c.coords, " F"),
+                                                 title=f"{c.name}: F and F_d [N]", aspect=1.6,
+                                                 scales={"x": {"time": False}})
+
+
+def _interleave(a: np.ndarray, b: np.ndarray) -> list[np.ndarray]:
+    out = []
+    for i in range(a.shape[1]):
+        out += [np.ascontiguousarray(a[:, i]), np.ascontiguousarray(b[:, i])]
+    return out

@@ -1,0 +1,126 @@
+"""Settings panel: control (dt, duration, QP solver, damping, limits),
+posture (redundancy resolution, paper V) and the simulated force sensor.
+
+Each field is bound under its JSON path (``control.dt``...), so a test can
+check that every field of these sections has a widget. ``control.mode`` is
+in the simulation panel, next to Play."""
+
+from __future__ import annotations
+
+import qpsolvers
+
+from solver.spec import ControlSpec
+
+from ..binding import Binder
+from ..convert import format_json, parse_json, parse_optional_number
+
+CONTROL_NUMBERS = (
+    # field, label, step, hint
+    ("dt", "dt [s]", 1e-4, "control period"),
+    ("duration", "duration [s]", 1e-3, "the run pauses here (taskspec run stops)"),
+    ("damping", "damping", 1e-7, "Tikhonov term per level, W_q weighted"),
+    ("lm_damping", "LM damping", 1e-3, "Levenberg-Marquardt term: unreachable targets do not drive large velocities"),
+    ("limit_gain", "limit gain", 1e-3, "fraction of the distance to a position limit allowed per tick"),
+    ("velocity_scale", "velocity scale", 1e-3, "fraction of the URDF velocity limits"),
+    ("acceleration_limit", "acceleration limit", 1e-2, "[rad/s^2, m/s^2] acceleration and torque modes"),
+    ("torque_scale", "torque scale", 1e-3, "fraction of the URDF effort limits (torque mode)"),
+)
+
+
+def _set(*path):
+    def put(d, v):
+        node = d
+        for key in path[:-1]:
+            node = node[key]
+        node[path[-1]] = v
+
+    return put
+
+
+def _get(*path):
+    def get(spec):
+        node = spec
+        for key in path:
+            node = getattr(node, key)
+        return node
+
+    return get
+
+
+class SettingsPanel:
+    def __init__(self, gui, binder: Binder):
+        b = binder
+        self.control = {}
+        with gui.add_folder("control"):
+            for field, label, step, hint in CONTROL_NUMBERS:
+                if field not in ControlSpec.model_fields:
+                    continue
+                self.control[field] = b.bind(
+                    gui.add_number(label, float(ControlSpec.model_fields[field].default), step=step, hint=hint),
+                    f"control.{field}", _get("control", field),
+                    lambda d, v, field=field: _set("control", field)(d, float(v)))
+            solvers = tuple(dict.fromkeys(["piqp", *qpsolvers.available_solvers]))
+            self.control["solver"] = b.bind(gui.add_dropdown("QP solver", solvers), "control.solver",
+                                            _get("control", "solver"), _set("control", "solver"))
+            self.control["shortcut"] = b.bind(
+                gui.add_checkbox("closed-form shortcut", True, hint="skip the QP when no bound is active"),
+                "control.shortcut", _get("control", "shortcut"),
+                lambda d, v: _set("control", "shortcut")(d, bool(v)))
+        self.dt, self.duration = self.control["dt"], self.control["duration"]
+
+        self.posture = {}
+        with gui.add_folder("posture (redundancy)"):
+            p = self.posture
+            p["weight"] = b.bind(gui.add_number("weight", 1.0, step=1e-3), "posture.weight",
+                                 _get("posture", "weight"), lambda d, v: _set("posture", "weight")(d, float(v)))
+            p["gain"] = b.bind(gui.add_number("gain [1/s]", 1.0, step=1e-3), "posture.gain",
+                               _get("posture", "gain"), lambda d, v: _set("posture", "gain")(d, float(v)))
+            p["gain_d"] = b.bind(gui.add_text("gain K_D [1/s]", "", hint="empty: 2 sqrt(gain)"), "posture.gain_d",
+                                 lambda s: "" if s.posture.gain_d is None else repr(s.posture.gain_d),
+                                 lambda d, v: _set("posture", "gain_d")(d, parse_optional_number(v)),
+                                 same=_same_opt)
+            p["priority"] = b.bind(gui.add_text("priority", "", hint="empty: a level below every constraint"),
+                                   "posture.priority",
+                                   lambda s: "" if s.posture.priority is None else str(s.posture.priority),
+                                   lambda d, v: _set("posture", "priority")(d, _opt_int(v)), same=_same_opt)
+            p["rest"] = b.bind(gui.add_text("rest", "{}", multiline=True, hint='JSON {"<robot>/<joint>": q}'),
+                               "posture.rest", lambda s: format_json(s.posture.rest),
+                               lambda d, v: _set("posture", "rest")(d, parse_json(v, dict, "rest")), same=_same_dict)
+            p["joint_weights"] = b.bind(
+                gui.add_text("joint weights", "{}", multiline=True, hint='JSON {"<robot>/<joint>": W_q entry}'),
+                "posture.joint_weights", lambda s: format_json(s.posture.joint_weights),
+                lambda d, v: _set("posture", "joint_weights")(d, parse_json(v, dict, "joint weights")),
+                same=_same_dict)
+
+        self.sensor = {}
+        with gui.add_folder("force sensor (simulated)"):
+            path = ("simulation", "force_sensor")
+            for field, label, step, cast in (("noise_std", "noise std [N]", 1e-3, float),
+                                             ("filter_time_constant", "filter time constant [s]", 1e-4, float),
+                                             ("seed", "seed", 1, int)):
+                self.sensor[field] = b.bind(
+                    gui.add_number(label, cast(0), step=step), f"simulation.force_sensor.{field}",
+                    _get(*path, field), lambda d, v, field=field, cast=cast: _set(*path, field)(d, cast(v)))
+
+
+def _opt_int(text: str):
+    v = parse_optional_number(text)
+    if v is None:
+        return None
+    if not float(v).is_integer():
+        raise ValueError(f"priority must be a whole number, got {text!r}")
+    return int(v)
+
+
+def _same_opt(a: str, b: str) -> bool:
+    try:
+        return parse_optional_number(a) == parse_optional_number(b)
+    except ValueError:
+        return False
+
+
+def _same_dict(a: str, b: str) -> bool:
+    try:
+        return parse_json(a, dict, "") == parse_json(b, dict, "")
+    except ValueError:
+        return False

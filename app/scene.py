@@ -1,0 +1,340 @@
+"""The 3D scene: robots, objects, feature frames, constraint lines, force
+arrows, and a gizmo on every object and feature.
+
+Scene tree (viser composes poses along it, so every gizmo's *local* pose is
+exactly the pose the task file holds):
+
+    /robots/<geometry>                         world pose, every frame
+    /task/<parent frame>                       world pose of 'world' or '<robot>/<frame>', every frame
+    /task/<parent frame>/o_<object>            gizmo: object.pose
+    /task/<parent frame>/o_<object>/shape
+    /task/<parent frame>/o_<object>/f_<feat>   gizmo: feature.pose
+    /constraints/<name>, /forces/<name>        world coordinates, every frame
+
+A drag (``on_update`` with phase start/update/end, run in viser's thread
+pool) reads the gizmo's current pose - not the event's, so out-of-order pool
+threads cannot apply a stale pose - and edits the task through
+:meth:`AppState.edit`, live while the simulation runs. Poses pushed from the
+server do not fire ``on_update``; a gizmo being dragged is never pushed to.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+
+import numpy as np
+import pinocchio as pin
+import trimesh
+
+from solver.compile import EQ, GE, LE, RANGE, CompiledTask
+from solver.robots import PROJECT_ROOT
+from solver.spec import TaskSpec
+
+from .convert import gizmo_pose, pose_wxyz_xyz, se3_wxyz
+from .geometry import GeometryPiece, robot_geometry
+from .state import AppState
+
+TOLERANCE = {"position": 0.01, "angle": 0.1, "force": 0.2}
+"""errors shown fully red: 1 cm, 0.1 rad, 20 % of the desired force"""
+FORCE_SCALE = 0.004
+"""arrow length per newton [m/N]"""
+MAX_ARROW = 0.4
+
+
+def node_name(name: str) -> str:
+    """Task names may contain '/' (robot frames); scene names use it as a separator."""
+    return re.sub(r"[^A-Za-z0-9_.\-]", "__", name)
+
+
+def error_color(s: float) -> tuple[int, int, int]:
+    """0 -> green, 0.5 -> yellow, 1 -> red."""
+    s = min(max(s, 0.0), 1.0)
+    if s < 0.5:
+        return (int(510 * s), 190, 40)
+    return (255, int(190 * (2 - 2 * s)), 40)
+
+
+class SceneView:
+    def __init__(self, server, state: AppState, *, on_grab=None):
+        self.server = server
+        self.scene = server.scene
+        self.state = state
+        self.on_grab = on_grab
+        """called with ('object' | 'feature', name) when a gizmo is grabbed"""
+        self.robot_nodes: list[tuple[GeometryPiece, object]] = []
+        self.anchors: dict[str, object] = {}
+        """parent frame ('world' or '<robot>/<frame>') -> its scene node"""
+        self.object_gizmos: dict[str, object] = {}
+        self.feature_gizmos: dict[str, object] = {}
+        self.gizmo_callbacks: dict[tuple[str, str], object] = {}
+        """(kind, name) -> the gizmo's on_update callback (tests call it as viser would)"""
+        self.lines: dict[str, object] = {}
+        self.arrows: dict[str, object] = {}
+        self.dragging: set[tuple[str, str]] = set()
+        self._sig: dict[str, object] = {}
+        self._model = None
+        self._data = None
+        self._last_key = None
+        self.updates = 0
+        """scene updates pushed (for the measured update rate)"""
+        self.scene.set_up_direction("+z")
+        # No shadows: they double the render cost, and software WebGL (CI,
+        # remote desktops) is slow enough already.
+        self.scene.configure_default_lights(enabled=True, cast_shadow=False)
+        self.scene.add_grid("/grid", width=2.0, height=2.0, cell_size=0.1, shadow_opacity=0.0)
+
+    # ------------------------------------------------------------------ structure
+
+    def sync(self) -> None:
+        """Bring the scene in line with the task (under the state lock)."""
+        spec, task = self.state.spec, self.state.task
+        # Meshes depend on which links exist, not on poses: moving a base or a
+        # joint slider must not re-send megabytes of meshes.
+        sig_robots = tuple((r.name, r.source, r.base, tuple(r.locked_joints)) for r in spec.robots)
+        if self._sig.get("robots") != sig_robots:
+            self._sig["robots"] = sig_robots
+            self._build_robots(task)
+        sig_objects = (tuple((o.name, o.parent, o.shape, o.color) for o in spec.objects),
+                       tuple((f.name, f.object) for f in spec.features))
+        if self._sig.get("objects") != sig_objects:
+            self._sig["objects"] = sig_objects
+            self._build_objects(spec, task)
+        else:
+            self._push_gizmo_poses(spec)
+        sig_constraints = tuple((c.name, c.kind, len(c.coords)) for c in task.constraints)
+        if self._sig.get("constraints") != sig_constraints:
+            self._sig["constraints"] = sig_constraints
+            self._build_constraints(task)
+        self.update(force=True)
+
+    @staticmethod
+    def _remove(handles) -> None:
+        for h in handles:
+            if not h._impl.removed:
+                h.remove()
+
+    def _build_robots(self, task: CompiledTask) -> None:
+        self._remove(h for _, h in self.robot_nodes)
+        self.robot_nodes = []
+        for piece in robot_geometry(task):
+            h = self.scene.add_glb(f"/robots/{node_name(piece.name)}", glb_data=piece.glb,
+                                   cast_shadow=False, receive_shadow=False)
+            self.robot_nodes.append((piece, h))
+
+    def _build_objects(self, spec: TaskSpec, task: CompiledTask) -> None:
+        if "task_root" in self._sig:
+            self._remove([self._sig.pop("task_root")])
+        root = self.scene.add_frame("/task", show_axes=False)
+        self._sig["task_root"] = root
+        self.anchors, self.object_gizmos, self.feature_gizmos, self.gizmo_callbacks = {}, {}, {}, {}
+        for o in spec.objects:
+            if o.parent not in self.anchors:
+                self.anchors[o.parent] = self.scene.add_frame(f"/task/{node_name(o.parent)}", show_axes=False)
+            base = f"/task/{node_name(o.parent)}/o_{node_name(o.name)}"
+            wxyz, xyz = pose_wxyz_xyz(o.pose)
+            g = self.scene.add_transform_controls(base, scale=0.14, line_width=2.0, depth_test=False,
+                                                  wxyz=wxyz, position=xyz)
+            self.object_gizmos[o.name] = g
+            self._watch(g, "object", o.name)
+            self._add_shape(f"{base}/shape", o)
+            self.scene.add_label(f"{base}/label", o.name, font_screen_scale=0.8, anchor="bottom-left")
+            for f in spec.features:
+                if f.object != o.name:
+                    continue
+                fb = f"{base}/f_{node_name(f.name)}"
+                wxyz, xyz = pose_wxyz_xyz(f.pose)
+                fg = self.scene.add_transform_controls(fb, scale=0.07, line_width=1.5, depth_test=False,
+                                                       wxyz=wxyz, position=xyz)
+                self.feature_gizmos[f.name] = fg
+                self._watch(fg, "feature", f.name)
+                self.scene.add_frame(f"{fb}/axes", axes_length=0.035, axes_radius=0.0025, origin_radius=0.004)
+                self.scene.add_label(f"{fb}/label", f.name, font_screen_scale=0.7, anchor="top-left")
+
+    def _add_shape(self, name: str, o) -> None:
+        s = o.shape
+        if s is None:
+            return
+        color = tuple(int(round(c * 255)) for c in o.color)
+        if s.type == "box":
+            self.scene.add_box(name, color=color, dimensions=s.size)
+        elif s.type == "plane":
+            self.scene.add_box(name, color=color, dimensions=(s.size[0], s.size[1], 0.001), opacity=0.75,
+                               side="double", position=(0.0, 0.0, -0.0005))
+        elif s.type == "cylinder":
+            self.scene.add_cylinder(name, radius=s.radius, height=s.length, color=color)
+        elif s.type == "sphere":
+            self.scene.add_icosphere(name, radius=s.radius, color=color)
+        elif s.type == "mesh":
+            try:
+                mesh = trimesh.load(PROJECT_ROOT / s.file)
+                self.scene.add_mesh_trimesh(name, mesh if isinstance(mesh, trimesh.Trimesh) else mesh.to_mesh(),
+                                            scale=s.scale)
+            except Exception as e:  # a missing mesh is drawn as nothing, and said
+                self.state.say(f"objects.{o.name}.shape.file: cannot load {s.file}: {e}", error=True)
+
+    def _build_constraints(self, task: CompiledTask) -> None:
+        self._remove(list(self.lines.values()) + list(self.arrows.values()))
+        self.lines, self.arrows = {}, {}
+        for c in task.constraints:
+            self.lines[c.name] = self.scene.add_line_segments(
+                f"/constraints/{node_name(c.name)}", np.zeros((1, 2, 3)), (128, 128, 128), thickness=0.003)
+            if c.force_slice is not None:
+                self.arrows[c.name] = self.scene.add_arrows(
+                    f"/forces/{node_name(c.name)}", np.zeros((1, 2, 3)), (255, 120, 0),
+                    shaft_radius=0.003, head_radius=0.008, head_length=0.015, visible=False)
+
+    def _push_gizmo_poses(self, spec: TaskSpec) -> None:
+        for kind, items, gizmos in (("object", spec.objects, self.object_gizmos),
+                                    ("feature", spec.features, self.feature_gizmos)):
+            for it in items:
+                g = gizmos.get(it.name)
+                if g is None or (kind, it.name) in self.dragging:
+                    continue
+                wxyz, xyz = pose_wxyz_xyz(it.pose)
+                g.wxyz, g.position = wxyz, xyz
+
+    # ------------------------------------------------------------------ gizmos
+
+    def _watch(self, gizmo, kind: str, name: str) -> None:
+        def on_update(event) -> None:
+            self._on_gizmo(kind, name, event)
+
+        gizmo.on_update(on_update)
+        self.gizmo_callbacks[(kind, name)] = on_update
+
+    def _on_gizmo(self, kind: str, name: str, event) -> None:
+        """A drag of an object or feature gizmo edits that item's pose."""
+        key = (kind, name)
+        if event.phase == "start":
+            self.dragging.add(key)
+            if self.on_grab is not None:
+                self.on_grab(kind, name)
+        g = event.target
+        items = "objects" if kind == "object" else "features"
+        with self.state.lock:
+            current = next((it for it in getattr(self.state.spec, items) if it.name == name), None)
+            if current is not None:
+                new_pose = gizmo_pose(g.wxyz, g.position, like=current.pose)
+
+                def change(d):
+                    for it in d[items]:
+                        if it["name"] == name:
+                            it["pose"] = new_pose
+
+                self.state.edit(f"drag {kind} {name}", change)
+            if event.phase == "end":
+                self.dragging.discard(key)
+                self._push_gizmo_poses(self.state.spec)  # a refused drag snaps back
+
+    # ------------------------------------------------------------------ every frame
+
+    def update(self, force: bool = False) -> bool:
+        """Push robot, frame, line and arrow poses for the current state.
+        Returns False when nothing changed since the last push."""
+        st = self.state
+        with st.lock:
+            task, q, last = st.task, st.sim.q, st.last
+            key = (st.revision, st.epoch, q.tobytes(), None if last is None else last.n)
+            if not force and key == self._last_key:
+                return False
+            self._last_key = key
+            if task.model is not self._model:
+                self._model, self._data = task.model, task.model.createData()
+            model, data = self._model, self._data
+            pin.framesForwardKinematics(model, data, q)
+            with self.server.atomic():
+                for piece, h in self.robot_nodes:
+                    if model.existFrame(piece.frame):
+                        M = data.oMf[model.getFrameId(piece.frame)] * piece.offset
+                        h.wxyz, h.position = se3_wxyz(M), M.translation
+                for parent, h in self.anchors.items():
+                    if parent != "world" and model.existFrame(parent):
+                        M = data.oMf[model.getFrameId(parent)]
+                        h.wxyz, h.position = se3_wxyz(M), M.translation
+                self._update_constraints(task, data, last)
+            self.updates += 1
+            return True
+
+    def _update_constraints(self, task: CompiledTask, data, last) -> None:
+        n = len(task.features)
+        R, p = np.zeros((n, 3, 3)), np.zeros((n, 3))
+        for i, f in enumerate(task.features):
+            M = data.oMi[f.joint]
+            R[i] = M.rotation @ f.R_off
+            p[i] = M.rotation @ f.p_off + M.translation
+        t = 0.0 if last is None else last.t
+        for c in task.constraints:
+            line = self.lines.get(c.name)
+            if line is None:
+                continue
+            line.points = np.array([[p[c.f1], p[c.f2]]])
+            s = None if last is None or len(last.z) != task.n_rows else _error_scale(c, last, t)
+            line.colors = np.array((128, 128, 128) if s is None else error_color(s), dtype=np.uint8)
+            arrow = self.arrows.get(c.name)
+            if arrow is not None and last is not None and len(last.F) == task.n_force:
+                force = np.zeros(3)
+                sign = np.sign(c.stiffness)
+                for j, (sel, Fj, sg) in enumerate(zip(c.sel, last.F[c.force_slice], sign)):
+                    if sel < 3:
+                        force += -sg * Fj * R[c.f1][:, sel]
+                vec = force * FORCE_SCALE
+                length = float(np.linalg.norm(vec))
+                if length > MAX_ARROW:
+                    vec *= MAX_ARROW / length
+                arrow.visible = length > 1e-4
+                if arrow.visible:
+                    arrow.points = np.array([[p[c.f2], p[c.f2] + vec]])
+
+    # ------------------------------------------------------------------ camera
+
+    def frame_camera(self) -> None:
+        """Point every camera (and the initial camera of new tabs) at the robots."""
+        st = self.state
+        with st.lock:
+            task = st.task
+            data = task.model.createData()
+            pin.framesForwardKinematics(task.model, data, st.sim.q)
+            pts = [data.oMf[task.model.getFrameId(p.frame)].translation for p, _ in self.robot_nodes
+                   if task.model.existFrame(p.frame)]
+            if not pts:
+                pts = [h.position for h in self.anchors.values()] or [np.zeros(3)]
+        pts = np.array(pts)
+        center = 0.5 * (pts.min(axis=0) + pts.max(axis=0))
+        radius = max(0.4, float(np.linalg.norm(pts.max(axis=0) - pts.min(axis=0))))
+        position = center + radius * np.array([0.9, -1.1, 0.55])
+        self.server.initial_camera.look_at = center
+        self.server.initial_camera.position = position
+        for client in self.server.get_clients().values():
+            try:
+                client.camera.look_at = center
+                client.camera.position = position
+            except Exception:  # a client whose camera has not reported yet
+                pass
+
+
+def _error_scale(c, last, t: float) -> float:
+    """The constraint's error as a fraction of the 'fully red' tolerance."""
+    r = c.rows
+    if c.kind == "force" and c.force_slice is not None:
+        F, Fd = last.F[c.force_slice], last.F_d[c.force_slice]
+        if c.relation == EQ:
+            err = np.abs(Fd - F) / np.maximum(1.0, np.abs(Fd))
+        else:
+            err = np.zeros(len(F))
+        return float(np.max(err) / TOLERANCE["force"]) if len(err) else 0.0
+    z, zd = last.z[r], last.z_d[r]
+    if c.relation == EQ:
+        e = zd - z
+    elif c.relation == LE:
+        e = np.maximum(0.0, z - zd)
+    elif c.relation == GE:
+        e = np.maximum(0.0, zd - z)
+    elif c.relation == RANGE:
+        lo, hi = c.lower.at(t)[0], c.upper.at(t)[0]
+        e = np.maximum(0.0, np.maximum(lo - z, z - hi))
+    else:
+        e = np.zeros(len(z))
+    e = np.where(c.angular, (e + math.pi) % (2 * math.pi) - math.pi, e)
+    tol = np.where(c.angular, TOLERANCE["angle"], TOLERANCE["position"])
+    return float(np.max(np.abs(e) / tol)) if len(e) else 0.0

@@ -1,0 +1,100 @@
+"""The background simulation thread: real time x a speed factor.
+
+It runs independently of any browser (no client needs to be connected, and a
+slow client never slows it). Pacing: at every (re)anchor it notes the wall
+clock and the simulated time; it then steps until
+
+    t_sim >= t_sim(anchor) + speed * (wall - wall(anchor))
+
+a few ticks per lock hold, so gizmo drags and panel edits get the lock
+within a millisecond or two. If the machine cannot keep up (more than
+``MAX_LAG`` seconds of sim behind) it re-anchors instead of trying to catch
+up in a burst; :attr:`rate` reports the achieved sim seconds per wall second.
+When ``control.duration`` is reached it pauses, like ``taskspec run`` stops.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+
+from .state import AppState
+
+BATCH = 8
+"""ticks per lock hold"""
+MAX_LAG = 0.25
+"""[s of sim] behind schedule before giving up on catching up"""
+
+
+class SimLoop:
+    def __init__(self, state: AppState):
+        self.state = state
+        self.rate = 0.0
+        """achieved simulated seconds per wall-clock second (over ~1 s)"""
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="taskspec-sim", daemon=True)
+        self._rate_wall = time.perf_counter()
+        self._rate_t = 0.0
+        self._paused_at = -1
+        """tick at which the duration pause happened (Play again runs on past it)"""
+
+    def start(self) -> None:
+        self._thread.start()
+
+    def stop(self) -> None:
+        self._stop.set()
+        if self._thread.is_alive():
+            self._thread.join(timeout=2.0)
+
+    def _run(self) -> None:
+        state = self.state
+        epoch = None
+        anchor_wall = anchor_t = 0.0
+        while not self._stop.is_set():
+            try:
+                with state.lock:
+                    playing, speed, sim = state.playing, state.speed, state.sim
+                    if state.epoch != epoch:
+                        epoch = state.epoch
+                        anchor_wall, anchor_t = time.perf_counter(), sim.t
+                        self._rate_wall, self._rate_t = anchor_wall, sim.t
+                if not playing:
+                    self.rate = 0.0
+                    self._stop.wait(0.01)
+                    continue
+                target = anchor_t + speed * (time.perf_counter() - anchor_wall)
+                stepped = self._step_until(target)
+                self._measure()
+                if not stepped:
+                    self._stop.wait(min(0.002, sim.task.dt / speed))
+                elif target - state.sim.t > MAX_LAG:
+                    epoch = None  # re-anchor: run as fast as possible from here
+            except Exception as e:  # the loop never dies
+                state.set_playing(False)
+                state.say(f"simulation thread: {type(e).__name__}: {e}", error=True)
+                self._stop.wait(0.05)
+
+    def _step_until(self, target: float) -> bool:
+        state = self.state
+        with state.lock:
+            sim = state.sim
+            dt = sim.task.dt
+            duration = state.spec.control.duration
+            k = 0
+            while k < BATCH and sim.t + 0.5 * dt <= target and state.playing:
+                if sim.t + 0.5 * dt >= duration > sim.t - 0.5 * dt and sim.n != self._paused_at:
+                    self._paused_at = sim.n
+                    state.set_playing(False)
+                    state.say(f"paused at control.duration = {duration:g} s: Play runs on, Reset starts again")
+                    break
+                if state.step() is None:
+                    break
+                k += 1
+            return k > 0
+
+    def _measure(self) -> None:
+        now = time.perf_counter()
+        if now - self._rate_wall >= 1.0:
+            t = self.state.sim.t
+            self.rate = (t - self._rate_t) / (now - self._rate_wall)
+            self._rate_wall, self._rate_t = now, t

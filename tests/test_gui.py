@@ -1,0 +1,483 @@
+"""The GUI's logic without a browser: a real viser server on a free port,
+driven by assigning handle values, pressing buttons and calling the gizmo
+callbacks the way viser does. (The end-to-end browser test is in
+test_browser.py.)
+
+The main test authors a shipped task from an empty scene through the panels
+and gizmos, saves it, and checks that the saved file is the shipped file and
+runs to the same log."""
+
+from __future__ import annotations
+
+import math
+import re
+import socket
+import time
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import pytest
+import viser
+from viser._scene_handles import TransformControlsEvent
+
+from app import TaskspecApp
+from app.convert import pose_wxyz_xyz, rpy_degrees
+from app.scene import error_color
+from app.state import EMPTY_TEMPLATE
+from solver.runner import simulate
+from solver.spec import COORDINATES, Pose, TaskSpec
+from solver.taskfile import load_task, to_dict
+
+ROOT = Path(__file__).resolve().parent.parent
+LIBRARY = ROOT / "saved_tasks"
+T_RE = re.compile(r"t = (\d+\.\d{3}) s")
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture
+def make_app(tmp_path):
+    servers, apps = [], []
+
+    def make(file=LIBRARY / "seam_following.json", *, start=False) -> TaskspecApp:
+        server = viser.ViserServer(host="127.0.0.1", port=free_port(), verbose=False)
+        app = TaskspecApp(server, file, tmp_path / "tasks", start=start)
+        servers.append(server)
+        apps.append(app)
+        return app
+
+    yield make
+    for app in apps:
+        app.stop()
+    for server in servers:
+        server.stop()
+
+
+# ---------------------------------------------------------------------- driving helpers
+
+
+def press(button) -> None:
+    """What a click does: viser sets the button's value, which runs on_click."""
+    button.value = True
+
+
+def drag(app: TaskspecApp, kind: str, name: str, *, position=None, wxyz=None) -> None:
+    """A gizmo drag as viser delivers it: start, update(s) with the handle's
+    pose set from the client message, end."""
+    gizmos = app.scene.object_gizmos if kind == "object" else app.scene.feature_gizmos
+    g = gizmos[name]
+    cb = app.scene.gizmo_callbacks[(kind, name)]
+    cb(TransformControlsEvent(client=None, client_id=None, target=g, phase="start"))
+    if wxyz is not None:
+        g.wxyz = wxyz
+    if position is not None:
+        g.position = position
+    cb(TransformControlsEvent(client=None, client_id=None, target=g, phase="update"))
+    cb(TransformControlsEvent(client=None, client_id=None, target=g, phase="end"))
+
+
+def type_pose_rotation(fields, pose: Pose) -> None:
+    fields.rpy.value = rpy_degrees(pose)
+
+
+def author(app: TaskspecApp, target: TaskSpec) -> None:
+    """Build ``target`` from an empty scene with the panels and gizmos only:
+    world objects are placed with the pose fields, everything else is
+    rotated in the panel and moved by dragging its gizmo."""
+    press_new_empty(app)
+    t = app.task
+    t.name.value = target.name
+    t.description.value = target.description
+
+    rp = app.robots
+    for r in target.robots:
+        rp.catalog.value = r.source.split(":", 1)[1]
+        press(rp.add)
+        if rp.selected != r.name:
+            rp.new_name.value = r.name
+            press(rp.rename)
+        rp.base.value = r.base
+        rp.mount.value = r.mount
+        rp.reference.value = r.reference or ""
+        rp.base_pose.xyz.value = r.base_pose.xyz
+        type_pose_rotation(rp.base_pose, r.base_pose)
+        for joint, q in r.initial_q.items():
+            rp.joint_sliders[joint].value = q
+        for joint in r.locked_joints:
+            rp.joint_locks[joint].value = True
+
+    op = app.objects
+    for o in target.objects:
+        press(op.add)
+        op.new_name.value = o.name
+        press(op.rename)
+        op.parent.value = o.parent
+        type_pose_rotation(op.pose, o.pose)
+        if o.parent == "world":
+            op.pose.xyz.value = o.pose.xyz
+        else:
+            drag(app, "object", o.name, position=o.pose.xyz)
+        op.shape.value = o.shape.type if o.shape else "none"
+        if o.shape is not None and o.shape.type == "box":
+            op.size3.value = o.shape.size
+        elif o.shape is not None and o.shape.type == "plane":
+            op.size2.value = o.shape.size
+        op.color.value = tuple(round(c * 255) for c in o.color)
+
+    fp = app.features
+    for f in target.features:
+        op.choose(f.object)
+        press(fp.add)
+        fp.new_name.value = f.name
+        press(fp.rename)
+        fp.object.value = f.object
+        type_pose_rotation(fp.pose, f.pose)
+        drag(app, "feature", f.name, position=f.pose.xyz)
+
+    cp = app.constraints
+    for c in target.constraints:
+        press(cp.add)
+        cp.new_name.value = c.name
+        press(cp.rename)
+        cp.f1.value, cp.f2.value = c.f1, c.f2
+        for x in c.coords:  # switch the wanted ones on first: never zero coordinates
+            cp.coords[x].value = True
+        for x in COORDINATES:
+            cp.coords[x].value = x in c.coords
+        cp.kind_.value = c.kind
+        cp.relation.value = c.relation
+        cp.ptype.value = c.target.type
+        for field, v in c.target.model_dump().items():
+            if field == "type" or field not in cp.p or not cp.p[field].visible:
+                continue
+            h = cp.p[field]
+            h.value = ("" if v is None else str(v)) if isinstance(h.value, str) else v
+        cp.gain.value = c.gain
+        cp.weight.value = str(c.weight)
+        cp.priority.value = c.priority
+        cp.max_rate.value = "" if c.max_rate is None else str(c.max_rate)
+        if c.force is not None:
+            cp.stiffness.value = str(c.force.stiffness)
+            cp.sign.value = str(c.force.sign)
+
+    s = app.settings
+    s.dt.value = target.control.dt
+    s.duration.value = target.control.duration
+    app.sim.mode.value = target.control.mode
+
+
+def press_new_empty(app: TaskspecApp) -> None:
+    app.task.template.value = EMPTY_TEMPLATE
+    press(app.task.new)
+    assert app.state.spec.robots == [] and app.state.spec.objects == []
+
+
+def message(app: TaskspecApp) -> str:
+    return app.sim.message.content
+
+
+# ---------------------------------------------------------------------- tests
+
+
+@pytest.mark.parametrize("shipped, seconds", [("seam_following.json", 11.0), ("seam_following_geometric.json", 4.0)])
+def test_author_shipped_task_from_empty_scene_runs_like_the_shipped_file(make_app, shipped, seconds):
+    target = load_task(LIBRARY / shipped)
+    app = make_app(file=None)
+    author(app, target)
+    assert app.state.dirty
+    assert "unsaved" in app.task.file.content
+
+    app.task.save_name.value = "authored"
+    press(app.task.save_as)
+    saved = app.state.folder / "authored.json"
+    assert saved.is_file(), message(app)
+    assert not app.state.dirty and "(saved)" in app.task.file.content
+
+    assert to_dict(load_task(saved)) == to_dict(target)
+    mine, theirs = simulate(load_task(saved), duration=seconds), simulate(target, duration=seconds)
+    assert mine.arrays.keys() == theirs.arrays.keys()
+    for key in mine.arrays:
+        if key != "solver/time_us":
+            np.testing.assert_array_equal(mine[key], theirs[key], err_msg=key)
+
+
+def test_period_zero_is_refused_with_its_path_and_leaves_the_task(make_app):
+    app = make_app()
+    before = app.state.spec
+    cp = app.constraints
+    cp.choose("along_seam_b")
+    assert cp.ptype.value == "sine" and cp.p["period"].visible
+    cp.p["period"].value = 0.0
+    assert app.state.spec == before
+    assert "constraints[3].target.period" in message(app)
+    assert not app.state.dirty
+    app.step_once()  # the simulation still runs
+    assert app.state.sim.n == 1
+    cp.p["period"].value = 5.0  # and a good edit afterwards is taken
+    assert app.state.spec.constraints[3].target.period == 5.0
+    assert "refused" not in message(app)
+
+
+def test_removing_an_object_that_features_use_is_refused(make_app):
+    app = make_app()
+    before = app.state.spec
+    app.objects.choose("tool")
+    press(app.objects.remove)
+    assert app.state.spec == before
+    assert "features[2].object" in message(app) and "'tool' is not an object" in message(app)
+    assert "tool" in app.scene.object_gizmos  # still drawn
+    # an object nobody uses can go
+    press(app.objects.add)
+    assert "object" in [o.name for o in app.state.spec.objects]
+    app.objects.choose("object")
+    press(app.objects.remove)
+    assert "object" not in [o.name for o in app.state.spec.objects]
+
+
+def test_feature_on_a_removed_object_is_refused(make_app):
+    app = make_app()
+    before = app.state.spec
+    app.features.choose("f2a")
+    app.features.object.value = "no_such_object"
+    assert app.state.spec == before
+    assert "features[2].object" in message(app)
+
+
+def test_renaming_keeps_references(make_app):
+    app = make_app()
+    app.features.choose("f1a")
+    app.features.new_name.value = "seam_a"
+    press(app.features.rename)
+    spec = app.state.spec
+    assert [c.f1 for c in spec.constraints if c.name in ("contact_a", "perpendicular")] == ["seam_a", "seam_a"]
+    assert app.features.selected == "seam_a"
+    app.constraints.choose("contact_a")
+    app.constraints.new_name.value = "../bad/name"
+    press(app.constraints.rename)
+    assert "constraints[0].name" in message(app)
+    assert app.state.spec.constraints[0].name == "contact_a"
+
+
+def test_drag_while_running_edits_the_task_and_keeps_time(make_app):
+    app = make_app()
+    for _ in range(50):
+        app.step_once()
+    t = app.state.sim.t
+    q = app.state.sim.q.copy()
+    wxyz, _ = pose_wxyz_xyz(app.state.spec.objects[0].pose)
+    drag(app, "object", "plane_a", position=(0.3, 0.05, 0.41), wxyz=wxyz)
+    plane = app.state.spec.objects[0]
+    assert plane.pose.xyz == (0.3, 0.05, 0.41)
+    assert plane.pose.rpy == (0.7853981633974483, 0.0, 0.0)  # a pure move keeps the angles exactly
+    assert app.state.sim.t == t and np.array_equal(app.state.sim.q, q)
+    assert app.objects.pose.xyz.value == (0.3, 0.05, 0.41)  # the panel follows the gizmo
+    assert app.objects.selected == "plane_a"  # grabbing selects
+    i = app.state.task.feature_index["f1a"]
+    assert np.allclose(app.state.task.features[i].p_off, (0.3, 0.05, 0.41))
+    # a rotation by the gizmo is written as roll-pitch-yaw
+    c, s = math.cos(math.pi / 8), math.sin(math.pi / 8)
+    drag(app, "feature", "f2a", wxyz=(c, 0.0, 0.0, s), position=(0.0, -0.025, 0.0))
+    assert app.state.spec.features[2].pose.rpy == pytest.approx((0.0, 0.0, math.pi / 4), abs=1e-9)
+    app.step_once()
+    assert app.state.sim.t > t
+
+
+def test_save_open_round_trip_and_unsaved_mark(make_app):
+    app = make_app()
+    app.constraints.choose("perpendicular")
+    app.constraints.gain.value = 7.0
+    assert app.state.dirty and "unsaved" in app.task.file.content and "unsaved" in app.sim.status.content
+    app.task.save_name.value = "mine.json"
+    press(app.task.save_as)
+    path = app.state.folder / "mine.json"
+    assert path.is_file() and load_task(path).constraints[2].gain == 7.0
+    assert not app.state.dirty and "unsaved" not in app.task.file.content
+    assert not list(app.state.folder.glob(".*.tmp"))  # atomic: no temporary left behind
+
+    app.constraints.gain.value = 9.0
+    press(app.task.save)  # Save writes the current file
+    assert load_task(path).constraints[2].gain == 9.0
+
+    app.constraints.gain.value = 1.0
+    press_new_empty(app)
+    assert app.state.filename is None
+    app.task.open_file.value = "mine.json"
+    press(app.task.open)
+    assert app.state.spec == load_task(path) and app.state.filename == "mine.json"
+    assert app.constraints.gain.value == 9.0 or app.constraints.selected != "perpendicular"
+    app.constraints.choose("perpendicular")
+    assert app.constraints.gain.value == 9.0
+
+
+@pytest.mark.parametrize("name", ["../x", "../../etc/x.json", "/tmp/abs.json", "sub/dir.json", " x.json"])
+def test_names_leaving_the_folder_are_refused(make_app, tmp_path, name):
+    app = make_app()
+    app.task.save_name.value = name
+    press(app.task.save_as)
+    assert "not saved" in message(app)
+    assert not (tmp_path / "x.json").exists() and not Path("/tmp/abs.json").exists()
+    assert app.state.filename == "seam_following.json" and not list(app.state.folder.glob("*.json"))
+
+
+def test_status_text_and_plots_follow_the_simulation(make_app):
+    app = make_app()
+    assert T_RE.search(app.sim.status.content).group(1) == "0.000"
+    for _ in range(120):
+        app.step_once()
+    m = T_RE.search(app.sim.status.content)
+    assert m and m.group(1) == "0.120"
+    assert "solver optimal" in app.sim.status.content and "tick " in app.sim.status.content
+    app.plots.select.value = "contact_a"
+    app.plots.update(force=True)
+    x, *ys = app.plots.z_plot.data
+    assert len(ys) == 2 and len(x) > 5 and np.all(np.diff(x) > 0)  # z and z_d, sampled every 10 ms
+    assert app.plots.f_plot is not None and len(app.plots.f_plot.data) == 3  # F and F_d
+    app.plots.select.value = "perpendicular"
+    assert app.plots.f_plot is None and len(app.plots.z_plot.data) == 5  # alpha, beta and their targets
+
+
+def test_buttons_play_pause_step_reset(make_app):
+    app = make_app(start=True)
+    press(app.sim.play)
+    deadline = time.time() + 5
+    while app.state.sim.t < 0.2 and time.time() < deadline:
+        time.sleep(0.02)
+    press(app.sim.pause)
+    t = app.state.sim.t
+    assert 0.2 <= t
+    time.sleep(0.1)
+    assert app.state.sim.t == t
+    press(app.sim.step)
+    assert app.state.sim.t == pytest.approx(t + app.state.task.dt)
+    press(app.sim.reset)
+    assert app.state.sim.t == 0.0 and app.state.sim.n == 0
+
+
+def test_background_loop_keeps_real_time_and_scene_rate(make_app):
+    app = make_app(start=True)
+    app.sim.speed.value = 2.0
+    press(app.sim.play)
+    time.sleep(0.3)
+    t0, w0 = app.state.sim.t, time.perf_counter()
+    time.sleep(1.5)
+    rate = (app.state.sim.t - t0) / (time.perf_counter() - w0)
+    assert 1.5 < rate < 2.5  # 2x real time, paced (not as fast as possible)
+    assert app.scene_rate >= 30.0
+    assert app.scene.updates > 30
+
+
+def test_scene_draws_robot_objects_features_constraints_and_forces(make_app):
+    app = make_app()
+    sc = app.scene
+    assert len(sc.robot_nodes) == 11  # the Panda's visual meshes
+    assert set(sc.object_gizmos) == {"plane_a", "plane_b", "tool"}
+    assert set(sc.feature_gizmos) == {"f1a", "f1b", "f2a", "f2b"}
+    assert set(sc.lines) == {"contact_a", "contact_b", "perpendicular", "along_seam_b"}
+    assert set(sc.arrows) == {"contact_a", "contact_b"}
+    # the hand's mesh sits where Pinocchio puts the hand frame
+    piece, h = next(n for n in sc.robot_nodes if n[0].frame == "panda/panda_hand")
+    model = app.state.task.model
+    data = model.createData()
+    pin.framesForwardKinematics(model, data, app.state.sim.q)
+    assert np.allclose(h.position, (data.oMf[model.getFrameId("panda/panda_hand")] * piece.offset).translation)
+    # the finger meshes hang below the hand (on the hand side of the tcp), not above it
+    finger = next(n for n in sc.robot_nodes if n[0].frame == "panda/panda_leftfinger")
+    assert finger[1].position[2] < h.position[2]
+
+
+def test_adding_a_robot_and_locking_joints(make_app):
+    app = make_app(file=None)
+    press_new_empty(app)
+    app.robots.catalog.value = "ur5"
+    press(app.robots.add)
+    assert [r.name for r in app.state.spec.robots] == ["ur5"]
+    assert len(app.scene.robot_nodes) > 0 and app.state.task.model.nq == 6
+    app.robots.joint_locks["wrist_3_joint"].value = True
+    assert app.state.spec.robots[0].locked_joints == ["wrist_3_joint"] and app.state.task.model.nq == 5
+    app.robots.joint_sliders["shoulder_lift_joint"].value = -1.0
+    assert app.state.spec.robots[0].initial_q == {"shoulder_lift_joint": -1.0}
+    meshes = [h for _, h in app.scene.robot_nodes]
+    app.robots.base_pose.xyz.value = (0.5, 0.0, 0.0)
+    base = next(n for n in app.scene.robot_nodes if n[0].frame == "ur5/base_link")
+    assert np.allclose(base[1].position, (0.5, 0.0, 0.0))  # the base mesh moves with the base pose
+    assert [h for _, h in app.scene.robot_nodes] == meshes  # moved, not re-sent
+    app.robots.joint_locks["wrist_3_joint"].value = False
+    assert app.state.spec.robots[0].locked_joints == []
+
+
+def test_changing_dt_restarts_time_instead_of_jumping(make_app):
+    app = make_app()
+    for _ in range(10):
+        app.step_once()
+    app.settings.dt.value = 0.002
+    assert app.state.spec.control.dt == 0.002 and app.state.sim.t == 0.0
+    app.step_once()
+    assert app.state.sim.t == pytest.approx(0.002)
+
+
+def test_error_colours_go_from_green_to_red():
+    assert error_color(0.0) == (0, 190, 40)
+    assert error_color(1.0) == (255, 0, 40)
+    assert error_color(5.0) == error_color(1.0)
+
+
+def test_every_library_task_opens_as_a_template_and_runs(make_app):
+    app = make_app()
+    templates = [t for t in app.task.template.options if t != EMPTY_TEMPLATE]
+    assert "seam_following.json" in templates and len(templates) == len(list(LIBRARY.glob("*.json")))
+    for name in templates:
+        app.task.template.value = name
+        press(app.task.new)
+        assert app.state.filename is None and not app.sim.message.content.startswith("**⛔"), name
+        assert app.state.spec == load_task(LIBRARY / name)
+        assert len(app.scene.robot_nodes) > 0, name
+        assert set(app.scene.object_gizmos) == {o.name for o in app.state.spec.objects}, name
+        for _ in range(20):
+            app.step_once()
+        assert app.state.sim.n == 20 and "solver" in app.sim.status.content, name
+
+
+def test_every_field_of_the_task_model_has_a_widget(make_app):
+    """The issue: 'every field of the task model can be edited here'. A new
+    field in solver.spec without a widget fails this test."""
+    from solver import spec as S
+
+    app = make_app()
+    bound = {f.what for f in app.binder.fields}
+    for section, model in (("control", S.ControlSpec), ("posture", S.PostureSpec),
+                           ("simulation.force_sensor", S.ForceSensorSim)):
+        for field in model.model_fields:
+            assert f"{section}.{field}" in bound, f"no widget for {section}.{field}"
+    r, o, f, c = app.robots, app.objects, app.features, app.constraints
+    widgets = {
+        S.TaskSpec: {"format": None, "name": app.task.name, "description": app.task.description, "robots": r.add,
+                     "objects": o.add, "features": f.add, "constraints": c.add, "posture": app.settings.posture,
+                     "control": app.settings.control, "simulation": c.k_real},
+        S.RobotSpec: {"name": r.rename, "source": r.source, "base": r.base, "mount": r.mount,
+                      "base_pose": r.base_pose, "reference": r.reference, "initial_q": r.joint_sliders,
+                      "locked_joints": r.joint_locks},
+        S.ObjectSpec: {"name": o.rename, "parent": o.parent, "pose": o.pose, "shape": o.shape, "color": o.color},
+        S.FeatureSpec: {"name": f.rename, "object": f.object, "pose": f.pose},
+        S.ConstraintSpec: {"name": c.rename, "f1": c.f1, "f2": c.f2, "coords": c.coords, "kind": c.kind_,
+                           "relation": c.relation, "target": c.ptype, "lower": c.slot, "upper": c.slot,
+                           "gain": c.gain, "gain_d": c.gain_d, "weight": c.weight, "priority": c.priority,
+                           "max_rate": c.max_rate, "force": c.stiffness, "enabled": c.enabled},
+        S.ForceSpec: {"stiffness": c.stiffness, "sign": c.sign},
+        S.ContactSim: {"stiffness": c.k_real, "offset": c.surface},
+        S.Box: {"type": o.shape, "size": o.size3}, S.Plane: {"type": o.shape, "size": o.size2},
+        S.Cylinder: {"type": o.shape, "radius": o.radius, "length": o.length},
+        S.Sphere: {"type": o.shape, "radius": o.radius},
+        S.Mesh: {"type": o.shape, "file": o.mesh_file, "scale": o.mesh_scale},
+        S.Constant: {"type": c.ptype, "value": c.p["value"]},
+        S.Ramp: {"type": c.ptype, **{k: c.p[k] for k in ("start", "end", "t0", "duration")}},
+        S.Sine: {"type": c.ptype, **{k: c.p[k] for k in ("offset", "amplitude", "period", "phase", "t0", "t1")}},
+        S.Waypoints: {"type": c.ptype, "times": c.p["times"], "values": c.p["values"]},
+    }
+    for model, fields in widgets.items():
+        assert set(model.model_fields) == set(fields), f"{model.__name__}: fields without a widget"
+        assert all(v is not None for k, v in fields.items() if k != "format")
