@@ -39,6 +39,9 @@ class CompiledFeature:
     p_off: np.ndarray
     mask: np.ndarray | None
     """0/1 over the nv velocity coordinates that move this feature (support of its joint)"""
+    frame_id: int | None = None
+    """an OP frame 'feature:<name>' in the compiled model (robot-attached features):
+    Pinocchio then gives its placement and Jacobian in one C++ call each"""
 
 
 @dataclass
@@ -190,6 +193,12 @@ def compile_task(spec: TaskSpec) -> CompiledTask:
         if issues:
             raise TaskError(issues)
     features, feature_index = compile_features(spec, model)
+    if any(f.mask is not None for f in features):
+        model = pin.Model(model)  # the cached robot model stays untouched
+        for f in features:
+            if f.mask is not None:
+                f.frame_id = model.addFrame(pin.Frame(f"feature:{f.name}", f.joint, 0, pin.SE3(f.R_off, f.p_off),
+                                                      pin.FrameType.OP_FRAME))
     dt = spec.control.dt
 
     constraints: list[CompiledConstraint] = []

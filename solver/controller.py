@@ -56,6 +56,13 @@ FLAG_NAMES = {FLAG_LIMIT: "joint limit active", FLAG_SINGULAR: "near singularity
               FLAG_INFEASIBLE: "infeasible level", FLAG_QP: "qp"}
 
 
+def _rows_index(rows: list[int]):
+    """A slice for contiguous increasing rows (indexing gives views), else an index array."""
+    if rows and rows == list(range(rows[0], rows[0] + len(rows))):
+        return slice(rows[0], rows[0] + len(rows))
+    return np.array(rows, dtype=int)
+
+
 def _clamp(x: np.ndarray, m: float) -> np.ndarray:
     return x if m == math.inf else np.minimum(np.maximum(x, -m), m)
 
@@ -132,7 +139,10 @@ class Controller:
         for lv in task.levels:
             rows = lv.rows
             H0 = np.diag(self.damping_diag + (self.posture_diag if lv.posture else 0.0))
-            self._levels.append((rows[self.is_eq[rows]], rows[~self.is_eq[rows]], lv.posture, H0))
+            eq, ineq = rows[self.is_eq[rows]], rows[~self.is_eq[rows]]
+            self._levels.append((_rows_index(list(eq)), len(eq), _rows_index(list(ineq)), len(ineq),
+                                 lv.posture, H0))
+        self._plan_rates()
 
     # -------------------------------------------------------------- sensing
 
@@ -149,12 +159,51 @@ class Controller:
 
     # -------------------------------------------------------------- control law
 
+    def _plan_rates(self) -> None:
+        """Split the constraints once: geometric equalities are handled for all
+        their rows at once (the common case); constant targets are filled here
+        and never evaluated again."""
+        task = self.task
+        geq = [c for c in task.constraints if c.kind == "geometric" and c.relation == EQ]
+        self._others = [c for c in task.constraints if not (c.kind == "geometric" and c.relation == EQ)]
+        self._ff = np.zeros(task.n_rows)
+        rows = [r for c in geq for r in range(c.rows.start, c.rows.stop)]
+        self._geq = _rows_index(rows)
+        self._geq_varying = []
+        gain = np.zeros(task.n_rows)
+        for c in geq:
+            gain[c.rows] = c.gain
+            if c.target.constant:
+                self.z_d[c.rows], self._ff[c.rows], _ = c.target.at(0.0)
+            else:
+                self._geq_varying.append(c)
+        self._geq_gain = gain[rows]
+        ang = np.concatenate([c.angular for c in geq]) if geq else np.zeros(0, dtype=bool)
+        self._geq_ang = np.nonzero(ang)[0] if ang.any() else None
+        mr = np.concatenate([np.full(len(c.coords), c.max_rate) for c in geq]) if geq else np.zeros(0)
+        self._geq_clamp = (np.nonzero(np.isfinite(mr))[0], mr[np.isfinite(mr)]) if np.isfinite(mr).any() else None
+        self._has_geq = bool(geq)
+
     def desired_rates(self, t: float, F_m: np.ndarray) -> None:
         """Fill rate (equality targets) and rate_lo/rate_hi (inequality bounds) per row."""
         z = self.kin.z
-        for c in self.task.constraints:
+        if self._has_geq:
+            for c in self._geq_varying:
+                self.z_d[c.rows], self._ff[c.rows], _ = c.target.at(t)
+            g = self._geq
+            err = self.z_d[g] - z[g]
+            if self._geq_ang is not None:
+                a = self._geq_ang
+                err[a] = wrap_angle(err[a])
+            self.err[g] = -err
+            self._err_z[g] = -err
+            rate = self._ff[g] + self._geq_gain * err
+            if self._geq_clamp is not None:
+                i, m = self._geq_clamp
+                rate[i] = np.minimum(np.maximum(rate[i], -m), m)
+            self.rate[g] = rate
+        for c in self._others:
             r = c.rows
-            zc = z[r]
             if c.kind == "force":
                 ks = c.stiffness
                 Fm = F_m[c.force_slice]
@@ -174,17 +223,8 @@ class Controller:
                     a, b = lo / ks, hi / ks
                     self.rate_lo[r] = np.maximum(np.minimum(a, b), -c.max_rate)
                     self.rate_hi[r] = np.minimum(np.maximum(a, b), c.max_rate)
-                continue
-            if c.relation == EQ:
-                zd, zdot, _ = c.target.at(t)
-                self.z_d[r] = zd
-                err = zd - zc
-                if c.any_angular:
-                    err = np.where(c.angular, wrap_angle(err), err)
-                self.err[r] = -err
-                self._err_z[r] = -err
-                self.rate[r] = _clamp(zdot + c.gain * err, c.max_rate)
             else:
+                zc = z[r]
                 lo, hi, self.z_d[r] = self._bounds(c, t, zc)
                 self.err[r] = self._violation(c, t, zc)
                 self.rate_lo[r] = np.maximum(lo, -c.max_rate)
@@ -284,14 +324,11 @@ class Controller:
 
     def velocity_bounds(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         task = self.task
-        lb = -task.v_max.copy()
-        ub = task.v_max.copy()
-        qi = q[self._lim_q]
+        lb, ub = -task.v_max, task.v_max.copy()
         v = self._lim_v
+        qi = q[self._lim_q]
         d_lo = task.q_lower[v] - qi
         d_hi = task.q_upper[v] - qi
-        lb[v] = np.maximum(lb[v], self._limit_factor * d_lo)
-        ub[v] = np.minimum(ub[v], self._limit_factor * d_hi)
         if self.second_order:
             # No faster than we can still brake before the limit: from the next
             # velocity v, braking at a (semi-implicit Euler) covers
@@ -299,12 +336,17 @@ class Controller:
             # 90 % of a_max, to keep some authority for the task while braking.
             a, dt = 0.9 * self.a_max, task.dt
             half = 0.5 * a * dt
-            lb[v] = np.maximum(lb[v], half - np.sqrt(half * half + 2 * a * np.maximum(-d_lo, 0.0)))
-            ub[v] = np.minimum(ub[v], -half + np.sqrt(half * half + 2 * a * np.maximum(d_hi, 0.0)))
-        # Beyond a limit by more than v_max dt already: move back at v_max.
-        v = task.v_max
-        np.minimum(lb, v, out=lb)
-        np.maximum(ub, -v, out=ub)
+            lo = np.maximum(self._limit_factor * d_lo, half - np.sqrt(half * half + 2 * a * np.maximum(-d_lo, 0.0)))
+            hi = np.minimum(self._limit_factor * d_hi, -half + np.sqrt(half * half + 2 * a * np.maximum(d_hi, 0.0)))
+        else:
+            lo, hi = self._limit_factor * d_lo, self._limit_factor * d_hi
+        lb = lb.copy()
+        lb[v] = np.maximum(lb[v], lo)
+        ub[v] = np.minimum(ub[v], hi)
+        if (lb > ub).any():
+            # Beyond a limit by more than v_max dt already: move back at v_max.
+            np.minimum(lb, task.v_max, out=lb)
+            np.maximum(ub, -task.v_max, out=ub)
         return lb, ub
 
     def acceleration_bounds(self, q: np.ndarray, qdot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -355,9 +397,9 @@ class Controller:
                 C = M[lim]
                 l = -self.tau_max[lim] - h[lim]
                 u = self.tau_max[lim] - h[lim]
-        for eq_rows, in_rows, with_posture, H0 in self._levels:
+        for eq_rows, n_eq, in_rows, n_in, with_posture, H0 in self._levels:
             H = H0.copy()
-            if len(eq_rows):
+            if n_eq:
                 Je = J[eq_rows]
                 WJ = self.weight[eq_rows, None] * Je
                 H += Je.T @ WJ
@@ -374,7 +416,7 @@ class Controller:
                     if self.second_order:
                         posture_rate -= self.posture_gain_d * qdot
                 g -= self.posture_diag * posture_rate
-            if len(in_rows):
+            if n_in:
                 Ci = J[in_rows]
                 C = Ci if C is None else np.vstack((C, Ci))
                 l = self.rate_lo[in_rows] if l is None else np.concatenate((l, self.rate_lo[in_rows]))
@@ -384,12 +426,12 @@ class Controller:
             if used_qp:
                 flags |= FLAG_QP
             status = max(status, st)
-            if len(eq_rows):
+            if n_eq:
                 bx = Je @ x
                 A = Je if A is None else np.vstack((A, Je))
                 b = bx if b is None else np.concatenate((b, bx))
-            if len(in_rows):
-                k = len(in_rows)
+            if n_in:
+                k = n_in
                 a = Ci @ x
                 l[-k:] = np.minimum(l[-k:], a)
                 u[-k:] = np.maximum(u[-k:], a)
@@ -398,7 +440,7 @@ class Controller:
         # Solvers meet bounds to their tolerance (~1e-9); limits are hard, so
         # project the last bit (it moves the solution by no more than that).
         x = np.minimum(np.maximum(x, lb), ub)
-        if (x <= lb + 1e-9).any() or (x >= ub - 1e-9).any():
+        if np.minimum(x - lb, ub - x).min() <= 1e-9:
             flags |= FLAG_LIMIT
         tau = M @ x + h if M is not None else None
         return TickResult(x, status, flags, tau=tau)

@@ -24,11 +24,38 @@ import numpy as np
 import pinocchio as pin
 
 from .compile import CompiledTask
-from .poses import EULER_SINGULAR_COS, euler_rate_map
+from .poses import EULER_SINGULAR_COS
 
 
 def skew(p: np.ndarray) -> np.ndarray:
     return np.array([[0.0, -p[2], p[1]], [p[2], 0.0, -p[0]], [-p[1], p[0], 0.0]])
+
+
+class _Pair:
+    """The rows of every constraint on one feature pair (f1, f2), with what
+    can be decided once: which blocks are needed, and slices instead of index
+    arrays where the rows are contiguous and in order."""
+
+    def __init__(self, f1, f2, pos, pos_rows, ang, ang_rows, world1, world2, R1):
+        self.f1, self.f2, self.world1, self.world2 = f1, f2, world1, world2
+        self.pos = _index(pos, 3)
+        self.pos_rows = _index(pos_rows, None)
+        self.ang = _index(ang, 3)
+        self.ang_rows = _index(ang_rows, None)
+        self.has_pos, self.has_ang = bool(len(pos)), bool(len(ang))
+        self.ang_list = list(ang)
+        if world1:  # R1 is constant: precompute the pieces of R1^T
+            self.R1t = R1.T.copy()
+            self.R1t_pos = self.R1t[self.pos].copy()
+
+
+def _index(idx: list[int], full: int | None):
+    """A slice for contiguous increasing indices (a view, no copy), else an array."""
+    if idx and idx == list(range(idx[0], idx[0] + len(idx))):
+        if full is not None and len(idx) == full:
+            return slice(None)
+        return slice(idx[0], idx[0] + len(idx))
+    return np.array(idx, dtype=int)
 
 
 class Kinematics:
@@ -36,27 +63,29 @@ class Kinematics:
 
     After :meth:`update`: ``R[i], p[i]`` world pose of feature i,
     ``Jv[i], Jw[i]`` (3 x nv) linear velocity of its origin and angular
-    velocity; ``z`` (n_rows) constrained coordinates; ``J`` (n_rows x nv)
-    the stacked J_Z; ``singular`` True if some Euler row is near its
-    singularity."""
+    velocity (zero for world-fixed features); ``z`` (n_rows) constrained
+    coordinates; ``J`` (n_rows x nv) the stacked J_Z; ``singular`` True if
+    some Euler row is near its singularity.
+
+    Robot-attached features are OP frames of the compiled model, so each
+    costs two Pinocchio calls (``updateFramePlacement``, ``getFrameJacobian``
+    in LOCAL_WORLD_ALIGNED: the velocity of the frame origin and the angular
+    velocity, both in world axes) after one ``computeJointJacobians``."""
 
     def __init__(self, task: CompiledTask):
         self.task = task
         self.model = task.model
         self.data = task.model.createData()
-        nf, nv = len(task.features), task.model.nv
-        self.R = np.zeros((nf, 3, 3))
-        self.p = np.zeros((nf, 3))
-        self.Jv = np.zeros((nf, 3, nv))
-        self.Jw = np.zeros((nf, 3, nv))
+        nv = task.model.nv
         self.z = np.zeros(task.n_rows)
         self.J = np.zeros((task.n_rows, nv))
         self.singular = False
-        self._world = [f.mask is None for f in task.features]
-        for i, f in enumerate(task.features):
-            if f.mask is None:
-                self.R[i] = f.R_off
-                self.p[i] = f.p_off
+        zero = np.zeros((3, nv))
+        self.R = [f.R_off.copy() for f in task.features]
+        self.p = [f.p_off.copy() for f in task.features]
+        self.Jv = [zero for _ in task.features]
+        self.Jw = [zero for _ in task.features]
+        self._robot = [(i, f.frame_id) for i, f in enumerate(task.features) if f.frame_id is not None]
         # Rows are grouped by feature pair, so that constraints on the same
         # (f1, f2) (e.g. a distance and two angles) share one evaluation.
         pairs: dict[tuple[int, int], tuple[list[int], list[int], list[int], list[int]]] = {}
@@ -69,69 +98,69 @@ class Kinematics:
                 else:
                     ang.append(int(s) - 3)
                     ang_rows.append(c.rows.start + j)
-        self._plan = [
-            (f1, f2, np.array(pos, dtype=int), np.array(ang, dtype=int), np.array(pr, dtype=int),
-             np.array(ar, dtype=int), self._world[f1], self._world[f2])
+        world = [f.frame_id is None for f in task.features]
+        self._pairs = [
+            _Pair(f1, f2, pos, pr, ang, ar, world[f1], world[f2], task.features[f1].R_off)
             for (f1, f2), (pos, pr, ang, ar) in pairs.items()
         ]
-        # Features whose joint is moved by every velocity coordinate need no mask.
-        self._robot_features = [
-            (i, f.joint, f.R_off, f.p_off, None if f.mask.all() else f.mask)
-            for i, f in enumerate(task.features) if f.mask is not None
-        ]
+        self._Einv = np.zeros((3, 3))
+        self._Einv[0, 2] = 1.0
 
     def update(self, q: np.ndarray) -> None:
         model, data = self.model, self.data
         pin.computeJointJacobians(model, data, q)
-        J = data.J
-        Jlin, Jang = J[:3], J[3:]
-        for i, joint, R_off, p_off, mask in self._robot_features:
-            M = data.oMi[joint]
-            Rj = M.rotation
-            p = Rj @ p_off + M.translation
-            self.R[i] = Rj @ R_off
-            self.p[i] = p
-            if mask is None:
-                Jw = Jang
-                self.Jv[i] = Jlin - skew(p) @ Jw
-            else:
-                Jw = Jang * mask
-                self.Jv[i] = Jlin * mask - skew(p) @ Jw
-            self.Jw[i] = Jw
+        lwa = pin.LOCAL_WORLD_ALIGNED
+        R, p, Jv, Jw = self.R, self.p, self.Jv, self.Jw
+        for i, fid in self._robot:
+            M = pin.updateFramePlacement(model, data, fid)
+            R[i] = M.rotation
+            p[i] = M.translation
+            J6 = pin.getFrameJacobian(model, data, fid, lwa)
+            Jv[i] = J6[:3]
+            Jw[i] = J6[3:]
         self._constraints()
 
     def _constraints(self) -> None:
         R, p, Jv, Jw = self.R, self.p, self.Jv, self.Jw
         z, Jz = self.z, self.J
+        Einv = self._Einv
         singular = False
-        for f1, f2, pos, ang, pos_rows, ang_rows, w1, w2 in self._plan:
-            R1t = R[f1].T
-            if len(pos):
+        for pr in self._pairs:
+            f1, f2 = pr.f1, pr.f2
+            R1t = pr.R1t if pr.world1 else R[f1].T
+            if pr.has_pos:
                 d = p[f2] - p[f1]
-                z[pos_rows] = (R1t @ d)[pos]
-                if w1:
-                    V = Jv[f2]
-                elif w2:
-                    V = -Jv[f1] + skew(d) @ Jw[f1]
+                z[pr.pos_rows] = (R1t @ d)[pr.pos]
+                if pr.world1:
+                    Jz[pr.pos_rows] = pr.R1t_pos @ Jv[f2]
                 else:
-                    V = Jv[f2] - Jv[f1] + skew(d) @ Jw[f1]
-                Jz[pos_rows] = R1t[pos] @ V
-            if len(ang):
+                    V = skew(d) @ Jw[f1] - Jv[f1]
+                    if not pr.world2:
+                        V += Jv[f2]
+                    Jz[pr.pos_rows] = R1t[pr.pos] @ V
+            if pr.has_ang:
                 Rrel = R1t @ R[f2]
                 alpha = math.atan2(Rrel[1, 0], Rrel[0, 0])
                 beta = math.atan2(-Rrel[2, 0], math.hypot(Rrel[0, 0], Rrel[1, 0]))
                 gamma = math.atan2(Rrel[2, 1], Rrel[2, 2])
                 angles = (alpha, beta, gamma)
-                z[ang_rows] = [angles[a] for a in ang]
-                Einv, sing = euler_rate_map(alpha, beta)
-                singular |= sing
-                if w1:
+                z[pr.ang_rows] = [angles[a] for a in pr.ang_list]
+                # E^-1 (see poses.euler_rate_map), written in place
+                ca, sa, cb = math.cos(alpha), math.sin(alpha), math.cos(beta)
+                if abs(cb) < EULER_SINGULAR_COS:
+                    singular = True
+                    cb = math.copysign(EULER_SINGULAR_COS, cb if cb != 0 else 1.0)
+                tb = math.sin(beta) / cb
+                Einv[0, 0], Einv[0, 1] = ca * tb, sa * tb
+                Einv[1, 0], Einv[1, 1] = -sa, ca
+                Einv[2, 0], Einv[2, 1] = ca / cb, sa / cb
+                if pr.world1:
                     W = Jw[f2]
-                elif w2:
+                elif pr.world2:
                     W = -Jw[f1]
                 else:
                     W = Jw[f2] - Jw[f1]
-                Jz[ang_rows] = (Einv[ang] @ R1t) @ W
+                Jz[pr.ang_rows] = (Einv[pr.ang] @ R1t) @ W
         self.singular = singular
 
 

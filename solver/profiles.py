@@ -21,11 +21,16 @@ def _vec(v, k: int) -> np.ndarray:
 
 
 class CompiledProfile:
+    constant = False
+    """True if z_d never changes (the tick then evaluates it once)"""
+
     def at(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:  # pragma: no cover
         raise NotImplementedError
 
 
 class _Constant(CompiledProfile):
+    constant = True
+
     def __init__(self, p: Constant, k: int):
         self.v = _vec(p.value, k)
         self.zero = np.zeros(k)

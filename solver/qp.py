@@ -60,7 +60,7 @@ def solve_kkt(H: np.ndarray, g: np.ndarray, A: np.ndarray | None, b: np.ndarray 
 
 
 def feasible(x, C, l, u, lb, ub, tol=_FEAS_TOL) -> bool:
-    if (x < lb - tol).any() or (x > ub + tol).any():
+    if np.maximum(lb - x, x - ub).max() > tol:
         return False
     if C is not None and len(C):
         Cx = C @ x
@@ -151,7 +151,20 @@ def split_holds(A: np.ndarray, b: np.ndarray, H: np.ndarray, g: np.ndarray):
     robot to obey it exactly. With A = U S V^T and c = S^-1 U^T b, directions
     with S_i >= HOLD_RTOL S_max are held exactly (V_i^T x = c_i); weaker ones
     contribute HOLD_PENALTY S_i^2 (V_i^T x - c_i)^2, which is what A x = b
-    costs in them, scaled. Returns (A', b', H', g')."""
+    costs in them, scaled. Returns (A', b', H', g').
+
+    Most ticks the holds are well conditioned: a Cholesky factor of A A^T and
+    LAPACK's condition estimate tell that for a fraction of an SVD's cost,
+    and A, b are then used as they are."""
+    m = A.shape[0]
+    if m <= A.shape[1]:
+        G = A @ A.T
+        c, info = lapack.dpotrf(G, lower=0, clean=0)
+        if info == 0:
+            # m * max diag(G) bounds the 1-norm of G from above: rcond errs low (safe side).
+            rcond, info = lapack.dpocon(c, m * G.diagonal().max())
+            if info == 0 and rcond > 10.0 * HOLD_RTOL**2:
+                return A, b, H, g
     U, S, Vt, info = lapack.dgesdd(A, full_matrices=0)
     if info != 0:
         U, S, Vt = np.linalg.svd(A, full_matrices=False)
