@@ -137,13 +137,14 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--folder", default="saved_tasks", help="where Save writes")
     g.set_defaults(func=cmd_gui)
 
-    b = sub.add_parser("bench", help="benchmark against Pink (bench/bench_vs_pink.py)")
-    b.add_argument("rest", nargs=argparse.REMAINDER)
-    b.set_defaults(func=cmd_bench)
+    sub.add_parser("bench", help="benchmark against Pink (bench/bench_vs_pink.py [--quick] [--json OUT])")
     return p
 
 
 def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if argv and argv[0] == "bench":  # every later argument belongs to the bench script
+        return cmd_bench(argparse.Namespace(rest=argv[1:]))
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)

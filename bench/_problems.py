@@ -1,0 +1,275 @@
+"""The two benchmark scenarios, each built twice: as a taskspec task and as a
+Pink problem, from ONE description, so both sides solve the same IK.
+
+Scenario: frames that track a circle with their full 6D pose, frames held at
+their initial 6D pose, and posture regularisation, under joint position and
+velocity limits. Both sides solve one weighted QP per step of dt:
+
+    min_v  sum_tasks w |J v - (v_ff + K_P e)|^2 + w_post |v - K_post (q_rest - q)|^2 + mu |v|^2
+    s.t.   joint velocity limits, and the position limits as
+           limit_gain (q_min - q) / dt <= v <= limit_gain (q_max - q) / dt
+
+Mapping between the two (Pink solves for Delta q = v dt, which scales its
+whole objective by dt^2 and changes nothing else):
+
+    Pink FrameTask cost c [1/m, 1/rad]   ->  taskspec constraint weight c^2
+    Pink PostureTask cost c_p            ->  taskspec posture.weight c_p^2
+    Pink task gain alpha                 ->  taskspec K_P = alpha / dt
+    Pink damping mu                      ->  taskspec damping: taskspec adds
+                                             1e-12 W_q-free Tikhonov itself, so
+                                             control.damping = 0 gives mu = 1e-12,
+                                             Pink's default
+    Pink lm_damping 0 (its default)      ->  taskspec control.lm_damping = 0
+    Pink ConfigurationLimit(gain 0.5) + VelocityLimit -> the same limits, which
+                                             taskspec passes as variable bounds
+
+A circle of radius r and period T starts at the frame's initial pose T0 and
+lies in T0's x-y plane:  d(t) = r (cos wt - 1, sin wt, 0) in T0, w = 2 pi / T,
+orientation held at T0's. taskspec has the feedforward rate d'(t) of its
+profile (paper eq. 13); Pink's FrameTask has none, so its target is led by
+d'(t) / K_P, which makes its control law v = d' + K_P e too.
+
+Differences that remain (reported, not hidden):
+- the error coordinates: taskspec uses the position of the frame in T0 and ZYX
+  Euler angles relative to T0; Pink the body-frame SE(3) logarithm to the
+  target. They agree to first order near the target, which is where both run.
+- taskspec posture excludes the free-flyer through a zero joint weight, as
+  Pink's PostureTask does.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import pink
+import pinocchio as pin
+from pink.limits import ConfigurationLimit, VelocityLimit
+from pink.tasks import FrameTask, PostureTask
+
+from solver.compile import compile_task
+from solver.controller import FLAG_QP, Controller
+from solver.qp import OPTIMAL
+from solver.robots import resolve_source
+from solver.spec import COORDINATES, TaskSpec
+from solver.taskfile import parse_task
+
+
+@dataclass(frozen=True)
+class Circle:
+    """A frame whose 6D pose tracks a circle in the x-y plane of its initial pose."""
+
+    frame: str
+    radius: float = 0.05
+    """[m]"""
+    period: float = 2.0
+    """[s]"""
+
+    def offset(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """d(t) [m] and d'(t) [m/s], expressed in the initial frame pose."""
+        w = 2.0 * math.pi / self.period
+        c, s = math.cos(w * t), math.sin(w * t)
+        r = self.radius
+        return np.array([r * (c - 1.0), r * s, 0.0]), np.array([-r * w * s, r * w * c, 0.0])
+
+    def profile(self) -> dict:
+        """d(t) as a taskspec sine profile over (x, y, z, alpha, beta, gamma)."""
+        r = self.radius
+        return {"type": "sine", "offset": [-r, 0.0, 0.0, 0.0, 0.0, 0.0], "amplitude": [r, r, 0.0, 0.0, 0.0, 0.0],
+                "phase": [math.pi / 2, 0.0, 0.0, 0.0, 0.0, 0.0], "period": self.period}
+
+
+@dataclass(frozen=True)
+class Scenario:
+    name: str
+    robot: str
+    """key of solver.robots.CATALOG"""
+    reference: str
+    """SRDF configuration the robot starts in"""
+    circles: tuple[Circle, ...]
+    fixed: tuple[str, ...] = ()
+    """frames held at their initial 6D pose"""
+    free_flyer: bool = False
+    locked_joints: tuple[str, ...] = ()
+    dt: float = 5e-3
+    """[s]"""
+    gain: float = 20.0
+    """K_P of every frame task [1/s] (Pink gain K_P dt)"""
+    frame_cost: float = 1.0
+    """Pink position and orientation cost [1/m, 1/rad]"""
+    posture_cost: float = 1e-2
+    posture_gain: float = 1.0
+    """[1/s]"""
+    damping: float = 1e-12
+    limit_gain: float = 0.5
+
+
+SCENARIOS = (
+    Scenario("panda", "panda", "default", circles=(Circle("panda_hand_tcp"),),
+             locked_joints=("panda_finger_joint1", "panda_finger_joint2")),
+    Scenario("talos", "talos", "half_sitting",
+             circles=(Circle("gripper_left_base_link"), Circle("gripper_right_base_link")),
+             fixed=("left_sole_link", "right_sole_link"), free_flyer=True),
+)
+
+
+# --------------------------------------------------------------------------- the model, as a Pink user builds it
+
+
+def pink_model(sc: Scenario) -> tuple[pin.Model, np.ndarray]:
+    """The robot from its URDF and SRDF, locked joints removed: (model, q0)."""
+    urdf, srdf, _, _ = resolve_source(f"example-robot-data:{sc.robot}")
+    if sc.free_flyer:
+        model = pin.buildModelFromUrdf(str(urdf), pin.JointModelFreeFlyer())
+    else:
+        model = pin.buildModelFromUrdf(str(urdf))
+    pin.loadReferenceConfigurations(model, str(srdf), False)
+    q0 = model.referenceConfigurations[sc.reference].copy()
+    if sc.locked_joints:
+        locked = [model.getJointId(j) for j in sc.locked_joints]
+        model = pin.buildReducedModel(model, locked, q0)
+        q0 = model.referenceConfigurations[sc.reference].copy()
+    return model, q0
+
+
+def frame_poses(model: pin.Model, q: np.ndarray, frames) -> dict[str, pin.SE3]:
+    data = model.createData()
+    pin.framesForwardKinematics(model, data, q)
+    return {f: data.oMf[model.getFrameId(f)].copy() for f in frames}
+
+
+def task_frames(sc: Scenario) -> list[str]:
+    return [c.frame for c in sc.circles] + list(sc.fixed)
+
+
+# --------------------------------------------------------------------------- taskspec
+
+
+def _pose(M: pin.SE3) -> dict:
+    xyzquat = pin.SE3ToXYZQUAT(M)
+    return {"xyz": [float(v) for v in xyzquat[:3]], "quat_xyzw": [float(v) for v in xyzquat[3:]]}
+
+
+def taskspec_spec(sc: Scenario, q0: np.ndarray, poses: dict[str, pin.SE3], *, shortcut: bool = True) -> TaskSpec:
+    """The scenario as a taskspec task: every frame task a 6D constraint
+    between a world feature at the frame's initial pose and the frame, all in
+    priority 0 with the posture."""
+    robot = {"name": sc.robot, "source": f"example-robot-data:{sc.robot}", "reference": sc.reference,
+             "locked_joints": list(sc.locked_joints)}
+    posture = {"weight": sc.posture_cost**2, "gain": sc.posture_gain, "priority": 0}
+    if sc.free_flyer:
+        robot["base"] = "free-flyer"  # root pose from the reference configuration, as in q0
+        posture["joint_weights"] = {f"{sc.robot}/root_joint": 0.0}
+    objects, features, constraints = [], [], []
+    targets = [(c.frame, "circle", c.profile()) for c in sc.circles]
+    targets += [(f, "fixed", {"type": "constant", "value": 0.0}) for f in sc.fixed]
+    for frame, kind, profile in targets:
+        objects += [{"name": f"{frame}_start", "pose": _pose(poses[frame])},
+                    {"name": frame, "parent": f"{sc.robot}/{frame}"}]
+        features += [{"name": f"{frame}_start", "object": f"{frame}_start"}, {"name": frame, "object": frame}]
+        constraints.append({"name": f"{frame}_{kind}", "f1": f"{frame}_start", "f2": frame,
+                            "coords": list(COORDINATES), "target": profile, "gain": sc.gain,
+                            "weight": sc.frame_cost**2, "priority": 0})
+    return parse_task({
+        "format": 1, "name": f"bench_{sc.name}", "robots": [robot], "objects": objects, "features": features,
+        "constraints": constraints, "posture": posture,
+        "control": {"dt": sc.dt, "solver": "piqp", "damping": 0.0, "lm_damping": 0.0, "limit_gain": sc.limit_gain,
+                    "shortcut": shortcut},
+    })
+
+
+class TaskspecSide:
+    """One step: Controller.sense(q); Controller.control(t, q, F_m); q <- q + qdot dt."""
+
+    def __init__(self, spec: TaskSpec):
+        self.task = compile_task(spec)
+        self.controller = Controller(self.task)
+        self.model = self.task.model
+        self.dt = self.task.dt
+        self.F_m = np.zeros(self.task.n_force)
+        self.reset()
+
+    def reset(self) -> None:
+        self.q = self.task.q0.copy()
+        self.n = 0
+        self.qp_ticks = 0
+        self.non_optimal_ticks = 0
+
+    def step(self) -> None:
+        ctrl = self.controller
+        ctrl.sense(self.q)
+        res = ctrl.control(self.n * self.dt, self.q, self.F_m)
+        self.q = pin.integrate(self.model, self.q, res.qdot * self.dt)
+        self.n += 1
+        self.qp_ticks += bool(res.flags & FLAG_QP)
+        self.non_optimal_ticks += res.status != OPTIMAL
+
+
+# --------------------------------------------------------------------------- Pink
+
+
+class PinkSide:
+    """One step: set the moving targets; pink.solve_ik; integrate (which
+    updates the configuration's kinematics for the next step)."""
+
+    def __init__(self, sc: Scenario, model: pin.Model, q0: np.ndarray, poses: dict[str, pin.SE3], solver: str):
+        self.sc, self.model, self.q0, self.solver = sc, model, q0, solver
+        cost, alpha = sc.frame_cost, sc.gain * sc.dt
+        self.moving = [(FrameTask(c.frame, position_cost=cost, orientation_cost=cost, gain=alpha), c, poses[c.frame])
+                       for c in sc.circles]
+        fixed = [FrameTask(f, position_cost=cost, orientation_cost=cost, gain=alpha) for f in sc.fixed]
+        for task, f in zip(fixed, sc.fixed):
+            task.set_target(poses[f])
+        posture = PostureTask(cost=sc.posture_cost, gain=sc.posture_gain * sc.dt)
+        posture.set_target(q0)
+        self.tasks = [task for task, _, _ in self.moving] + fixed + [posture]
+        self.limits = [ConfigurationLimit(model, config_limit_gain=sc.limit_gain), VelocityLimit(model)]
+        self.reset()
+
+    def reset(self) -> None:
+        self.configuration = pink.Configuration(self.model, self.model.createData(), self.q0)
+        self.n = 0
+
+    @property
+    def q(self) -> np.ndarray:
+        return self.configuration.q
+
+    def step(self) -> None:
+        sc = self.sc
+        t = self.n * sc.dt
+        for task, circle, start in self.moving:
+            d, d_dot = circle.offset(t)
+            task.set_target(start * pin.SE3(np.eye(3), d + d_dot / sc.gain))
+        v = pink.solve_ik(self.configuration, self.tasks, sc.dt, solver=self.solver, damping=sc.damping,
+                          limits=self.limits)
+        self.configuration.integrate_inplace(v, sc.dt)
+        self.n += 1
+
+
+# --------------------------------------------------------------------------- checking both solve the same problem
+
+
+def tracking_errors(sc: Scenario, model: pin.Model, poses: dict[str, pin.SE3], qs: list[np.ndarray]) -> dict:
+    """Max errors over a run, ``qs[n]`` being q after step n (at t = (n + 1) dt):
+    circle frames' position [m] and orientation [rad] against the circle,
+    fixed frames' 6D drift (position [m], orientation [rad])."""
+    data = model.createData()
+    ids = {f: model.getFrameId(f) for f in task_frames(sc)}
+    err = {"circle_pos": 0.0, "circle_rot": 0.0, "fixed_pos": 0.0, "fixed_rot": 0.0}
+    for n, q in enumerate(qs):
+        pin.framesForwardKinematics(model, data, q)
+        t = (n + 1) * sc.dt
+        targets = [(c.frame, "circle", poses[c.frame] * pin.SE3(np.eye(3), c.offset(t)[0])) for c in sc.circles]
+        targets += [(f, "fixed", poses[f]) for f in sc.fixed]
+        for frame, kind, target in targets:
+            M = data.oMf[ids[frame]]
+            err[f"{kind}_pos"] = max(err[f"{kind}_pos"], float(np.linalg.norm(M.translation - target.translation)))
+            rot = float(np.linalg.norm(pin.log3(target.rotation.T @ M.rotation)))
+            err[f"{kind}_rot"] = max(err[f"{kind}_rot"], rot)
+    return err
+
+
+def joint_gap(model: pin.Model, qs_a: list[np.ndarray], qs_b: list[np.ndarray]) -> float:
+    """max_n |q_a[n] - q_b[n]|_inf (pin.difference): how far two runs drift apart [rad, m]."""
+    return max(float(np.max(np.abs(pin.difference(model, a, b)))) for a, b in zip(qs_a, qs_b))
