@@ -134,6 +134,11 @@ class Controller:
         lim = task.q_index >= 0
         self._lim_v = np.nonzero(lim)[0]
         self._lim_q = task.q_index[lim]
+        self._all_limited = bool(lim.all()) and np.array_equal(task.q_index, np.arange(nv)) and task.model.nq == nv
+        self._q_slice = slice(0, nv)
+        self._neg_vmax = -task.v_max
+        self._f_qlo = self._limit_factor * task.q_lower
+        self._f_qhi = self._limit_factor * task.q_upper
         self._diag = np.diag_indices(nv)
         self._levels = []
         for lv in task.levels:
@@ -141,7 +146,7 @@ class Controller:
             H0 = np.diag(self.damping_diag + (self.posture_diag if lv.posture else 0.0))
             eq, ineq = rows[self.is_eq[rows]], rows[~self.is_eq[rows]]
             self._levels.append((_rows_index(list(eq)), len(eq), _rows_index(list(ineq)), len(ineq),
-                                 lv.posture, H0))
+                                 lv.posture, H0, self.weight[eq].copy()))
         self._plan_rates()
 
     # -------------------------------------------------------------- sensing
@@ -179,7 +184,7 @@ class Controller:
                 self._geq_varying.append(c)
         self._geq_gain = gain[rows]
         ang = np.concatenate([c.angular for c in geq]) if geq else np.zeros(0, dtype=bool)
-        self._geq_ang = np.nonzero(ang)[0] if ang.any() else None
+        self._geq_ang = _rows_index(list(np.nonzero(ang)[0])) if ang.any() else None
         mr = np.concatenate([np.full(len(c.coords), c.max_rate) for c in geq]) if geq else np.zeros(0)
         self._geq_clamp = (np.nonzero(np.isfinite(mr))[0], mr[np.isfinite(mr)]) if np.isfinite(mr).any() else None
         self._has_geq = bool(geq)
@@ -194,7 +199,13 @@ class Controller:
             err = self.z_d[g] - z[g]
             if self._geq_ang is not None:
                 a = self._geq_ang
-                err[a] = wrap_angle(err[a])
+                if isinstance(a, slice):  # in place on a view: errors take the short way round
+                    e = err[a]
+                    e += np.pi
+                    np.mod(e, 2 * np.pi, out=e)
+                    e -= np.pi
+                else:
+                    err[a] = wrap_angle(err[a])
             self.err[g] = -err
             self._err_z[g] = -err
             rate = self._ff[g] + self._geq_gain * err
@@ -324,6 +335,15 @@ class Controller:
 
     def velocity_bounds(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         task = self.task
+        if self._all_limited and not self.second_order:
+            # every coordinate a limited 1-DOF joint, q and v indices alike: 5 array operations
+            fq = self._limit_factor * q[self._q_slice]
+            lb = np.maximum(self._neg_vmax, self._f_qlo - fq)
+            ub = np.minimum(task.v_max, self._f_qhi - fq)
+            if (lb > ub).any():
+                np.minimum(lb, task.v_max, out=lb)
+                np.maximum(ub, self._neg_vmax, out=ub)
+            return lb, ub
         lb, ub = -task.v_max, task.v_max.copy()
         v = self._lim_v
         qi = q[self._lim_q]
@@ -397,17 +417,17 @@ class Controller:
                 C = M[lim]
                 l = -self.tau_max[lim] - h[lim]
                 u = self.tau_max[lim] - h[lim]
-        for eq_rows, n_eq, in_rows, n_in, with_posture, H0 in self._levels:
+        last = len(self._levels) - 1
+        for level, (eq_rows, n_eq, in_rows, n_in, with_posture, H0, w) in enumerate(self._levels):
             H = H0.copy()
             if n_eq:
                 Je = J[eq_rows]
-                WJ = self.weight[eq_rows, None] * Je
+                WJ = w[:, None] * Je
                 H += Je.T @ WJ
-                re = self.rate[eq_rows]
-                g = -(WJ.T @ re)
+                g = -(WJ.T @ self.rate[eq_rows])
                 if self.lm_damping:
                     ez = self._err_z[eq_rows]
-                    H[self._diag] += (self.lm_damping * float(ez @ (self.weight[eq_rows] * ez))) * self._w_q
+                    H[self._diag] += (self.lm_damping * float(ez @ (w * ez))) * self._w_q
             else:
                 g = np.zeros(len(H))
             if with_posture:
@@ -426,6 +446,8 @@ class Controller:
             if used_qp:
                 flags |= FLAG_QP
             status = max(status, st)
+            if level == last:
+                break
             if n_eq:
                 bx = Je @ x
                 A = Je if A is None else np.vstack((A, Je))

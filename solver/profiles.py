@@ -58,18 +58,19 @@ class _Sine(CompiledProfile):
     def __init__(self, p: Sine, k: int):
         self.off, self.amp, self.phase = _vec(p.offset, k), _vec(p.amplitude, k), _vec(p.phase, k)
         self.w = 2 * math.pi / p.period
+        self.aw = self.amp * self.w  # rate amplitude
+        self.aw2 = -self.amp * self.w**2  # acceleration amplitude (sign included)
         self.t0 = p.t0
         self.t1 = p.t1 if p.t1 is not None else math.inf
         self.zero = np.zeros(k)
 
     def at(self, t):
-        inside = self.t0 <= t <= self.t1
-        tc = min(max(t, self.t0), self.t1)
-        arg = self.w * (tc - self.t0) + self.phase
-        v = self.off + self.amp * np.sin(arg)
-        if not inside:
-            return v, self.zero, self.zero
-        return v, self.amp * self.w * np.cos(arg), -self.amp * self.w**2 * np.sin(arg)
+        if t < self.t0 or t > self.t1:
+            tc = self.t0 if t < self.t0 else self.t1
+            return self.off + self.amp * np.sin(self.w * (tc - self.t0) + self.phase), self.zero, self.zero
+        arg = self.w * (t - self.t0) + self.phase
+        s = np.sin(arg)
+        return self.off + self.amp * s, self.aw * np.cos(arg), self.aw2 * s
 
 
 class _Waypoints(CompiledProfile):
