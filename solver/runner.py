@@ -235,19 +235,21 @@ def _plots(log: RunLog, out: Path) -> list[Path]:
         fig.savefig(p, dpi=90)
         plt.close(fig)
         files.append(p)
-    force = [c for c in log.task.constraints if c.force_slice is not None]
+    force = [(c, i, coord) for c in log.task.constraints if c.force_slice is not None
+             for i, coord in enumerate(c.coords)]
     if force:
-        fig, ax = plt.subplots(figsize=(8, 4))
-        for c in force:
-            for i, coord in enumerate(c.coords):
-                lab = c.name if len(c.coords) == 1 else f"{c.name}.{coord}"
-                line, = ax.plot(t, a[f"{c.name}/F_true"][:, i], lw=1.2, label=f"F {lab}")
-                ax.plot(t, a[f"{c.name}/F_d"][:, i], "--", color=line.get_color(), lw=0.9, label=f"F_d {lab}")
-        ax.set_xlabel("t [s]")
-        ax.set_ylabel("contact force [N]")
-        ax.set_title(f"{log.task.spec.name}: contact forces")
-        ax.grid(alpha=0.3)
-        ax.legend(loc="best", fontsize=8)
+        # The paper's Fig. 4: one panel per contact force, measured and desired.
+        fig, axes = plt.subplots(len(force), 1, figsize=(8, 1.2 + 2.2 * len(force)), sharex=True, squeeze=False)
+        for ax, (c, i, coord) in zip(axes[:, 0], force):
+            label = c.name if len(c.coords) == 1 else f"{c.name}.{coord}"
+            ax.plot(t, a[f"{c.name}/F"][:, i], lw=0.6, color="0.6", label="F measured")
+            ax.plot(t, a[f"{c.name}/F_true"][:, i], lw=1.2, color="C0", label="F")
+            ax.plot(t, a[f"{c.name}/F_d"][:, i], "--", lw=1.0, color="C3", label="F_d")
+            ax.set_ylabel(f"{label} [N]")
+            ax.grid(alpha=0.3)
+        axes[0, 0].legend(loc="lower right", fontsize=8)
+        axes[0, 0].set_title(f"{log.task.spec.name}: contact forces")
+        axes[-1, 0].set_xlabel("t [s]")
         fig.tight_layout()
         p = out / "forces.png"
         fig.savefig(p, dpi=90)
