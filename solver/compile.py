@@ -8,7 +8,9 @@ Features are attached to a joint of the model with a constant offset
 
     oMf = oMi[joint] * (frame placement * object pose * feature pose)
 
-so moving a feature (a GUI drag) changes one offset, not the model.
+and each robot-attached feature becomes an OP frame ``feature:<name>`` of a
+copy of the (cached) robot model, so Pinocchio computes its placement and
+Jacobian. Recompiling after a GUI drag costs milliseconds.
 """
 
 from __future__ import annotations
@@ -37,8 +39,6 @@ class CompiledFeature:
     """parent joint index in the model; 0 (universe) for world-fixed features"""
     R_off: np.ndarray
     p_off: np.ndarray
-    mask: np.ndarray | None
-    """0/1 over the nv velocity coordinates that move this feature (support of its joint)"""
     frame_id: int | None = None
     """an OP frame 'feature:<name>' in the compiled model (robot-attached features):
     Pinocchio then gives its placement and Jacobian in one C++ call each"""
@@ -132,18 +132,6 @@ def _vec(v, k: int) -> np.ndarray:
     return np.full(k, float(a)) if a.ndim == 0 else a.copy()
 
 
-def _support_mask(model: pin.Model, joint: int) -> np.ndarray | None:
-    if joint == 0:
-        return None
-    mask = np.zeros(model.nv)
-    for j in model.supports[joint]:
-        if j == 0:
-            continue
-        jm = model.joints[j]
-        mask[jm.idx_v : jm.idx_v + jm.nv] = 1.0
-    return mask
-
-
 def compile_features(spec: TaskSpec, model: pin.Model) -> tuple[list[CompiledFeature], dict[str, int]]:
     objects = {o.name: (i, o) for i, o in enumerate(spec.objects)}
     parents: dict[str, tuple[int, pin.SE3]] = {}
@@ -165,7 +153,7 @@ def compile_features(spec: TaskSpec, model: pin.Model) -> tuple[list[CompiledFea
         joint, M_obj = parents[obj.name]
         M = M_obj * pose_to_se3(f.pose)
         index[f.name] = len(out)
-        out.append(CompiledFeature(f.name, joint, M.rotation.copy(), M.translation.copy(), _support_mask(model, joint)))
+        out.append(CompiledFeature(f.name, joint, M.rotation.copy(), M.translation.copy()))
     return out, index
 
 
@@ -193,10 +181,10 @@ def compile_task(spec: TaskSpec) -> CompiledTask:
         if issues:
             raise TaskError(issues)
     features, feature_index = compile_features(spec, model)
-    if any(f.mask is not None for f in features):
+    if any(f.joint != 0 for f in features):
         model = pin.Model(model)  # the cached robot model stays untouched
         for f in features:
-            if f.mask is not None:
+            if f.joint != 0:
                 f.frame_id = model.addFrame(pin.Frame(f"feature:{f.name}", f.joint, 0, pin.SE3(f.R_off, f.p_off),
                                                       pin.FrameType.OP_FRAME))
     dt = spec.control.dt

@@ -1,10 +1,11 @@
 """Feature frames and the constraint Jacobian J_Z (paper II, eqs. 3-6).
 
-Kinematics is evaluated once per tick with ``pin.computeJointJacobians``,
-which fills ``data.oMi`` and ``data.J``: the joint Jacobians expressed in
-the world frame, i.e. for every joint column the twist (v_O, omega) with v_O
-the velocity of the body point at the world origin. A point p of a body then
-moves with ``v_p = v_O - [p]x omega``.
+Kinematics is evaluated once per tick with ``pin.computeJointJacobians``;
+every robot-attached feature is an OP frame of the compiled model, whose
+placement and LOCAL_WORLD_ALIGNED Jacobian (velocity of the frame's origin and
+angular velocity, world axes; zero columns outside the support of its joint,
+which is what makes features on intermediate links, paper II.D, work) come
+from one Pinocchio call each.
 
 For a constraint between f1 and f2 the twist closure (4) gives, with the
 relative twist of f2 w.r.t. f1 expressed in f1:
@@ -24,7 +25,7 @@ import numpy as np
 import pinocchio as pin
 
 from .compile import CompiledTask
-from .poses import EULER_SINGULAR_COS
+from .poses import EULER_SINGULAR_COS, euler_zyx
 
 
 def skew(p: np.ndarray) -> np.ndarray:
@@ -139,13 +140,10 @@ class Kinematics:
                         V += Jv[f2]
                     Jz[pr.pos_rows] = R1t[pr.pos] @ V
             if pr.has_ang:
-                Rrel = R1t @ R[f2]
-                alpha = math.atan2(Rrel[1, 0], Rrel[0, 0])
-                beta = math.atan2(-Rrel[2, 0], math.hypot(Rrel[0, 0], Rrel[1, 0]))
-                gamma = math.atan2(Rrel[2, 1], Rrel[2, 2])
-                angles = (alpha, beta, gamma)
+                angles = euler_zyx(R1t @ R[f2])
+                alpha, beta = angles[0], angles[1]
                 z[pr.ang_rows] = [angles[a] for a in pr.ang_list]
-                # E^-1 (see poses.euler_rate_map), written in place
+                # E^-1 (see solver.poses), written in place
                 ca, sa, cb = math.cos(alpha), math.sin(alpha), math.cos(beta)
                 if abs(cb) < EULER_SINGULAR_COS:
                     singular = True
@@ -169,12 +167,7 @@ def relative_coordinates(task: CompiledTask, kin: Kinematics, c_index: int) -> n
     constraint (for display; the tick computes only the selected ones)."""
     c = task.constraints[c_index]
     R1t = kin.R[c.f1].T
-    d = R1t @ (kin.p[c.f2] - kin.p[c.f1])
-    Rrel = R1t @ kin.R[c.f2]
-    alpha = math.atan2(Rrel[1, 0], Rrel[0, 0])
-    beta = math.atan2(-Rrel[2, 0], math.hypot(Rrel[0, 0], Rrel[1, 0]))
-    gamma = math.atan2(Rrel[2, 1], Rrel[2, 2])
-    return np.array([d[0], d[1], d[2], alpha, beta, gamma])
+    return np.array([*(R1t @ (kin.p[c.f2] - kin.p[c.f1])), *euler_zyx(R1t @ kin.R[c.f2])])
 
 
 __all__ = ["Kinematics", "relative_coordinates", "skew", "EULER_SINGULAR_COS"]

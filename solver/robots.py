@@ -14,7 +14,7 @@ from __future__ import annotations
 import functools
 import os
 import sys
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -103,8 +103,6 @@ class RobotSystem:
     q0: np.ndarray
     robot_names: list[str]
     urdfs: dict[str, tuple[Path, list[str]]]
-    joint_robot: list[str] = field(default_factory=list)
-    """robot name of every joint (index 0, the universe, is 'world')"""
 
 
 def _prefix(model: pin.Model, prefix: str) -> None:
@@ -196,12 +194,10 @@ def build_system(robots: list[RobotSpec]) -> RobotSystem:
     key = "|".join(r.model_dump_json() for r in robots)
     cached = _CACHE.get(key)
     if cached is not None:
-        return RobotSystem(cached.model, cached.q0.copy(), list(cached.robot_names), cached.urdfs,
-                           list(cached.joint_robot))
+        return RobotSystem(cached.model, cached.q0.copy(), list(cached.robot_names), cached.urdfs)
     model = pin.Model()
     qs: list[np.ndarray] = []
     urdfs: dict[str, tuple[Path, list[str]]] = {}
-    joint_robot = ["world"]
     for i, spec in enumerate(robots):
         m, q, src, _ = _load_one(spec, f"robots[{i}]")
         _prefix(m, spec.name)
@@ -217,10 +213,9 @@ def build_system(robots: list[RobotSpec]) -> RobotSystem:
             model = pin.appendModel(model, m, parent, placement)
         except (ValueError, RuntimeError) as e:
             raise TaskError([Issue(f"robots[{i}].source", f"cannot append '{spec.name}': {e}")]) from None
-        joint_robot += [spec.name] * (m.njoints - 1)
         qs.append(q)
     q0 = np.concatenate(qs) if qs else np.zeros(0)
-    system = RobotSystem(model, q0, [r.name for r in robots], urdfs, joint_robot)
+    system = RobotSystem(model, q0, [r.name for r in robots], urdfs)
     _CACHE[key] = system
     return build_system(robots)
 
