@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from pathlib import Path
 
@@ -148,6 +149,9 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)
+    except BrokenPipeError:  # `taskspec run ... | head`: the reader left, which is fine
+        sys.stdout = open(os.devnull, "w")
+        return EXIT_OK
     except TaskError as e:
         _print_issues(e)
         return EXIT_BAD_INPUT
