@@ -108,13 +108,12 @@ class Controller:
         """desired value per row (for force rows: the z where the model force is F_d)"""
         self.F_d = np.zeros(task.n_force)
         self.err = np.zeros(n)
-        self._err_z = np.zeros(n)
         """error per row, in the constraint's own quantity: z - z_d [m, rad] for a
         geometric equality, F_m - F_d [N] for a force equality, and the amount
         by which an inequality is violated (0 when it holds)"""
-        self.err_z = self._err_z
-        """the same error in the row's geometric unit [m, rad] (force errors
-        divided by k sign): what the Levenberg-Marquardt damping weighs"""
+        self.err_z = np.zeros(n)
+        """the equalities' error in the row's geometric unit [m, rad] (force
+        errors divided by k sign): what the Levenberg-Marquardt damping weighs"""
         self.rate = np.zeros(n)
         self.rate_lo = np.full(n, -np.inf)
         self.rate_hi = np.full(n, np.inf)
@@ -207,7 +206,7 @@ class Controller:
                 else:
                     err[a] = wrap_angle(err[a])
             self.err[g] = -err
-            self._err_z[g] = -err
+            self.err_z[g] = -err
             rate = self._ff[g] + self._geq_gain * err
             if self._geq_clamp is not None:
                 i, m = self._geq_clamp
@@ -223,7 +222,7 @@ class Controller:
                     self.F_d[c.force_slice] = Fd
                     self.z_d[r] = Fd / ks
                     self.err[r] = Fm - Fd
-                    self._err_z[r] = (Fm - Fd) / ks
+                    self.err_z[r] = (Fm - Fd) / ks
                     self.rate[r] = _clamp((Fdot + c.gain * (Fd - Fm)) / ks, c.max_rate)
                 else:
                     lo, hi, Fb = self._bounds(c, t, Fm)
@@ -257,7 +256,7 @@ class Controller:
                     self.F_d[c.force_slice] = Fd
                     self.z_d[r] = Fd / ks
                     self.err[r] = Fm - Fd
-                    self._err_z[r] = (Fm - Fd) / ks
+                    self.err_z[r] = (Fm - Fd) / ks
                     self.rate[r] = (Fddot + kd * (Fdot - Fdot_m) + kp * (Fd - Fm)) / ks - drift[r]
                 else:
                     lo, hi, Fb = self._bounds2(c, t, Fm, Fdot_m)
@@ -276,7 +275,7 @@ class Controller:
                 if c.any_angular:
                     err = np.where(c.angular, wrap_angle(err), err)
                 self.err[r] = -err
-                self._err_z[r] = -err
+                self.err_z[r] = -err
                 self.rate[r] = zd_ddot + kd * (zd_dot - zdot[r]) + kp * err - drift[r]
             else:
                 lo, hi, self.z_d[r] = self._bounds2(c, t, zc, zdot[r])
@@ -426,7 +425,7 @@ class Controller:
                 H += Je.T @ WJ
                 g = -(WJ.T @ self.rate[eq_rows])
                 if self.lm_damping:
-                    ez = self._err_z[eq_rows]
+                    ez = self.err_z[eq_rows]
                     H[self._diag] += (self.lm_damping * float(ez @ (w * ez))) * self._w_q
             else:
                 g = np.zeros(len(H))
@@ -439,8 +438,9 @@ class Controller:
             if n_in:
                 Ci = J[in_rows]
                 C = Ci if C is None else np.vstack((C, Ci))
-                l = self.rate_lo[in_rows] if l is None else np.concatenate((l, self.rate_lo[in_rows]))
-                u = self.rate_hi[in_rows] if u is None else np.concatenate((u, self.rate_hi[in_rows]))
+                # copies: the bounds are widened below, the rate arrays stay as computed
+                l = self.rate_lo[in_rows].copy() if l is None else np.concatenate((l, self.rate_lo[in_rows]))
+                u = self.rate_hi[in_rows].copy() if u is None else np.concatenate((u, self.rate_hi[in_rows]))
             x, st, used_qp = solve_level(self.backend, H, g, A, b, C, l, u, lb, ub, shortcut=self.shortcut,
                                          x_prev=x)
             if used_qp:
