@@ -32,7 +32,7 @@ from .compile import CompiledTask, compile_task
 from .controller import FLAG_INFEASIBLE, FLAG_LIMIT, FLAG_QP, FLAG_SINGULAR
 from .qp import OPTIMAL, STATUS_NAMES
 from .simulation import Simulation
-from .spec import TaskSpec
+from .spec import ANGULAR, TaskSpec
 
 
 @dataclass
@@ -208,6 +208,17 @@ def _coordinate_names(model) -> tuple[list[str], list[str]]:
     return qn, vn
 
 
+def _finish(plt, fig, axes, title: str, legend: str, path: Path) -> Path:
+    """Legend and title on the top panel, time axis on the bottom one; save and close."""
+    axes[0, 0].legend(loc=legend, fontsize=8)
+    axes[0, 0].set_title(title)
+    axes[-1, 0].set_xlabel("t [s]")
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return path
+
+
 def _plots(log: RunLog, out: Path) -> list[Path]:
     import matplotlib
 
@@ -222,19 +233,13 @@ def _plots(log: RunLog, out: Path) -> list[Path]:
         fig, axes = plt.subplots(k, 1, figsize=(7, 1.8 + 1.6 * k), sharex=True, squeeze=False)
         for i, coord in enumerate(c.coords):
             ax = axes[i, 0]
-            unit = "rad" if coord in ("alpha", "beta", "gamma") else "m"
+            unit = "rad" if coord in ANGULAR else "m"
             ax.plot(t, a[f"{c.name}/z"][:, i], label="z", lw=1.2)
             ax.plot(t, a[f"{c.name}/z_d"][:, i], "--", label="z_d", lw=1.0)
             ax.set_ylabel(f"{coord} [{unit}]")
             ax.grid(alpha=0.3)
-        axes[0, 0].legend(loc="best", fontsize=8)
-        axes[0, 0].set_title(f"{c.name}: {c.kind}, f2={log.task.features[c.f2].name} in f1={log.task.features[c.f1].name}")
-        axes[-1, 0].set_xlabel("t [s]")
-        fig.tight_layout()
-        p = out / f"{c.name}.png"
-        fig.savefig(p, dpi=90)
-        plt.close(fig)
-        files.append(p)
+        title = f"{c.name}: {c.kind}, f2={log.task.features[c.f2].name} in f1={log.task.features[c.f1].name}"
+        files.append(_finish(plt, fig, axes, title, "best", out / f"{c.name}.png"))
     force = [(c, i, coord) for c in log.task.constraints if c.force_slice is not None
              for i, coord in enumerate(c.coords)]
     if force:
@@ -247,14 +252,8 @@ def _plots(log: RunLog, out: Path) -> list[Path]:
             ax.plot(t, a[f"{c.name}/F_d"][:, i], "--", lw=1.0, color="C3", label="F_d")
             ax.set_ylabel(f"{label} [N]")
             ax.grid(alpha=0.3)
-        axes[0, 0].legend(loc="lower right", fontsize=8)
-        axes[0, 0].set_title(f"{log.task.spec.name}: contact forces")
-        axes[-1, 0].set_xlabel("t [s]")
-        fig.tight_layout()
-        p = out / "forces.png"
-        fig.savefig(p, dpi=90)
-        plt.close(fig)
-        files.append(p)
+        files.append(_finish(plt, fig, axes, f"{log.task.spec.name}: contact forces", "lower right",
+                             out / "forces.png"))
     return files
 
 
