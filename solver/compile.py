@@ -85,6 +85,8 @@ class CompiledConstraint:
     offset: float = 0.0
     force_slice: slice | None = None
     """rows in the flat force arrays"""
+    opening: tuple[float, float, float] | None = None
+    """(x, y, radius) [m] of a hole in the real surface, in f1 (simulation.contacts.<name>.opening)"""
 
 
 @dataclass
@@ -257,6 +259,8 @@ def compile_task(spec: TaskSpec) -> CompiledTask:
             sim = spec.simulation.contacts.get(c.name)
             cc.k_real = np.full(k, sim.stiffness) if sim and sim.stiffness else ks.copy()
             cc.offset = sim.offset if sim else 0.0
+            if sim and sim.opening:
+                cc.opening = (float(sim.opening.center[0]), float(sim.opening.center[1]), float(sim.opening.radius))
             cc.force_slice = slice(frow, frow + k)
             frow += k
         constraints.append(cc)

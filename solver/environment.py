@@ -7,16 +7,39 @@ sits in the contact points):
 
 with ``k_real`` and ``offset`` (the real surface position along the
 coordinate) from ``simulation.contacts``, so the real environment can differ
-from the controller's model (robustness studies). A task with sensing
+from the controller's model (robustness studies). A contact may have an
+``opening`` (a hole in a plate): over it there is no surface, F_true = 0, and
+a peg pushed down by its force law falls in. A task with sensing
 (object truths, sensors, estimators) uses the environment stage of
 :mod:`taskspec.solver.sensing.stages` instead, with z from the real world.
 """
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from .compile import CompiledTask
+
+
+class Openings:
+    """The holes in the real contact surfaces: for every force row with an
+    opening (x_o, y_o, r) in f1, F_true = 0 while f2's origin, in f1's frame,
+    is within r of (x_o, y_o) in f1's x-y plane."""
+
+    def __init__(self, task: CompiledTask):
+        self.items = [(c.force_slice, c.f1, c.f2, np.array(c.opening[:2]), c.opening[2])
+                      for c in task.constraints if c.force_slice is not None and c.opening is not None]
+
+    def apply(self, F: np.ndarray, R, p) -> np.ndarray:
+        """Zero the force rows whose f2 is over their opening (R, p: the world
+        poses of the features, real ones in a task with sensing). In place."""
+        for s, i1, i2, centre, r in self.items:
+            d = R[i1].T @ (p[i2] - p[i1])
+            if math.hypot(d[0] - centre[0], d[1] - centre[1]) < r:
+                F[s] = 0.0
+        return F
 
 
 class Environment:
@@ -34,12 +57,17 @@ class Environment:
             self.sign[s] = np.sign(c.stiffness)
             self.offset[s] = c.offset
             self.rows[s] = np.arange(c.rows.start, c.rows.stop)
+        self.openings = Openings(task)
 
     @property
     def empty(self) -> bool:
         return len(self.rows) == 0
 
-    def true_force(self, z: np.ndarray) -> np.ndarray:
-        """[N] the real contact force of every force row at the coordinates z."""
+    def true_force(self, z: np.ndarray, R=None, p=None) -> np.ndarray:
+        """[N] the real contact force of every force row at the coordinates z
+        (R, p: the features' world poses, needed only by openings)."""
         pen = self.sign * (z[self.rows] - self.offset)
-        return self.k_real * np.maximum(pen, 0.0)
+        F = self.k_real * np.maximum(pen, 0.0)
+        if self.openings.items:
+            self.openings.apply(F, R, p)
+        return F

@@ -28,6 +28,7 @@ keeps the task's time t.
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Callable
 
 import numpy as np
@@ -39,7 +40,7 @@ from .modes import Mode, default_kd
 from .poses import wrap_angle
 from .profiles import CompiledProfile, compile_profile
 from .spec import TaskSpec
-from .spec_phases import SIGNALS
+from .spec_phases import SENSOR_SIGNALS, SIGNALS, UNCERTAINTY_SIGNALS
 
 _EPS_T = 1e-9
 
@@ -101,6 +102,8 @@ class PhaseMachine:
         self.task = task
         self.names = [p.name for p in spec.phases]
         self.clock = PhaseClock()
+        self._sensing = None
+        """(sensing system, sensors stage) of a task with sensing: see attach_sensing"""
         by_name = {c.name: c for c in task.constraints}
         self.plans = [self._plan(i, ph, by_name, mode) for i, ph in enumerate(spec.phases)]
         self.initial = next((i for i, p in enumerate(spec.phases) if p.initial), 0)
@@ -182,8 +185,7 @@ class PhaseMachine:
                 return bool(np.all(np.abs(self.controller.out.err[rows]) < tol))
         else:
             name, _, qty = m.signal.rpartition("/")
-            c = by_name[name]
-            get = _signal(c, qty)
+            get = self._sensing_signal(name, qty) if name[:2] in ("S/", "U/") else _signal(by_name[name], qty)
             idx = m.index
             above, below, absolute = m.above, m.below, m.absolute
 
@@ -206,6 +208,31 @@ class PhaseMachine:
                 state[slot] = ctx.t
             return ctx.t - state[slot] >= dwell - _EPS_T
         return check
+
+    def _sensing_signal(self, name: str, qty: str):
+        """A getter for ``S/<sensor>/y`` or ``U/<uncertainty>/<qty>``: read, at
+        each check, from the sensing stages the pipeline attaches
+        (:meth:`attach_sensing`; they run before the controller, so a monitor
+        sees this tick's readings and estimates)."""
+        kind, item = name.split("/", 1)
+        if kind == "S":
+            def get(ctx, out):
+                i = self._sensing[0].by_name[item].index
+                held = self._sensing[1].held.get(i)
+                return held if held is not None else _NO_READING
+            return get
+        key = {"estimate": ("chi", "slice"), "sigma": ("chi_sigma", "slice"),
+               "rate": ("rate", "rate_slice"), "rate_sigma": ("rate_sigma", "rate_slice")}[qty]
+
+        def get(ctx, out):
+            system = self._sensing[0]
+            return getattr(system.record, key[0])[getattr(system.layout.uncertainty(item), key[1])]
+        return get
+
+    def attach_sensing(self, system, sensors) -> None:
+        """The sensing system and its sensors stage, for monitors on sensor
+        readings and estimates (called by the pipeline that builds them)."""
+        self._sensing = (system, sensors)
 
     # ---------------------------------------------------------------- running
 
@@ -283,6 +310,10 @@ class PhaseMachine:
         self.index = to
 
 
+_NO_READING = np.array([math.nan])
+"""a sensor without a sample yet: compares false both ways"""
+
+
 def _signal(c: CompiledConstraint, qty: str):
     if qty == "z":
         return lambda ctx, out: ctx.kin.z[c.rows]
@@ -356,20 +387,47 @@ def check_phases(spec: TaskSpec) -> list[Issue]:
             issues.append(Issue(f"{p}.from", f"'{tr.from_}' is not a phase"))
         if tr.to not in names:
             issues.append(Issue(f"{p}.to", f"'{tr.to}' is not a phase"))
-        _check_monitor(tr.when, f"{p}.when", constraints, issues)
+        _check_monitor(tr.when, f"{p}.when", constraints, issues, _sensing_names(spec))
     return issues
 
 
-def _check_monitor(m, path: str, constraints: dict, issues: list[Issue]) -> None:
+def _sensing_names(spec: TaskSpec) -> dict[str, dict[str, int]]:
+    """'S' -> sensor name -> its readings; 'U' -> uncertainty -> coordinates; 'rate' -> the constant-velocity ones."""
+    from .sensing.layout import sensor_labels
+
+    return {"S": {s.name: len(sensor_labels(spec, s)) for s in spec.sensors},
+            "U": {u.name: len(u.coords) for u in spec.uncertainties},
+            "rate": {u.name: len(u.coords) for u in spec.uncertainties if u.model == "constant_velocity"}}
+
+
+def _check_sensing_signal(m, path: str, sensing: dict, issues: list[Issue]) -> None:
+    name, _, qty = m.signal.rpartition("/")
+    kind, item = name.split("/", 1)
+    table, what, known = ((sensing["S"], "a sensor", SENSOR_SIGNALS) if kind == "S"
+                          else (sensing["U"], "an uncertainty", UNCERTAINTY_SIGNALS))
+    if item not in table:
+        have = ", ".join(sorted(table)) or "none in this task"
+        issues.append(Issue(f"{path}.signal", f"'{item}' is not {what} (known: {have})"))
+    elif qty not in known:
+        issues.append(Issue(f"{path}.signal", f"unknown {what.split()[1]} quantity '{qty}'; known: {', '.join(known)}"))
+    elif qty.startswith("rate") and item not in sensing["rate"]:
+        issues.append(Issue(f"{path}.signal", f"'{item}' has no rate: its model is not constant_velocity"))
+    elif m.index is not None and m.index >= table[item]:
+        issues.append(Issue(f"{path}.index", f"'{m.signal}' has {table[item]} rows"))
+
+
+def _check_monitor(m, path: str, constraints: dict, issues: list[Issue], sensing: dict) -> None:
     if m.type in ("all", "any"):
         for i, s in enumerate(m.of):
-            _check_monitor(s, f"{path}.of[{i}]", constraints, issues)
+            _check_monitor(s, f"{path}.of[{i}]", constraints, issues, sensing)
     elif m.type == "error_below":
         c = constraints.get(m.constraint)
         if c is None:
             issues.append(Issue(f"{path}.constraint", f"'{m.constraint}' is not a constraint"))
         elif isinstance(m.tolerance, list) and len(m.tolerance) != len(c.coords):
             issues.append(Issue(f"{path}.tolerance", f"has {len(m.tolerance)} entries for {len(c.coords)} coordinates"))
+    elif m.type == "threshold" and m.signal[:2] in ("S/", "U/") and m.signal.count("/") == 2:
+        _check_sensing_signal(m, path, sensing, issues)
     elif m.type == "threshold":
         name, sep, qty = m.signal.rpartition("/")
         c = constraints.get(name)

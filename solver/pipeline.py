@@ -111,7 +111,7 @@ class EnvironmentStage(Stage):
         self.env = env
 
     def step(self, ctx):
-        ctx.F_true = self.env.true_force(ctx.kin.z)
+        ctx.F_true = self.env.true_force(ctx.kin.z, ctx.kin.R, ctx.kin.p)
 
 
 class SensorsStage(Stage):
@@ -205,6 +205,8 @@ def build_stages(task: CompiledTask, kin: Kinematics, mode: Mode, controller: Co
         stages["environment"] = EnvironmentStage(Environment(task))
         stages["sensors"] = SensorsStage(ForceSensor(task))
     if phases is not None:
+        if "sensors" in stages and hasattr(stages["sensors"], "system"):  # monitors on readings and estimates
+            phases.attach_sensing(stages["sensors"].system, stages["sensors"])
         stages["phases"] = PhasesStage(phases)
         stages["controller"] = PhasedControllerStage(phases)
     else:

@@ -446,12 +446,23 @@ class ControlSpec(_Model):
 # --------------------------------------------------------------------------- simulation
 
 
+class Opening(_Model):
+    """A circular opening in a real contact surface (a hole in a plate): where
+    f2's origin, seen in f1's frame, lies within ``radius`` of ``center`` in
+    f1's x-y plane, there is no surface and F_true = 0. For a force row on the
+    pose chart's z (the surface is f1's x-y plane at ``offset``)."""
+
+    center: tuple[Value, Value] = Field((0.0, 0.0), description="x, y of the opening's axis in f1 [m]")
+    radius: Size = Field(description="[m] how far from the axis f2's origin may be and still fall in (hole less peg)")
+
+
 class ContactSim(_Model):
     """The simulated environment of a force constraint (truth, not model):
-    F_true = k_real * max(0, sign * (z - offset))."""
+    F_true = k_real * max(0, sign * (z - offset)), zero over an ``opening``."""
 
     stiffness: float | None = Field(None, ge=MIN_STIFFNESS, le=MAX_STIFFNESS, description="k_real [N/m]; default the model's")
     offset: Value = Field(0.0, description="real surface position along the coordinate [m]")
+    opening: Opening | None = Field(None, description="a hole in the real surface (no contact over it)")
 
 
 class ForceSensorSim(_Model):

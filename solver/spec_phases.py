@@ -21,8 +21,10 @@ success) or ``error`` (the run ends: failure, with its ``message``).
 
 Monitors: ``time`` (seconds in the phase), ``error_below`` (every row of a
 constraint's error below a tolerance for ``dwell`` seconds), ``threshold``
-(a logged quantity, e.g. ``contact/F``, ``reach/z``, ``reach/error`` with an
-optional ``index``, above or below a value for ``dwell`` seconds),
+(a logged quantity, e.g. ``contact/F``, ``reach/z``, ``reach/error``, a
+sensor's latest reading ``S/laser/y`` or an estimate's standard deviations
+``U/seam_pose/sigma``, with an optional ``index``, above or below a value for
+``dwell`` seconds),
 ``all`` / ``any`` (combinations). Profiles in a phase start at the phase's
 entry time. A target is continuous across a transition: a changed target
 starts from the previous desired value (or, for a constraint that becomes
@@ -94,8 +96,10 @@ class ErrorBelow(_Model):
 
 class Threshold(_Model):
     """Fires when a logged quantity (``<constraint>/z``, ``/z_d``, ``/error``,
-    ``/F``, ``/F_d``) crosses a value and stays there for ``dwell`` seconds;
-    ``index`` picks a row of a multi-row constraint (default: any row)."""
+    ``/F``, ``/F_d``; ``S/<sensor>/y``; ``U/<uncertainty>/estimate``,
+    ``/sigma``, ``/rate``, ``/rate_sigma``) crosses a value and stays there
+    for ``dwell`` seconds; ``index`` picks a row (a coordinate, a reading) of
+    a multi-row signal (default: any row)."""
 
     type: Literal["threshold"]
     signal: str
@@ -139,3 +143,8 @@ class Transition(_Model):
 
 MONITOR_TAGS = frozenset({"time", "error_below", "threshold", "all", "any"})
 SIGNALS = ("z", "z_d", "error", "F", "F_d")
+"""quantities of a constraint C a threshold monitor reads: ``C/<quantity>``"""
+SENSOR_SIGNALS = ("y",)
+"""of a sensor S: ``S/<name>/y``, its latest sample (held until the next one; NaN: no return, never fires)"""
+UNCERTAINTY_SIGNALS = ("estimate", "sigma", "rate", "rate_sigma")
+"""of an uncertainty U: ``U/<name>/sigma`` (the filter's standard deviations), ... (rates: constant_velocity)"""

@@ -218,6 +218,12 @@ def check_references(spec: TaskSpec) -> list[Issue]:
             issues.append(Issue(f"simulation.contacts.{name}", f"'{name}' is not a constraint"))
         elif spec.constraints[constraints[name]].kind != "force":
             issues.append(Issue(f"simulation.contacts.{name}", f"'{name}' is not a force constraint"))
+        elif spec.simulation.contacts[name].opening is not None:
+            c = spec.constraints[constraints[name]]
+            if (c.chart or "pose") != "pose" or list(c.coords) != ["z"]:
+                issues.append(Issue(f"simulation.contacts.{name}.opening",
+                                    f"an opening is a hole in f1's x-y plane: it needs a force constraint on the "
+                                    f"pose chart's z alone (got {c.chart or 'pose'} {list(c.coords)})"))
     from .phases import check_phases
 
     issues.extend(check_phases(spec))
@@ -427,15 +433,35 @@ def dumps(spec: TaskSpec) -> str:
     return json.dumps(to_dict(spec), indent=2, allow_nan=False) + "\n"
 
 
+FILE_MODE = 0o666
+"""saved task files get this, less the process umask (0644 under the usual 022)"""
+
+
+def process_umask() -> int:
+    """The umask, read without changing it (``os.umask`` sets it: a race with
+    other threads, e.g. the GUI's)."""
+    try:
+        for line in Path("/proc/self/status").read_text().splitlines():
+            if line.startswith("Umask:"):
+                return int(line.split()[1], 8)
+    except (OSError, ValueError, IndexError):
+        pass
+    return 0o022
+
+
 def save_task(spec: TaskSpec, path: str | os.PathLike) -> Path:
     """Write atomically: a temporary file in the same folder, fsync, rename.
-    A crash or an error never leaves a half-written task behind."""
+    A crash or an error never leaves a half-written task behind. The file gets
+    the usual document permissions (0666 less the umask): mkstemp creates it
+    0600, and a task file is a document to share, not a secret. The mode is
+    set before the rename, so the file never exists under its name with 0600."""
     path = Path(path)
     text = dumps(spec)
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
         try:
+            os.fchmod(fd, FILE_MODE & ~process_umask())
             with os.fdopen(fd, "w", encoding="utf-8") as f:
                 f.write(text)
                 f.flush()

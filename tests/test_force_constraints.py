@@ -3,10 +3,15 @@ task: the Panda's tool tip pressing on a horizontal table."""
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
+from conftest import task_dict
+
 from taskspec.solver.compile import compile_task
+from taskspec.solver.pipeline import TickContext
 from taskspec.solver.sensors import ForceSensor
 from taskspec.solver.runner import simulate
 from taskspec.solver.taskfile import parse_task
@@ -141,3 +146,40 @@ def test_first_order_filter_time_constant():
         out.append(y[0])
     # step response of y' = (u - y)/tau: 63 % after tau
     assert out[int(tau / dt) - 1] == pytest.approx(1 - np.exp(-1.0), abs=0.01)
+
+
+@pytest.mark.parametrize("with_truth", [False, True], ids=["environment", "real-world stage"])
+def test_an_opening_in_the_contact_surface_removes_the_force_exactly_over_it(with_truth):
+    """F_true = k max(0, -z) on the plate, 0 where the tip is within the opening's
+    radius of its centre (in f1's x-y plane): both environment paths (the plain
+    one, and the real-world stage of a task with sensing) give the same."""
+    from taskspec.solver.api import Simulation
+    d = task_dict(
+        objects=[{"name": "plate", "pose": {"xyz": [0.45, 0.0, 0.3]}},
+                 {"name": "tool", "parent": "panda/panda_hand_tcp"}],
+        features=[{"name": "top", "object": "plate"}, {"name": "tip", "object": "tool"}],
+        constraints=[{"name": "press", "f1": "top", "f2": "tip", "coords": ["z"], "kind": "force",
+                      "target": {"type": "constant", "value": 5.0}, "force": {"stiffness": 1e4}}],
+        simulation={"contacts": {"press": {"opening": {"center": [0.004, -0.003], "radius": 0.002}}}},
+    )
+    if with_truth:  # a truth on the plate that is zero: the sensing path, the same world
+        d["objects"][0]["truth"] = {"offset": {"xyz": [0.0, 0.0, 0.0]}}
+    task = compile_task(parse_task(d))
+    sim = Simulation(task)
+    stage = sim.stages["environment"]
+    assert (sim.sensing is not None) == with_truth
+    kin = sim.kin
+    i1, i2 = task.constraints[0].f1, task.constraints[0].f2
+    R1, p1 = kin.R[i1].copy(), kin.p[i1].copy()
+    rng = np.random.default_rng(3)
+    for _ in range(200):
+        d_local = np.array([0.004 + rng.uniform(-0.004, 0.004), -0.003 + rng.uniform(-0.004, 0.004),
+                            rng.uniform(-0.002, 0.001)])
+        kin.p[i2] = p1 + R1 @ d_local  # the tip placed by hand: the stage reads only the poses and z
+        kin.z[task.constraints[0].rows] = d_local[2]
+        ctx = TickContext(0, 0.0, sim.q, sim.qdot)
+        ctx.kin = kin
+        stage.step(ctx)
+        F = ctx.F_true
+        inside = math.hypot(d_local[0] - 0.004, d_local[1] + 0.003) < 0.002
+        assert F[0] == (0.0 if inside else pytest.approx(1e4 * max(0.0, -d_local[2])))

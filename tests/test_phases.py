@@ -198,3 +198,49 @@ def test_schema_lists_the_monitors():
     schema = json.dumps(api.TaskSpec.model_json_schema())
     for tag in ("error_below", "threshold", "time", '"all"', '"any"'):
         assert tag in schema
+
+
+# --------------------------------------------------------------------------- monitors on sensing signals
+
+def laser_in_phases(monitor: dict) -> dict:
+    """The laser contour task: 'trace' until the monitor fires, then 'done' (final)."""
+    d = json.loads((api.PROJECT_ROOT / "saved_tasks" / "contour_following_laser.json").read_text())
+    d["phases"] = [{"name": "trace", "initial": True}, {"name": "done", "final": True, "message": "fired"}]
+    d["transitions"] = [{"from": "trace", "to": "done", "name": "the monitor", "when": monitor}]
+    d["control"]["duration"] = 4.0
+    return d
+
+
+def test_a_monitor_on_an_estimates_sigma_fires_on_the_first_tick_it_is_below():
+    """'U/<uncertainty>/sigma' below a value: the run ends at the first tick whose
+    logged standard deviation (of the coordinate picked by index) is below it."""
+    spec, log = run(laser_in_phases({"type": "threshold", "signal": "U/barrel_geometry/sigma", "index": 2,
+                                     "below": 0.01}))
+    sd = log["U/barrel_geometry/sigma"][:, 2]  # the radius: prior 3 cm, the laser narrows it
+    assert sd[0] == pytest.approx(0.03, rel=1e-6) and (sd < 0.01).any()
+    first = int(np.argmax(sd < 0.01))
+    assert first > 0 and len(sd) == first + 1  # the run ended there
+    assert log.events[-1]["monitor"] == "the monitor" and log.events[-1]["tick"] == first + 1
+    assert api.summarize(log)["phases"]["outcome"] == "success"
+
+
+def test_a_monitor_on_a_sensor_reading_sees_the_held_sample():
+    """'S/<sensor>/y': the latest sample (held between samples at the sensor's
+    rate); it fires on the first tick a sample above the value arrives."""
+    spec, log = run(laser_in_phases({"type": "threshold", "signal": "S/laser/y", "above": 0.0505}))
+    y = log["S/laser/y"][:, 0]  # NaN on ticks without a sample
+    first = int(np.flatnonzero(np.nan_to_num(y, nan=-1.0) > 0.0505)[0])
+    assert log.events[-1]["tick"] == first + 1
+
+
+@pytest.mark.parametrize(("signal", "words"), [
+    ("S/camera/y", "'camera' is not a sensor (known: laser)"),
+    ("S/laser/range", "unknown sensor quantity 'range'; known: y"),
+    ("U/barrel/sigma", "'barrel' is not an uncertainty (known: barrel_geometry)"),
+    ("U/barrel_geometry/rate", "'barrel_geometry' has no rate: its model is not constant_velocity"),
+])
+def test_sensing_signals_of_a_monitor_are_checked_with_their_path(signal, words):
+    d = laser_in_phases({"type": "threshold", "signal": signal, "below": 1.0})
+    with pytest.raises(api.TaskError) as exc:
+        api.parse_task(d)
+    assert [str(i) for i in exc.value.issues] == [f"transitions[0].when.signal: {words}"]

@@ -447,6 +447,20 @@ def test_save_task_writes_the_canonical_text(tmp_path):
     assert _leftovers(out.parent, "task.json") == []
 
 
+@pytest.mark.parametrize("umask", [0o022, 0o077, 0o002])
+def test_saved_files_get_document_permissions_not_mkstemps_0600(tmp_path, umask):
+    """The CLI (instantiate -o) and the GUI write through save_task: a task file
+    is a document to share, 0666 less the umask (0644 under the usual 022)."""
+    from taskspec.solver.taskfile import process_umask
+    old = os.umask(umask)
+    try:
+        assert process_umask() == umask
+        out = save_task(parse_task(base()), tmp_path / f"task{umask:o}.json")
+    finally:
+        os.umask(old)
+    assert out.stat().st_mode & 0o777 == 0o666 & ~umask
+
+
 @pytest.mark.parametrize("error", [OSError(28, "No space left on device"), RuntimeError("boom")])
 def test_failed_save_leaves_the_old_file_and_no_temp(tmp_path, monkeypatch, error):
     target = tmp_path / "task.json"
@@ -570,3 +584,16 @@ def test_schema_prints_the_json_schema(capsys):
     for word in ("alpha", "beta", "gamma", "range", "waypoints", "quat_xyzw"):
         assert word in text
 
+
+
+def test_a_contact_opening_needs_a_force_row_on_the_pose_charts_z_alone():
+    """An opening is a hole in f1's x-y plane: on a force constraint over x, or
+    over z and x, it means nothing, and the file says so at its JSON path."""
+    d = base()
+    d["constraints"].append({"name": "press", "f1": "w", "f2": "ee", "coords": ["z", "x"], "kind": "force",
+                             "target": {"type": "constant", "value": [5.0, 0.0]}, "force": {"stiffness": 1e4}})
+    d["simulation"] = {"contacts": {"press": {"opening": {"center": [0.0, 0.0], "radius": 0.002}}}}
+    issue = only_issue(d, "simulation.contacts.press.opening")
+    assert "pose chart's z alone" in str(issue) and "['z', 'x']" in str(issue)
+    d["simulation"]["contacts"]["press"]["opening"]["radius"] = 0.0
+    assert any(i.path.startswith("simulation.contacts.press.opening.radius") for i in issues_of(d))

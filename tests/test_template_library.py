@@ -169,9 +169,10 @@ PEG_OTHER = {"offset_x": -0.010, "offset_y": 0.008, "force": 8, "force_limit": 2
 @pytest.mark.parametrize("values", [{}, PEG_OTHER], ids=["defaults", "other"])
 def test_peg_in_hole_approaches_searches_and_inserts_in_phases(values):
     """approach 2 cm above the nominal hole; contact at <= 2 cm/s until the force
-    is felt; a spiral at constant force until the tip is over the real hole;
-    insertion at 1 cm/s to the bottom, done when the depth is reached; the
-    force never above the limit."""
+    is felt; a spiral at constant force until the peg drops into the real
+    opening in the plate (detected from the tip's height alone); insertion at
+    1 cm/s to the bottom, done when the depth is reached; the force never above
+    the limit."""
     spec = instance("peg_in_hole", values)
     p = {x.name: x.default for x in template_parameters(load_template(TEMPLATES / "peg_in_hole.json"))} | values
     force, limit, depth, k = p["force"], p["force_limit"], p["depth"], 1e4
@@ -198,19 +199,28 @@ def test_peg_in_hole_approaches_searches_and_inserts_in_phases(values):
     assert F_plate[first["search"] - 1] >= 0.9 * force
     # search: a spiral in the plate's plane at constant force, within the search radius
     sr = ph["search"]
-    assert np.abs(F_plate[sr] - force).max() < 0.01 * force
+    # the plate pushes back exactly where the tip is not over its opening (2 mm about the real axis)
+    over = np.hypot(log["centre/z"][:, 0], log["centre/z"][:, 1]) < 2e-3
+    assert np.array_equal(F_plate[sr] == 0.0, over[sr])
+    held = sr & ~over
+    assert np.abs(F_plate[held] - force).max() < 0.01 * force
     assert np.abs(log["lateral/error"][sr]).max() < 1e-4
     radius = np.linalg.norm(log["lateral/z"][sr], axis=1)
     assert radius.max() <= p["search_radius"] + 1e-4
     assert radius[-1] == pytest.approx(math.hypot(p["offset_x"], p["offset_y"]), abs=2.9e-3)
-    # it ended where the tip is over the real hole (within 2 mm in x and y)
-    inside = np.abs(log["centre/z"]).max(axis=1) < 2e-3
-    assert inside[first["insert"] - 1] and not inside[sr][:-1].any()
+    # it ended over the real hole: the peg fell (the force law pushing into no surface) and the drop,
+    # 0.5 mm below the deepest the force presses into the plate, was seen within 30 ms
+    last = first["insert"] - 1
+    fell = np.flatnonzero(sr & over)
+    assert over[last] and fell[0] > np.flatnonzero(sr)[0] and np.all(np.diff(fell) == 1) and fell[-1] == last
+    assert (last - fell[0] + 1) * dt <= 0.03
+    assert log["surface/z"][last, 0] < -force / k - 5e-4 < log["surface/z"][last - 1, 0]
     # insert: centred on the real axis, down at 1 cm/s, to the bottom with the force, done at the depth
     ins = ph["insert"]
     z_bottom = log["insert/z"][:, 0]
     vi = -np.diff(z_bottom) / dt
-    assert np.median(vi[ins[1:]]) == pytest.approx(0.01, rel=1e-3) and vi[ins[1:]].max() <= 0.01 + 1e-6
+    moving = ins[1:] & ins[:-1]  # ticks inside the phase (the first step is the drop's, at 2 cm/s)
+    assert np.median(vi[moving]) == pytest.approx(0.01, rel=1e-3) and vi[moving].max() <= 0.01 + 1e-6
     assert np.abs(log["centre/z"][-1]).max() < 1e-5
     assert z_bottom[-1] < 2e-4  # the tip at the depth, pressed F / k into the bottom:
     assert depth - z_bottom[-1] == pytest.approx(depth + force / k, abs=2e-5)  # its depth below the entry
@@ -235,6 +245,18 @@ def test_peg_in_hole_search_times_out_into_its_error_phase():
     assert s["visited"][-1]["duration_s"] == pytest.approx(7.7, abs=2 * spec.control.dt)
     assert log.events[-1]["to"] == "search_failed"
     assert log["insert/F_true"].max() == 0.0
+
+
+def test_peg_in_hole_a_hole_at_the_nominal_place_is_fallen_into_without_a_search():
+    """The real hole 1 mm from the nominal one: the peg comes down on the
+    opening, no surface pushes back, and the drop takes it from contact straight
+    to insert (no spiral)."""
+    spec = instance("peg_in_hole", {"offset_x": 0.001, "offset_y": 0.0})
+    log = run(spec)
+    assert api.summarize(log)["phases"]["outcome"] == "success"
+    assert visited(log) == ["approach", "contact", "insert"]
+    assert log["surface/F_true"].max() == 0.0
+    assert [e["monitor"] for e in log.events][1] == "peg dropped into the hole"
 
 
 def test_peg_in_hole_overload_ends_in_failure():

@@ -46,6 +46,8 @@ class RealWorldStage(Stage):
         if len(s.force_rows):
             pen = s.sign * (z[s.force_rows] - s.offset)
             ctx.F_true = s.k_real * np.maximum(pen, 0.0)
+            if s.openings.items:  # holes in the real surfaces, at the real poses
+                s.openings.apply(ctx.F_true, view.R, view.p)
 
 
 class SensorSuiteStage(Stage):

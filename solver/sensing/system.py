@@ -11,6 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..compile import CompiledTask
+from ..environment import Openings
 from ..poses import euler_zyx
 from ..estimation.estimator import Estimator
 from ..sensors import ForceSensor
@@ -109,6 +110,7 @@ class SensingSystem:
             s = c.force_slice
             self.k_real[s], self.sign[s], self.offset[s] = c.k_real, np.sign(c.stiffness), c.offset
             self.force_rows[s] = np.arange(c.rows.start, c.rows.stop)
+        self.openings = Openings(task)
         self._fill_priors()
 
     # ------------------------------------------------------------------ record
