@@ -275,6 +275,10 @@ class EstimatorSpec(_Model):
                                                                   "None = keep all")
     max_sigma_factor: float = Field(1e3, gt=1, description="diverged when a standard deviation exceeds this "
                                                            "many prior sigmas")
+    iterations: int = Field(1, ge=1, le=10, description="measurement updates relinearised at the new estimate "
+                                                        "(iterated EKF: Gauss-Newton on the readings); 1 = the "
+                                                        "plain EKF. More help while the prior is far off and the "
+                                                        "readings are nonlinear in chi_u (a first contact)")
 
 
 def rebuild(namespace: dict) -> None:

@@ -80,6 +80,8 @@ def test_seam_estimate_within_1mm_and_half_a_degree_after_20s_of_contact(seam):
     assert np.linalg.norm(truth[:2]) == pytest.approx(0.01) and np.degrees(np.hypot(*truth[2:])) == pytest.approx(5.0,
                                                                                                                 abs=0.01)
     assert (log["E/seam_ekf/status"] == 0).all()
+    nees = summary["estimation"]["estimators"]["seam_ekf"]["nees"]  # consistent: the iterated update
+    assert nees["interval_95"][0] <= nees["mean"] <= nees["interval_95"][1]
 
 
 def test_seam_forces_with_and_without_the_estimator(seam, seam_off):

@@ -9,6 +9,11 @@ noise variances r):
     x <- x + K nu
     P <- (I - K H) P (I - K H)^T + K diag(r) K^T          (Joseph form: stays symmetric PSD)
 
+The iterated EKF (``iterations`` > 1) relinearises h at each new iterate
+x_i and takes x_{i+1} = x + K_i (y - h(x_i) - H_i (x - x_i)) with K_i from
+the prior P and H_i (Gauss-Newton on the readings; Bell & Cathey 1993); the
+last iterate's H_i and linearised innovation make the committed update.
+
 An update is refused (the estimate held at its prediction) when S is not
 positive definite or its condition number exceeds 1e12 (Cholesky diagonal
 ratio), or when anything is non-finite; the filter is declared diverged
@@ -97,6 +102,21 @@ class EKF:
         self.x, self.P = x, P
         self.version += 1
         return _OK, nis
+
+    def step_to(self, nu: np.ndarray, H: np.ndarray, r: np.ndarray) -> np.ndarray | None:
+        """x + K nu with the gain at the current P, without changing the filter
+        (an iterated update's intermediate iterate); None if S is not usable."""
+        PHt = self.P @ H.T
+        S = H @ PHt
+        S.flat[::len(r) + 1] += r
+        if not math.isfinite(float(S.sum())):
+            return None
+        L, info = lapack.dpotrf(S, lower=1, clean=1)
+        if info != 0 or L.diagonal().min() <= 0.0:
+            return None
+        Sinu, _ = lapack.dpotrs(L, nu, lower=1)
+        x = self.x + PHt @ Sinu
+        return x if math.isfinite(float(x.sum())) else None
 
     def check(self) -> int:
         """Diverged (and frozen) if the prediction left the bounds."""

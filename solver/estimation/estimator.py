@@ -287,10 +287,12 @@ class Estimator:
 
     # ------------------------------------------------------------------ measurements
 
-    def measurement(self, view: View, sensor: SensorModel, sample: Sample | None = None, age: int = 0):
+    def measurement(self, view: View, sensor: SensorModel, sample: Sample | None = None, age: int = 0,
+                    x: np.ndarray | None = None):
         """(nu, H over the state, r, mask) of one sensor's sample taken ``age``
-        ticks ago, in ``view`` (mask: the usable readings). Without a sample:
-        the prediction only (nu = -h)."""
+        ticks ago, in ``view`` (the world at the state x, default the filter's;
+        mask: the usable readings). Without a sample: the prediction only
+        (nu = -h)."""
         if sample is not None and sample.snapshot:
             view = _with_poses(view, sample.snapshot)
         h, Hc = sensor.predict(view)
@@ -302,7 +304,7 @@ class Estimator:
             H[:, self.chi_state] = Hc
         if age and self.cv_cols is not None:
             d = age * self.dt
-            rate = self.ekf.x[self.cv_state]
+            rate = (self.ekf.x if x is None else x)[self.cv_state]
             h = h - d * (Hc[:, self.cv_cols] @ rate)
             H[:, self.cv_state] = -d * Hc[:, self.cv_cols]
         nu = y - h
@@ -341,17 +343,40 @@ class Estimator:
         mine = [(s, samples[s.index]) for s in self.sensors if s.index in samples]
         if self.status != _OK or not mine:
             return
-        view = self.view(ekf.x, ctx.kin, shapes_base)
-        nus, Hs, rs = [], [], []
+        stacked = self._stack(ekf.x, ctx, mine, shapes_base, gate=True)
+        if stacked is None:
+            return
+        nu, H, r, used = stacked
+        xi = ekf.x
+        for _ in range(self.spec.iterations - 1):  # iterated EKF: relinearise at the new iterate
+            x_next = ekf.step_to(nu, H, r)
+            if x_next is None:
+                break
+            again = self._stack(x_next, ctx, used, shapes_base, gate=False)
+            if again is None or len(again[0]) != len(nu):  # another set of usable readings: keep the last one
+                break
+            nu_i, H, r, _ = again
+            xi = x_next
+            nu = nu_i + H @ (xi - ekf.x)  # y - h(x_i) - H_i (x - x_i)
+        self.status, self.nis = ekf.update(nu, H, r)
+        if self.status == _OK:
+            self.rows = len(nu)
+
+    def _stack(self, x, ctx, mine, shapes_base, *, gate: bool):
+        """(nu, H, r, the samples used) of this tick's samples in the world at x,
+        or None when no reading is usable (the status says why)."""
+        ekf = self.ekf
+        view = self.view(x, ctx.kin, shapes_base)
+        nus, Hs, rs, used = [], [], [], []
         unexplained = 0  # readings the estimated world cannot predict (e.g. a beam that misses the estimate)
         for sensor, sample in mine:
-            nu, H, r, mask = self.measurement(view, sensor, sample, ctx.n - sample.n)
+            nu, H, r, mask = self.measurement(view, sensor, sample, ctx.n - sample.n, x)
             if not mask.all():
                 unexplained += int(np.count_nonzero(np.isfinite(sample.y) & ~mask)) if sensor.kind != "force" else 0
                 nu, H, r = nu[mask], H[mask], r[mask]
             if not len(nu):
                 continue
-            if self.spec.innovation_gate is not None:
+            if gate and self.spec.innovation_gate is not None:
                 S = H @ ekf.P @ H.T + np.diag(r)
                 try:
                     if float(nu @ np.linalg.solve(S, nu)) > self.spec.innovation_gate:
@@ -361,16 +386,14 @@ class Estimator:
             nus.append(nu)
             Hs.append(H)
             rs.append(r)
+            used.append((sensor, sample))
         if not nus:
-            if unexplained:
+            if unexplained and gate:
                 self.status = _REJECTED
-            return
-        nu = np.concatenate(nus) if len(nus) > 1 else nus[0]
-        H = np.vstack(Hs) if len(Hs) > 1 else Hs[0]
-        r = np.concatenate(rs) if len(rs) > 1 else rs[0]
-        self.status, self.nis = ekf.update(nu, H, r)
-        if self.status == _OK:
-            self.rows = len(nu)
+            return None
+        if len(nus) == 1:
+            return nus[0], Hs[0], rs[0], used
+        return np.concatenate(nus), np.vstack(Hs), np.concatenate(rs), used
 
     # ------------------------------------------------------------------ what the controller gets
 
