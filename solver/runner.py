@@ -356,10 +356,38 @@ def _coordinate_names(model) -> tuple[list[str], list[str]]:
     return qn, vn
 
 
-def _finish(plt, fig, axes, title: str, legend: str, path: Path) -> Path:
-    """Legend and title on the top panel, time axis on the bottom one; save and close."""
+def phase_spans(log: RunLog) -> list[tuple[float, float, str, int]]:
+    """(t_start, t_end, phase, phase index) of every visit, in order ([] without phases)."""
+    if not log.task.spec.phases:
+        return []
+    index = {p.name: i for i, p in enumerate(log.task.spec.phases)}
+    return [(v["t0"], v["t0"] + v["duration_s"], v["phase"], index[v["phase"]])
+            for v in phase_summary(log)["visited"]]
+
+
+def shade_phases(axes, spans) -> None:
+    """Every panel shaded per phase visit (one colour per phase, the same in
+    every plot of the run), the phase names along the top panel."""
+    if not spans:
+        return
+    import matplotlib.transforms as mtransforms
+
+    for ax in axes[:, 0]:
+        for t0, t1, _, i in spans:
+            ax.axvspan(t0, t1, color=f"C{i % 10}", alpha=0.07, lw=0, zorder=0)
+    top = axes[0, 0]
+    trans = mtransforms.blended_transform_factory(top.transData, top.transAxes)
+    for k, (t0, t1, name, i) in enumerate(spans):  # two rows, so that short neighbours do not overlap
+        top.text(0.5 * (t0 + t1), 1.0 + 0.08 * (k % 2), name, transform=trans, ha="center", va="bottom", fontsize=7,
+                 color=f"C{i % 10}", clip_on=False)
+
+
+def _finish(plt, fig, axes, title: str, legend: str, path: Path, spans=()) -> Path:
+    """Phases shaded, legend and title on the top panel, time axis on the bottom
+    one; save and close."""
+    shade_phases(axes, spans)
     axes[0, 0].legend(loc=legend, fontsize=8)
-    axes[0, 0].set_title(title)
+    axes[0, 0].set_title(title, pad=22 if spans else 6)  # room for the phase names
     axes[-1, 0].set_xlabel("t [s]")
     fig.tight_layout()
     fig.savefig(path, dpi=90)
@@ -376,6 +404,10 @@ def _plots(log: RunLog, out: Path) -> list[Path]:
     a = log.arrays
     t = a["t"]
     files = []
+    spans = phase_spans(log)
+
+    def finish(plt, fig, axes, title, legend, path):
+        return _finish(plt, fig, axes, title, legend, path, spans)
     for c in log.task.constraints:
         k = len(c.coords)
         fig, axes = plt.subplots(k, 1, figsize=(7, 1.8 + 1.6 * k), sharex=True, squeeze=False)
@@ -387,7 +419,7 @@ def _plots(log: RunLog, out: Path) -> list[Path]:
             ax.set_ylabel(f"{coord} [{unit}]")
             ax.grid(alpha=0.3)
         title = f"{c.name}: {c.kind}, f2={log.task.features[c.f2].name} in f1={log.task.features[c.f1].name}"
-        files.append(_finish(plt, fig, axes, title, "best", out / f"{c.name}.png"))
+        files.append(finish(plt, fig, axes, title, "best", out / f"{c.name}.png"))
     force = [(c, i, coord) for c in log.task.constraints if c.force_slice is not None
              for i, coord in enumerate(c.coords)]
     if force:
@@ -400,9 +432,9 @@ def _plots(log: RunLog, out: Path) -> list[Path]:
             ax.plot(t, a[f"{c.name}/F_d"][:, i], "--", lw=1.0, color="C3", label="F_d")
             ax.set_ylabel(f"{label} [N]")
             ax.grid(alpha=0.3)
-        files.append(_finish(plt, fig, axes, f"{log.task.spec.name}: contact forces", "lower right",
-                             out / "forces.png"))
-    files += estimator_plots(log, out, plt, _finish)
+        files.append(finish(plt, fig, axes, f"{log.task.spec.name}: contact forces", "lower right",
+                            out / "forces.png"))
+    files += estimator_plots(log, out, plt, finish)
     return files
 
 

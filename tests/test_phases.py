@@ -244,3 +244,31 @@ def test_sensing_signals_of_a_monitor_are_checked_with_their_path(signal, words)
     with pytest.raises(api.TaskError) as exc:
         api.parse_task(d)
     assert [str(i) for i in exc.value.issues] == [f"transitions[0].when.signal: {words}"]
+
+
+def test_plots_shade_every_phase_visit_in_its_phase_colour():
+    """The runner's plots: one shaded span per visit on every panel, from the
+    tick the phase starts to the tick it ends, coloured by phase, named on top."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from taskspec.solver.runner import phase_spans, shade_phases
+    d = reach_task(TWO_PHASES, [{"from": "settle", "to": "lower", "when": SETTLED},
+                                {"from": "lower", "to": "done", "when": {"type": "time", "after": 1.5}}])
+    spec, log = run(d)
+    spans = phase_spans(log)
+    first_low = int(np.argmax(log["phase"] == 1))
+    assert [(n, i) for _, _, n, i in spans] == [("settle", 0), ("lower", 1)]
+    assert spans[0][0] == 0.0 and spans[0][1] == pytest.approx(log["t"][first_low], abs=1e-9)
+    assert spans[1][1] == pytest.approx(log["t"][-1] + DT, abs=1e-9)
+    fig, axes = plt.subplots(2, 1, squeeze=False)
+    shade_phases(axes, spans)
+    for ax in axes[:, 0]:
+        colours = [p.get_facecolor()[:3] for p in ax.patches]
+        assert len(ax.patches) == 2 and colours[0] != colours[1]
+    assert [t.get_text() for t in axes[0, 0].texts] == ["settle", "lower"]
+    plt.close(fig)
+    _, plain = run(reach_task([], []), duration=0.1)  # no phases: nothing shaded
+    assert phase_spans(plain) == []
