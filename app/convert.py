@@ -118,6 +118,21 @@ def parse_optional_number(text: str) -> float | None:
         raise ValueError(f"'{text}' is not a number (leave empty for the default)") from None
 
 
+def parse_opening(text: str) -> dict | None:
+    """'x y radius' [m] (commas allowed) -> a contact opening; '' -> none."""
+    if not text.strip():
+        return None
+    v = parse_float_list(text.replace(",", " ").strip().replace(" ", ","))
+    if len(v) != 3:
+        raise ValueError(f"'{text}': give x y radius of the opening in f1 [m] (3 numbers), or leave it empty")
+    return {"center": v[:2], "radius": v[2]}
+
+
+def format_opening(o) -> str:
+    """The inverse of :func:`parse_opening` ('' for none)."""
+    return "" if o is None else " ".join(_num(x) for x in (*o.center, o.radius))
+
+
 def parse_json(text: str, kind: type, what: str):
     try:
         v = json.loads(text) if text.strip() else kind()

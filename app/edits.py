@@ -83,16 +83,44 @@ def rename_feature(d: dict, old: str, new: str) -> None:
 
 
 def rename_constraint(d: dict, old: str, new: str) -> None:
+    """Every reference follows: the simulated contact, the phases' active
+    lists and overrides, and the monitors (``error_below.constraint``, a
+    threshold's ``<constraint>/<quantity>`` signal)."""
     find(d["constraints"], old)["name"] = new
     contacts = d["simulation"]["contacts"]
     if old in contacts:
         contacts[new] = contacts.pop(old)
+    for ph in d.get("phases") or []:
+        if ph.get("constraints"):
+            ph["constraints"] = [new if c == old else c for c in ph["constraints"]]
+        if old in (ph.get("overrides") or {}):
+            ph["overrides"] = {new if k == old else k: v for k, v in ph["overrides"].items()}
+    for tr in d.get("transitions") or []:
+        _rename_in_monitor(tr.get("when") or {}, old, new)
+
+
+def _rename_in_monitor(m: dict, old: str, new: str) -> None:
+    if m.get("type") in ("all", "any"):
+        for sub in m.get("of") or []:
+            _rename_in_monitor(sub, old, new)
+    elif m.get("type") == "error_below" and m.get("constraint") == old:
+        m["constraint"] = new
+    elif m.get("type") == "threshold":
+        name, sep, qty = str(m.get("signal", "")).rpartition("/")
+        if sep and name == old:
+            m["signal"] = f"{new}/{qty}"
 
 
 def remove_constraint(d: dict, name: str) -> None:
-    """Its simulated contact goes with it."""
+    """Its simulated contact goes with it, and its place in the phases' active
+    lists and overrides (a monitor on it keeps it: the edit is then refused
+    with that monitor's path)."""
     remove(d["constraints"], name)
     d["simulation"]["contacts"].pop(name, None)
+    for ph in d.get("phases") or []:
+        if ph.get("constraints"):
+            ph["constraints"] = [c for c in ph["constraints"] if c != name]
+        (ph.get("overrides") or {}).pop(name, None)
 
 
 # ------------------------------------------------------------------ constraints

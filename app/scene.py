@@ -13,6 +13,12 @@ an anchor is exactly the pose the task file holds):
     /lines/<constraint>                         world coordinates, every frame
     /forces/<constraint>
 
+An anchor is the frame an object tree hangs from ('world', a robot frame, or
+'<robot>/@com': the robot's centre of mass with world axes); an object on
+an object is a child of its parent's node (``o_<parent>/o_<object>``), so
+viser composes parent pose * own pose exactly once. The ghosts, ellipsoids
+and rays of sensing and estimation are :mod:`app.scene_sensing`'s.
+
 The anchors are repeated under ``/task``, ``/frames`` and ``/labels`` so
 that each tab can hide a whole class of annotations by one node of its own:
 a tab's :class:`TabScene` adds client-scoped ``/frames``, ``/labels``,
@@ -43,10 +49,12 @@ from collections.abc import Callable
 import numpy as np
 import trimesh
 
-from taskspec.solver.api import PROJECT_ROOT, CompiledTask, TaskSpec, TickRecord, frame_placements
+from taskspec.solver.api import (PROJECT_ROOT, CompiledTask, TaskSpec, TickRecord, anchor_placements,
+                                  frame_placements)
 
 from .convert import gizmo_pose, pose_wxyz_xyz, se3_wxyz
 from .geometry import GeometryPiece, robot_geometry
+from .scene_sensing import SensingScene
 from .state import AppState
 
 TOLERANCE = {"m": 0.01, "rad": 0.1}
@@ -60,7 +68,8 @@ MESH_STEP = (4e-4, 4e-4)
 """a robot mesh is sent again when it moved more than 0.4 mm or its quaternion by 4e-4 (0.05 deg)"""
 ROOTS = ("/task", "/frames", "/labels")
 """the trees that repeat the anchors"""
-TOGGLED = {"frames": "/frames", "labels": "/labels", "lines": "/lines", "forces": "/forces"}
+TOGGLED = {"frames": "/frames", "labels": "/labels", "lines": "/lines", "forces": "/forces",
+           "ghosts": "/ghosts", "ellipsoids": "/ellipsoids", "rays": "/rays"}
 """view toggle -> the root node a tab hides"""
 VIEW_DIRECTION = np.array([0.9, -1.1, 0.55])
 """from the scene's centre towards the camera (front right, above)"""
@@ -84,8 +93,24 @@ def error_color(s: float) -> tuple[int, int, int]:
     return (255, int(190 * (2 - 2 * s)), 40)
 
 
-def object_path(root: str, parent: str, obj: str) -> str:
-    return f"{root}/{node_name(parent)}/o_{node_name(obj)}"
+def object_chain(spec: TaskSpec, name: str) -> list[str]:
+    """[anchor, top object, ..., name]: the frame the object's tree hangs
+    from ('world', '<robot>/<frame>' or '<robot>/@com', never an object) and
+    the objects from there down to ``name``. An object on an object is a
+    child node of its parent's node, so viser composes the poses exactly as
+    the core does (parent pose * own pose), once."""
+    parents = {o.name: o.parent for o in spec.objects}
+    chain = [name]
+    while parents.get(chain[-1]) in parents and len(chain) <= len(parents):
+        chain.append(parents[chain[-1]])
+    chain.append(parents.get(chain[-1], "world"))
+    return chain[::-1]
+
+
+def object_path(root: str, chain) -> str:
+    """The node of the last object of ``chain`` (see :func:`object_chain`) under ``root``."""
+    anchor, *objects = chain
+    return f"{root}/{node_name(anchor)}" + "".join(f"/o_{node_name(o)}" for o in objects)
 
 
 # ---------------------------------------------------------------------- camera framing
@@ -166,8 +191,9 @@ class SharedScene:
         """bumped when the object/feature nodes are rebuilt (the tabs rebuild their gizmos on it)"""
         self._sig: dict[str, object] = {}
         self._last_key = None
-        self._sent: dict[int, tuple] = {}
-        """robot mesh index -> (handle, wxyz, xyz) last sent"""
+        self._sent: dict[object, tuple] = {}
+        """robot mesh index, (anchor, root index) -> (handle, wxyz, xyz) last sent; ('line' | 'arrow' |
+        'color', constraint) -> (handle, points or colour) last sent"""
         self.updates = 0
         """scene updates pushed (for the measured update rate)"""
         self.scene.set_up_direction("+z")
@@ -175,6 +201,8 @@ class SharedScene:
         # remote desktops) is slow enough already.
         self.scene.configure_default_lights(enabled=True, cast_shadow=False)
         self.scene.add_grid("/grid", width=2.0, height=2.0, cell_size=0.1, shadow_opacity=0.0)
+        self.sensing = SensingScene(self)
+        """ghosts of real objects, 3-sigma ellipsoids, distance-sensor rays, estimated object poses"""
 
     # ------------------------------------------------------------------ structure
 
@@ -198,6 +226,7 @@ class SharedScene:
         if self._sig.get("constraints") != sig_constraints:
             self._sig["constraints"] = sig_constraints
             self._build_constraints(task)
+        self.sensing.sync(spec)
         self.update(force=True)
 
     @staticmethod
@@ -238,27 +267,28 @@ class SharedScene:
             # one container per root: removing it removes the whole tree (the roots themselves are the tabs')
             self._sig[f"root{root}"] = self.scene.add_frame(f"{root}/all", show_axes=False)
         for o in spec.objects:
-            if o.parent not in self.anchors:
-                self.anchors[o.parent] = [self.scene.add_frame(f"{root}/all/{node_name(o.parent)}", show_axes=False)
+            chain = object_chain(spec, o.name)
+            if chain[0] not in self.anchors:
+                self.anchors[chain[0]] = [self.scene.add_frame(f"{root}/all/{node_name(chain[0])}", show_axes=False)
                                           for root in ROOTS]
             wxyz, xyz = pose_wxyz_xyz(o.pose)
             task_node, frames_node, labels_node = (
-                self.scene.add_frame(object_path(f"{root}/all", o.parent, o.name), show_axes=False, wxyz=wxyz,
+                self.scene.add_frame(object_path(f"{root}/all", chain), show_axes=False, wxyz=wxyz,
                                      position=xyz) for root in ROOTS)
             self.object_nodes[o.name] = (task_node, frames_node, labels_node)
-            base = object_path("/task/all", o.parent, o.name)
+            base = object_path("/task/all", chain)
             shape = self._add_shape(f"{base}/shape", o)
             if shape is not None:
                 self.shape_nodes[o.name] = shape
                 self._clickable(shape, "object", o.name)
-            lb = object_path("/labels/all", o.parent, o.name)
+            lb = object_path("/labels/all", chain)
             self.label_nodes[("object", o.name)] = self.scene.add_label(
                 f"{lb}/label", o.name, font_screen_scale=0.8, anchor="bottom-left")
             for f in spec.features:
                 if f.object != o.name:
                     continue
                 wxyz, xyz = pose_wxyz_xyz(f.pose)
-                fb = f"{object_path('/frames/all', o.parent, o.name)}/f_{node_name(f.name)}"
+                fb = f"{object_path('/frames/all', chain)}/f_{node_name(f.name)}"
                 axes = self.scene.add_frame(fb, axes_length=0.035, axes_radius=0.0025, origin_radius=0.006,
                                             wxyz=wxyz, position=xyz)
                 self.feature_nodes[f.name] = axes
@@ -274,10 +304,10 @@ class SharedScene:
         spec = self.state.spec
         if kind == "object":
             o = next((o for o in spec.objects if o.name == name), None)
-            return None if o is None else f"/task/all/{node_name(o.parent)}"
+            return None if o is None else object_path("/task/all", object_chain(spec, name)[:-1])
         f = next((f for f in spec.features if f.name == name), None)
         o = None if f is None else next((o for o in spec.objects if o.name == f.object), None)
-        return None if o is None else object_path("/task/all", o.parent, o.name)
+        return None if o is None else object_path("/task/all", object_chain(spec, o.name))
 
     def _add_shape(self, name: str, o):
         s = o.shape
@@ -344,7 +374,7 @@ class SharedScene:
                 return False
             self._last_key = key
             frames = [piece.frame for piece, _ in self.robot_nodes] + [a for a in self.anchors if a != "world"]
-            placed = frame_placements(task, q, frames)
+            placed = anchor_placements(task, q, frames)  # robot frames and CoM parents
             R, p = st.feature_poses()
             with self.server.atomic():
                 for i, (piece, h) in enumerate(self.robot_nodes):
@@ -356,27 +386,43 @@ class SharedScene:
                     M = placed.get(parent)
                     if M is not None:
                         wxyz = se3_wxyz(M)
-                        for h in nodes:
-                            h.wxyz, h.position = wxyz, M.translation
-                self._update_constraints(task, R, p, last)
+                        for j, h in enumerate(nodes):
+                            self._push_mesh((parent, j), h, wxyz, M.translation, force)
+                self._update_constraints(task, R, p, last, force)
+                self.sensing.update(force)
             self.updates += 1
             return True
 
-    def _push_mesh(self, i: int, h, wxyz, xyz, force: bool) -> None:
-        """A robot mesh's pose, if it moved visibly since it was last sent (MESH_STEP): a slow motion
-        (seam following at 1 cm/s moves 0.25 mm a frame) sends the meshes every few frames, not 40
-        times a second; the lines, frames and arrows follow every frame."""
+    def _push_mesh(self, i, h, wxyz, xyz, force: bool) -> None:
+        """A robot mesh's (or an anchor's, ``i`` its key) pose, if it moved visibly since it was last
+        sent (MESH_STEP): a slow motion (seam following at 1 cm/s moves 0.25 mm a frame) sends the
+        meshes every other frame, not 40 times a second. The lines and arrows have the same step
+        (:meth:`_push_points`): nothing the eye can see is held back more than 0.4 mm."""
         last = self._sent.get(i)
         xyz = (float(xyz[0]), float(xyz[1]), float(xyz[2]))
-        if not force and last is not None and last[0] is h:
-            dq = max(abs(a - b) for a, b in zip(wxyz, last[1]))
-            dp = max(abs(a - b) for a, b in zip(xyz, last[2]))
-            if dq < MESH_STEP[1] and dp < MESH_STEP[0]:
-                return
-        h.wxyz, h.position = wxyz, xyz
-        self._sent[i] = (h, wxyz, xyz)
+        if force or last is None or last[0] is not h:
+            h.wxyz, h.position = wxyz, xyz
+            self._sent[i] = (h, wxyz, xyz)
+            return
+        # the orientation and the position each when it moved by its step (a translation alone
+        # sends one message, not two)
+        if max(abs(a - b) for a, b in zip(wxyz, last[1])) >= MESH_STEP[1]:
+            h.wxyz = wxyz
+            last = self._sent[i] = (h, wxyz, last[2])
+        if max(abs(a - b) for a, b in zip(xyz, last[2])) >= MESH_STEP[0]:
+            h.position = xyz
+            self._sent[i] = (h, last[1], xyz)
 
-    def _update_constraints(self, task: CompiledTask, R, p, last: TickRecord | None) -> None:
+    def _push_points(self, key, h, points: np.ndarray, force: bool) -> None:
+        """A line's or an arrow's points, if an end moved by MESH_STEP since they were last sent."""
+        last = self._sent.get(key)
+        if not force and last is not None and last[0] is h and last[1].shape == points.shape \
+                and float(np.max(np.abs(points - last[1]))) < MESH_STEP[0]:
+            return
+        h.points = points
+        self._sent[key] = (h, points)
+
+    def _update_constraints(self, task: CompiledTask, R, p, last: TickRecord | None, force: bool = True) -> None:
         """Lines f1 -> f2 coloured by the last tick's errors; force arrows at f2."""
         if len(p) != len(task.features):
             return
@@ -386,9 +432,13 @@ class SharedScene:
             line = self.lines.get(c.name)
             if line is None:
                 continue
-            line.points = np.array([[p[c.f1], p[c.f2]]])
+            self._push_points(("line", c.name), line, np.array([[p[c.f1], p[c.f2]]]), force)
             s = error_scale(c, last) if rows_ok else None
-            line.colors = np.array((128, 128, 128) if s is None else error_color(s), dtype=np.uint8)
+            color = (128, 128, 128) if s is None else error_color(s)
+            sent = self._sent.get(("color", c.name))
+            if force or sent is None or sent[0] is not line or sent[1] != color:
+                line.colors = np.array(color, dtype=np.uint8)
+                self._sent[("color", c.name)] = (line, color)
             arrow = self.arrows.get(c.name)
             if arrow is not None and forces_ok:
                 vec = force_vector(c, last, R) * FORCE_SCALE
@@ -397,7 +447,7 @@ class SharedScene:
                     vec *= MAX_ARROW / length
                 arrow.visible = length > 1e-4
                 if arrow.visible:
-                    arrow.points = np.array([[p[c.f2], p[c.f2] + vec]])
+                    self._push_points(("arrow", c.name), arrow, np.array([[p[c.f2], p[c.f2] + vec]]), force)
 
     # ------------------------------------------------------------------ camera
 
@@ -479,7 +529,8 @@ class TabScene:
         self.origin = origin
         """the session whose edits the drags are"""
         self.on_grab = on_grab
-        self.visible = {"gizmos": True, "frames": True, "labels": True, "lines": True, "forces": True}
+        self.visible = {"gizmos": True, "frames": True, "labels": True, "lines": True, "forces": True,
+                        "ghosts": True, "ellipsoids": True, "rays": True}
         self.all_gizmos = False
         self.selection: tuple[str, str] | None = None
         """(kind, name) the gizmo is shown on unless all are"""

@@ -23,11 +23,14 @@ from .panels.constraints import ConstraintsPanel, LiveTable, NewConstraintForm
 from .panels.features import FeaturesPanel
 from .panels.json_view import JsonPanel
 from .panels.objects import ObjectsPanel
+from .panels.phases import PhaseLine, PhasesPanel
 from .panels.plots import PlotsPanel
 from .panels.robots import RobotsPanel
+from .panels.sensing import SensingPanels, SensingStatus
 from .panels.settings import SettingsPanel
 from .panels.sim import SimPanel
 from .panels.task import TaskPanel
+from .panels.template_form import TemplateForm
 from .panels.view import ViewPanel
 from .scene import DEFAULT_ASPECT, DEFAULT_FOV, TabScene, framing
 
@@ -57,9 +60,12 @@ class Session:
                                   own_scene=client is not None)
         self.sim = SimPanel(gui, state, binder, rate=lambda: app.loop.rate, diagnostics=app.diagnostics,
                             origin=self, tick_stats=lambda: app.tick_stats)
+        self.sensing_status = SensingStatus(gui, state)  # under the status line: an estimator that is not ok
+        self.phase_line = PhaseLine(gui, state)  # under the status line: the current phase (tasks with phases)
         tabs = gui.add_tab_group()
         with tabs.add_tab("Task"):
             self.task = TaskPanel(gui, state, binder, confirm=self.confirm)
+            self.template_form = TemplateForm(gui, state, origin=self, unless_unsaved=self.task._unless_unsaved)
         with tabs.add_tab("Robots"):
             self.robots = RobotsPanel(gui, state, binder, self.refresh_all)
         with tabs.add_tab("Objects"):
@@ -72,6 +78,10 @@ class Session:
             self.new_constraint = NewConstraintForm(gui, state, binder, on_added=self._constraint_added)
             self.live = LiveTable(gui, state)
             self.constraints = ConstraintsPanel(gui, state, binder, self.refresh_all)
+        with tabs.add_tab("Sensing"):
+            self.sensing = SensingPanels(gui, state, binder, self.refresh_all, status=self.sensing_status)
+        with tabs.add_tab("Phases"):
+            self.phases = PhasesPanel(gui, state, binder, self.refresh_all, origin=self)
         with tabs.add_tab("Settings"):
             self.settings = SettingsPanel(gui, binder)
         with tabs.add_tab("Plots"):
@@ -83,8 +93,8 @@ class Session:
         with tabs.add_tab("JSON"):
             self.json = JsonPanel(gui, state)
         self.tabs = tabs
-        self.panels = [self.task, self.robots, self.objects, self.features, self.constraints, self.plots,
-                       self.new_constraint]
+        self.panels = [self.task, self.robots, self.objects, self.features, self.constraints, self.sensing, self.plots,
+                       self.new_constraint, self.phases, self.template_form]
         self.objects.on_choose = self._chosen
         self.features.on_choose = self._chosen
         self.constraints.on_choose = self._chosen
@@ -177,6 +187,9 @@ class Session:
             self.sim.show_message()
         elif what == "sim":
             self.sim.update()
+            self.phase_line.update()
+            self.phases.update()
+            self.sensing.update()
 
     # ------------------------------------------------------------------ camera, modals
 
@@ -236,10 +249,14 @@ class Session:
         now = time.monotonic() if now is None else now
         if frame % STATUS_EVERY == 0:
             self.binder.tick(now)
+            self.template_form.tick(now)
             self.sim.update()
+            self.phase_line.update()
+            self.sensing.update()
             self.analysis.update()
         if frame % PLOTS_EVERY == 0:
             self.plots.update()
+            self.phases.update()
             self.live.update()
             self.json.update()
 

@@ -23,7 +23,6 @@ are one step. New and Open start a new history.
 
 from __future__ import annotations
 
-import os
 import threading
 import time
 import traceback
@@ -35,6 +34,7 @@ from pydantic import ValidationError
 
 from taskspec.solver.api import (FORMAT_VERSION, CompiledTask, Flag, Recorder, SaveError, Simulation, TaskError,
                                   TaskSpec, TickRecord, compile_task, load_task, parse_task, safe_task_path, save_task)
+from taskspec.solver.api import instantiate_file, jump_to_phase, phase_snapshot, resume_phase
 
 EMPTY_TEMPLATE = "(empty)"
 HISTORY_SAMPLES = 1500
@@ -45,8 +45,6 @@ UNDO_STEPS = 200
 """task edits that can be undone (the issue asks for at least 100)"""
 TYPING_MERGE = 1.5
 """[s] edits of one field closer together than this are one undo step (typing '0.25' is one edit)"""
-FILE_MODE = 0o666
-"""saved files get this, less the process umask (0644 under the usual 022)"""
 
 
 def describe_error(err: Exception) -> str:
@@ -67,17 +65,6 @@ def robots_signature(spec: TaskSpec) -> tuple:
     """What the camera framing depends on: which robots there are and where
     they stand (not their joint positions: moving a slider must not re-frame)."""
     return tuple((r.name, r.source, r.base, r.mount, r.base_pose) for r in spec.robots)
-
-
-def process_umask() -> int:
-    """The umask, read without changing it (os.umask sets it: a race with other threads)."""
-    try:
-        for line in Path("/proc/self/status").read_text().splitlines():
-            if line.startswith("Umask:"):
-                return int(line.split()[1], 8)
-    except (OSError, ValueError, IndexError):
-        pass
-    return 0o022
 
 
 def check_file_name(name: str) -> str | None:
@@ -256,6 +243,23 @@ class AppState:
             return False
         return self.open_path(path, origin=origin)
 
+    def parametric_templates(self) -> list[str]:
+        """The templates with parameters (``templates/`` inside the task library)."""
+        folder = self.templates / "templates"
+        return sorted(p.name for p in folder.glob("*.json")) if folder.is_dir() else []
+
+    def new_from_parameters(self, template: str, values: dict, *, origin=None) -> bool:
+        """A new, unnamed task: a parametric template instantiated with ``values`` (checked by the
+        core: a bad value is said with its parameter and nothing changes)."""
+        try:
+            spec = instantiate_file(safe_task_path(self.templates / "templates", template), values)
+            given = ", ".join(f"{k} = {v}" for k, v in values.items()) or "its defaults"
+            self._install(spec, None, f"new task from template {template} ({given})", origin)
+        except (TaskError, SaveError) as e:
+            self.say(f"not built: template {template}: {describe_error(e)}", error=True, origin=origin)
+            return False
+        return True
+
     def new_from_template(self, template: str, *, origin=None) -> bool:
         """A new, unnamed task: a copy of a library task (or an empty one)."""
         if template == EMPTY_TEMPLATE:
@@ -298,8 +302,6 @@ class AppState:
                 return None
             try:
                 save_task(self.spec, path)
-                # The core writes through mkstemp (mode 0600); a task file is a document, not a secret.
-                os.chmod(path, FILE_MODE & ~process_umask())
             except (SaveError, OSError) as e:
                 self.say(f"not saved: {e}", error=True, origin=origin)
                 return None
@@ -356,14 +358,18 @@ class AppState:
         old_task = self.task
         robots_changed = spec.robots != self.spec.robots
         mode_changed = spec.control.mode != self.spec.control.mode
+        phase = phase_snapshot(self.sim)  # set_task starts the phases again: an edit keeps the phase it is in
         try:
             self.sim.set_task(task)
         except Exception as e:  # e.g. a QP solver that is not installed
             self.sim.set_task(old_task)
+            resume_phase(self.sim, phase)
             return self._refuse(what, describe_error(e), origin)
         dt_changed = spec.control.dt != self.spec.control.dt
         if dt_changed:  # t = n dt: keeping n would make time jump
             self.sim.reset()
+        elif not robots_changed:  # time went on: so does the phase (else it starts again with time)
+            resume_phase(self.sim, phase)
         if spec.control.duration != self.spec.control.duration:
             self.duration_armed = self.sim.t < spec.control.duration
         self.spec, self.task = spec, task
@@ -408,8 +414,10 @@ class AppState:
     # ------------------------------------------------------------------ simulation
 
     def step(self) -> TickRecord | None:
-        """One control tick. Never raises: a failure pauses and becomes the message."""
+        """One control tick. Never raises: a failure pauses and becomes the message. Reaching a
+        final or error phase pauses too, where ``taskspec run`` stops (Play runs on in the last phase)."""
         with self.lock:
+            finished = self.sim.finished
             try:
                 rec = self.sim.step()
             except Exception as e:
@@ -421,7 +429,33 @@ class AppState:
             self.flags_seen |= rec.flags
             self.tick_us_sum += rec.time_us
             self.ticks_seen += 1
+            if finished is None and self.sim.finished is not None:
+                self._ended()
             return rec
+
+    def _ended(self) -> None:
+        """The run reached a final or error phase: pause, and say how it ended."""
+        outcome, why = self.sim.finished
+        event = self.sim.events[-1] if self.sim.events else {"to": "?", "t": self.sim.t}
+        self.set_playing(False)
+        self.say(f"run ended in phase '{event['to']}' at t = {event['t']:.3f} s: {outcome} ({why}); "
+                 "paused where taskspec run stops: Play runs on, Reset starts again", error=outcome == "failure")
+
+    def jump_to_phase(self, name: str, *, origin=None) -> bool:
+        """The Phases tab's "jump to phase": the simulation switches into ``name`` at once (an event
+        'user jump'); a final or error phase ends the run. Not a task edit (nothing to undo)."""
+        with self.lock:
+            try:
+                event = jump_to_phase(self.sim, name)
+            except ValueError as e:
+                self.say(str(e), error=True, origin=origin)
+                return False
+            if self.sim.finished is not None:
+                self._ended()
+            else:
+                self.say(f"jumped from phase '{event['from']}' to '{name}' at t = {event['t']:.3f} s", origin=origin)
+            self._emit("sim", origin)
+            return True
 
     def take_tick_stats(self) -> tuple[Flag, float | None]:
         """(flags of every tick since the last call OR-ed, their mean time [us]):

@@ -42,11 +42,12 @@ from .runner import RunLog, run_task, simulate, summarize, write_outputs
 from .simulation import Simulation, TickRecord, feature_poses
 from .spec import FORMAT_VERSION, ConstraintSpec, ControlSpec, Pose, RobotSpec, TaskSpec
 from .status import FLAG_LABELS, Flag, Status
-from .taskfile import check_references, dumps, load_task, parse_task, safe_task_path, save_task, to_dict
+from .taskfile import (check_references, dumps, load_task, parse_task, process_umask, safe_task_path, save_task,
+                       to_dict)
 from .templates import (Parameter, check_values, instantiate, instantiate_file, is_template, load_template,
                         template_description, template_parameters)
 from .phases import PhaseMachine, check_phases
-from .spec_phases import Phase, Transition
+from .spec_phases import SENSOR_SIGNALS, SIGNALS, UNCERTAINTY_SIGNALS, Phase, Transition
 from .estimation.status import EstimatorStatus
 from .sensing.display import Ellipsoid, ObjectPose, estimate_ellipsoids, object_poses, sensor_rays
 from .sensing.layout import SensingLayout, SensingRecord, has_sensing, sensing_layout
@@ -70,8 +71,110 @@ __all__ = [
     "build_system", "check_references", "compile_task", "dumps", "erd_robots_dir", "euler_zyx", "feature_poses",
     "feedback", "get_chart", "get_law", "get_mode", "joint_limits", "load_task", "parse_task", "pose_to_se3",
     "register_chart", "register_law", "register_mode", "resolve_frame", "resolve_source", "run_task",
-    "safe_task_path", "save_task", "simulate", "solve_lexicographic", "summarize", "to_dict", "wrap_angle",
+    "process_umask", "safe_task_path", "save_task", "simulate", "solve_lexicographic", "summarize", "to_dict", "wrap_angle",
     "write_outputs",
     "JointInfo", "LimitHit", "binding_limits", "frame_placements", "robot_frames", "robot_joints",
     "singular_constraints",  # introspect: what the GUI asks
 ]
+
+
+def anchor_placements(task: CompiledTask, q, names) -> dict:
+    """World placement (``pin.SE3``) of each frame an object tree can hang
+    from: 'world' (the identity), '<robot>/<frame>' (:func:`frame_placements`)
+    and '<robot>/@com' (the centre of mass of the robot's joints' subtree,
+    world axes: exactly where :func:`compile_task` puts the features of an
+    object on it). Names the model lacks are left out. For viewers, which
+    must place an object where the core does without knowing how a CoM
+    parent works."""
+    import numpy as _np
+    import pinocchio as _pin
+
+    names = list(dict.fromkeys(names))
+    coms = [n for n in names if n.endswith("/@com")]
+    out = frame_placements(task, q, [n for n in names if n != "world" and n not in coms])
+    if "world" in names:
+        out["world"] = _pin.SE3.Identity()
+    if coms:
+        model = task.model
+        data = model.createData()
+        _pin.computeJointJacobians(model, data, _np.asarray(q, dtype=float))
+        for n in coms:
+            robot = n[: -len("/@com")]
+            roots = [j for j in range(1, model.njoints) if model.names[j].startswith(robot + "/")]
+            if roots:
+                # as Kinematics does (centerOfMass's subtree CoMs are in the joints' local frames)
+                _pin.jacobianSubtreeCenterOfMass(model, data, roots[0])
+                out[n] = _pin.SE3(_np.eye(3), _np.array(data.com[roots[0]]))
+    return out
+
+
+__all__ += ["anchor_placements"]  # for viewers: where object trees hang (robot frames and CoM parents)
+
+
+# ---------------------------------------------------------------------- phases, for the GUI
+
+
+def jump_to_phase(sim: Simulation, name: str, label: str = "user jump") -> dict:
+    """Switch the simulation into phase ``name`` now, as a transition would
+    (a changed target blends from the desired value it had), logged in
+    ``sim.events`` with ``label`` as its monitor: the GUI's "jump to phase",
+    for trying a phase out. A final or error phase ends the run as reaching
+    it does (``sim.finished``); a jump out of an ended run starts the
+    monitors again. Returns the event; ValueError names a phase that is not there."""
+    import numpy as _np
+
+    m = sim.phases
+    if m is None:
+        raise ValueError(f"phase: this task has no phases (cannot jump to '{name}')")
+    if name not in m.names:
+        raise ValueError(f"phase: no phase '{name}' (phases: {', '.join(m.names)})")
+    to = m.names.index(name)
+    plan = m.plans[to]
+    m.pending = None
+    if plan.final or plan.error:  # what the monitors do: the run ends, the last plan stays in command
+        m.events.append({"tick": sim.n, "t": sim.t, "from": m.phase, "to": name, "monitor": label})
+        m.finished = ("failure" if plan.error else "success", plan.message or f"reached phase '{name}'")
+        return m.events[-1]
+    F_m = sim.F_m
+    ctx = TickContext(sim.n, sim.t, sim.q, sim.qdot, F_m=F_m if F_m is not None else _np.zeros(sim.task.n_force))
+    ctx.kin = sim.kin
+    m.finished = None
+    m.enter(to, ctx, label)
+    return m.events[-1]
+
+
+def phase_snapshot(sim: Simulation) -> dict | None:
+    """What an edit of a running task must not lose of its phases: the active
+    phase, when it was entered, the events, the outcome (None: no phases)."""
+    m = sim.phases
+    if m is None:
+        return None
+    return {"phase": m.phase, "index": m.index, "count": len(m.names), "t_entry": m.clock.t_entry,
+            "events": list(m.events), "finished": m.finished}
+
+
+def resume_phase(sim: Simulation, snapshot: dict | None) -> bool:
+    """Put a freshly built phase machine (``Simulation.set_task`` starts it in
+    the initial phase) back where :func:`phase_snapshot` saw it, when the
+    phase is still there (by name; by position if only its name changed).
+    Returns whether it did."""
+    m = sim.phases
+    if m is None or snapshot is None:
+        return False
+    if snapshot["phase"] in m.names:
+        index = m.names.index(snapshot["phase"])
+    elif snapshot["count"] == len(m.names):
+        index = snapshot["index"]
+    else:
+        return False
+    if m.plans[index].final or m.plans[index].error:
+        return False
+    m.index = index
+    m.clock.t_entry = snapshot["t_entry"]
+    m.events[:] = snapshot["events"]
+    m.finished = snapshot["finished"]
+    return True
+
+
+__all__ += ["jump_to_phase", "phase_snapshot", "resume_phase", "SIGNALS", "SENSOR_SIGNALS",
+            "UNCERTAINTY_SIGNALS"]  # phases, for the GUI (what a threshold monitor may read)

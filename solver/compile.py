@@ -156,6 +156,18 @@ def resolve_frame(model: pin.Model, ref: str) -> tuple[int, pin.SE3]:
     return f.parentJoint, f.placement
 
 
+def com_root(model: pin.Model, ref: str) -> int | None:
+    """For '<robot>/@com': the robot's root joint, whose subtree's centre of
+    mass the frame follows (None: not a CoM reference; KeyError: no joint)."""
+    robot, _, frame = ref.partition("/")
+    if frame != "@com":
+        return None
+    roots = [j for j in range(1, model.njoints) if model.names[j].startswith(robot + "/")]
+    if not roots:
+        raise KeyError(ref)
+    return roots[0]
+
+
 def _vec(v, k: int) -> np.ndarray:
     a = np.asarray(v, dtype=float)
     return np.full(k, float(a)) if a.ndim == 0 else a.copy()
@@ -174,13 +186,14 @@ def compile_features(spec: TaskSpec, model: pin.Model) -> tuple[list[CompiledFea
             if o.parent in com:
                 com[o.name] = com[o.parent]
             continue
-        robot, _, frame = o.parent.partition("/")
-        if frame == "@com":
-            roots = [j for j in range(1, model.njoints) if model.names[j].startswith(robot + "/")]
-            if not roots:
-                issues.append(Issue(f"objects[{i}].parent", f"robot '{robot}' has no joint: no centre of mass to follow"))
-                continue
-            com[o.name] = roots[0]
+        try:
+            root = com_root(model, o.parent)
+        except KeyError:
+            issues.append(Issue(f"objects[{i}].parent", f"robot '{o.parent.partition('/')[0]}' has no joint: no "
+                                                        f"centre of mass to follow"))
+            continue
+        if root is not None:
+            com[o.name] = root
             parents[o.name] = (0, pose_to_se3(o.pose))
             continue
         try:

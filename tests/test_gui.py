@@ -482,7 +482,8 @@ def test_every_field_of_the_task_model_has_a_widget(make_app):
                            "gain": c.gain, "gain_d": c.gain_d, "weight": c.weight, "priority": c.priority,
                            "max_rate": c.max_rate, "force": c.stiffness, "enabled": c.enabled, **c.extra},
         S.ForceSpec: {"stiffness": c.stiffness, "sign": c.sign},
-        S.ContactSim: {"stiffness": c.k_real, "offset": c.surface},
+        S.ContactSim: {"stiffness": c.k_real, "offset": c.surface, "opening": c.opening},
+        S.Opening: {"center": c.opening, "radius": c.opening},
         S.Box: {"type": o.shape, "size": o.size3}, S.Plane: {"type": o.shape, "size": o.size2},
         S.Cylinder: {"type": o.shape, "radius": o.radius, "length": o.length},
         S.Sphere: {"type": o.shape, "radius": o.radius},
@@ -622,14 +623,8 @@ def test_the_gui_uses_only_the_core_api():
     app_dir = ROOT / "app"
     sources = sorted(app_dir.rglob("*.py"))
     assert len(sources) > 10 and not (app_dir / "history.py").exists()
-    # One temporary exception: the specification analysis is new in the core and not yet exported by
-    # the API; app/diagnostics.py falls back to its module inside a try block (and only there).
-    fallback = "from taskspec.solver.analysis import analyze"
     for path in sources:
         text = path.read_text()
-        if fallback in text:
-            assert path.name == "diagnostics.py" and text.count(fallback) == 1, path
-            text = text.replace(fallback, "analyze = None")
         for node in ast.walk(ast.parse(text)):
             if isinstance(node, ast.ImportFrom) and node.module and node.module.startswith("taskspec.solver"):
                 assert node.module in ("taskspec.solver", "taskspec.solver.api"), f"{path}: {node.module}"
@@ -644,3 +639,48 @@ def test_the_gui_uses_only_the_core_api():
         assert not re.search(r"taskspec\.solver\.(?!api\b)\w", text), f"{path} names a core module"
         for word in ("framesForwardKinematics", "oMi", "R_off", "p_off", "lowerPositionLimit"):
             assert word not in text, f"{path} computes {word} itself"
+
+
+def test_a_contact_opening_is_typed_as_x_y_r_and_a_bad_one_is_refused_and_reverted(make_app):
+    """simulation.contacts.<c>.opening from the constraints panel: 'x y r' sets
+    it, an empty field removes it (and the contacts entry with it), and a bad
+    value is refused with the reason and the field reverted."""
+    app = make_app()
+    c = app.ui.constraints
+    c.choose("contact_a")
+    assert c.opening.visible and c.opening.value == ""
+    c.opening.value = "0.01 -0.02 0.003"
+    op = app.state.spec.simulation.contacts["contact_a"].opening
+    assert tuple(op.center) == (0.01, -0.02) and op.radius == 0.003
+    c.opening.value = "0.01 0.003"  # two numbers: refused, reverted when the typing stops
+    assert "3 numbers" in app.ui.binder.errors()["contact opening"]
+    app.ui.binder.tick(time.monotonic() + 2.0)
+    assert c.opening.value == "0.01 -0.02 0.003"
+    c.opening.value = "0 0 -1"  # a negative radius: the schema's reason, with its JSON path
+    assert "simulation.contacts.contact_a.opening.radius" in app.ui.binder.errors()["contact opening"]
+    assert app.state.spec.simulation.contacts["contact_a"].opening.radius == 0.003
+    c.opening.value = ""
+    assert "contact_a" not in app.state.spec.simulation.contacts
+    c.choose("perpendicular")
+    assert not c.opening.visible
+
+
+def test_renaming_a_constraint_renames_it_in_the_phases_and_the_monitors(make_app):
+    """The phased seam: contact_a is in the approach's overrides and in three
+    monitors (two force thresholds, one error_below). Renamed in the panel,
+    every reference follows, the task stays valid and runs the same."""
+    app = make_app(ROOT / "saved_tasks" / "seam_following.json")
+    c = app.ui.constraints
+    c.choose("contact_a")
+    c.new_name.value = "vertex_a"
+    press(c.rename)
+    spec = app.state.spec
+    assert [x.name for x in spec.constraints].count("vertex_a") == 1
+    assert "vertex_a" in spec.phases[0].overrides and "contact_a" not in spec.phases[0].overrides
+    text = app.state.spec.model_dump_json()
+    assert "contact_a" not in text
+    assert text.count('"vertex_a/F"') == 2 and text.count('"constraint":"vertex_a"') == 1
+    # removing it: out of the phases' overrides, but the monitors still name it: refused, with the path
+    before = app.state.spec
+    press(c.remove)
+    assert app.state.spec == before and "transitions[0].when.of[0].signal" in message(app)

@@ -31,7 +31,8 @@ from taskspec.app.panels.features import add_feature_on_link, link_object_name
 from taskspec.app.panels.plots import label_width
 from taskspec.app.scene import framing, project
 from taskspec.app.simloop import SimLoop
-from taskspec.app.state import EMPTY_TEMPLATE, UNDO_STEPS, check_file_name, process_umask
+from taskspec.app.state import EMPTY_TEMPLATE, UNDO_STEPS, check_file_name
+from taskspec.solver.api import process_umask
 from taskspec.solver.api import dumps, load_task, parse_task
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -314,10 +315,11 @@ def test_each_tab_has_its_own_selection_and_gizmos_the_task_is_shared(make_app):
     assert len(a.tab_scene.gizmos) == 7 and len(b.tab_scene.gizmos) == 1
     a.view.toggles["gizmos"].value = False
     assert not a.tab_scene.gizmos
-    for key in ("labels", "frames", "lines", "forces"):
+    for key in ("labels", "frames", "lines", "forces", "ghosts", "ellipsoids", "rays"):
         a.view.toggles[key].value = False
         assert not a.tab_scene.roots[key].visible  # (a browser tab's roots are its own: client-scoped)
-    assert {h.name for h in a.tab_scene.roots.values()} == {"/labels", "/frames", "/lines", "/forces"}
+    assert {h.name for h in a.tab_scene.roots.values()} == {"/labels", "/frames", "/lines", "/forces", "/ghosts",
+                                                            "/ellipsoids", "/rays"}
     assert all(n.name.startswith("/frames/") for n in app.scene.feature_nodes.values())
     # an edit in one tab shows in the other
     a.constraints.choose("perpendicular")

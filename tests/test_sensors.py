@@ -303,3 +303,32 @@ def test_a_laser_on_a_mesh_target_and_its_jacobian():
     e = sim.sensing.estimators[0]
     x = e.ekf.x0 + np.random.default_rng(3).normal(scale=0.002, size=e.n_state)
     assert _fd_check(sim, e, x, e.sensors)["distance"] <= FD_TOL
+
+
+def test_a_laser_on_the_centre_of_mass_reads_the_range_from_the_com_feature():
+    """An object on '<robot>/@com' in a task with sensing (a truth on the slab):
+    the real world places it at the CoM the core uses (Pinocchio's subtree CoM,
+    world axes), so the beam from it, pointing down, reads the CoM's height
+    above the real slab top, at every tick; and the ray ends at max_range when
+    the surface is beyond it."""
+    d = _laser_task(rate=None, delay=0, sigma=1e-6)
+    d["objects"][0]["truth"] = {"offset": {"xyz": [0.0, 0.0, 0.01]}}  # the real slab 1 cm higher
+    d["objects"][0]["shape"]["size"] = [1.2, 1.2, 0.02]  # and wide enough to be under the CoM
+    d["objects"].append({"name": "belly", "parent": "panda/@com", "pose": {"rpy": [math.pi, 0.0, 0.0]}})
+    d["features"].append({"name": "down", "object": "belly"})
+    d["sensors"][0]["feature"] = "down"
+    d["control"]["duration"] = 0.2
+    task = compile_task(parse_task(d))
+    sim = Simulation(task)
+    for _ in range(50):
+        rec = sim.step()
+        com = sim.kin.data.com[1]  # the Panda's root joint: its subtree is the whole arm
+        i = [f.name for f in task.features].index("down")
+        assert np.allclose(sim.kin.p[i], com, atol=1e-12)
+        top = 0.1 + 0.01 + 0.01  # slab centre, half its thickness, the truth's offset
+        assert sim.stages["sensors"].held[0][0] == pytest.approx(com[2] - top, abs=1e-5)
+    d["sensors"][0]["max_range"] = 0.05  # the CoM is higher than that above the slab
+    sim = Simulation(compile_task(parse_task(d)))
+    sim.step()
+    o, end, hit = sim.sensing.record.rays["laser"]
+    assert not hit and np.linalg.norm(end - o) == pytest.approx(0.05)

@@ -23,11 +23,13 @@ from taskspec.solver.api import CHARTS, DEFAULT_CHART, LAWS, TaskSpec
 
 from .. import edits
 from ..binding import is_syncing, set_markdown, set_options
-from ..convert import (format_json, format_scalars, parse_float_list, parse_json, parse_optional_number,
-                       parse_scalars)
+from ..convert import (format_json, format_opening, format_scalars, parse_float_list, parse_json, parse_opening,
+                       parse_optional_number, parse_scalars)
 from .common import NONE, ItemPanel
 
 PROFILE_TYPES = ("constant", "ramp", "sine", "waypoints")
+MEASURED_BY_MODEL = "(model)"
+"""measured_by: none (z from the model)"""
 _FIELDS = {
     "constant": {"value"},
     "ramp": {"start", "end", "t0", "duration"},
@@ -136,10 +138,24 @@ class ConstraintsPanel(ItemPanel):
             self.surface = b.bind(gui.add_number("simulated surface offset [m]", 0.0, step=1e-4), "contact offset",
                                   lambda s: self._contact(s).offset if self._contact(s) else 0.0,
                                   lambda d, v: self._set_contact(d, "offset", float(v)))
+            self.opening = b.bind(gui.add_text("simulated opening x y r [m]", "",
+                                               hint="a hole in the real surface (f1's x-y plane): no contact while "
+                                                    "f2 is within r of (x, y); for a force row on z alone. "
+                                                    "Empty: none"),
+                                  "contact opening",
+                                  lambda s: format_opening(self._contact(s).opening if self._contact(s) else None),
+                                  lambda d, v: self._set_contact(d, "opening", parse_opening(v)))
 
         self.add_extra_fields({"name", "f1", "f2", "chart", "coords", "kind", "relation", "target",
                                                "lower", "upper", "gain", "gain_d", "weight", "priority", "max_rate",
-                                               "force", "enabled"})
+                                               "force", "enabled", "measured_by"})
+        # z_m (F_m) from a sensor instead of the model: a dropdown of the task's sensors
+        self.measured_by = b.bind(gui.add_dropdown("measured by", (MEASURED_BY_MODEL,),
+                                                   hint="a sensor giving z_m (distance, pose) or F_m (force); "
+                                                        f"{MEASURED_BY_MODEL}: z from the model"),
+                                  "constraint measured_by", lambda s: item(s).measured_by or MEASURED_BY_MODEL,
+                                  put("measured_by", lambda v: None if v == MEASURED_BY_MODEL else v))
+        self.extra["measured_by"] = self.measured_by
 
         def do_add(_):
             feats = [f.name for f in state.spec.features]
@@ -207,7 +223,7 @@ class ConstraintsPanel(ItemPanel):
         contacts = d["simulation"]["contacts"]
         entry = contacts.setdefault(self.selected, {"stiffness": None, "offset": 0.0})
         entry[field] = value
-        if entry.get("stiffness") is None and not entry.get("offset"):
+        if entry.get("stiffness") is None and not entry.get("offset") and entry.get("opening") is None:
             contacts.pop(self.selected)
 
     # ------------------------------------------------------------------ refresh
@@ -223,6 +239,7 @@ class ConstraintsPanel(ItemPanel):
             c = None
         set_options(self.chart, chart_names())
         set_options(self.kind_, law_names())
+        set_options(self.measured_by, (MEASURED_BY_MODEL, *(s.name for s in spec.sensors)))
         self._rebuild_coords(c.chart if c is not None else DEFAULT_CHART)
         slots = ("lower", "upper") if c is not None and c.relation == "range" else ("target",)
         set_options(self.slot, slots)
@@ -233,7 +250,7 @@ class ConstraintsPanel(ItemPanel):
         for name, h in self.p.items():
             h.visible = ptype is not None and name in _FIELDS[ptype]
         is_force = c is not None and c.kind == "force"
-        for h in (self.stiffness, self.sign, self.k_real, self.surface):
+        for h in (self.stiffness, self.sign, self.k_real, self.surface, self.opening):
             h.visible = is_force
         for h in (self.f1, self.f2, self.chart, self.kind_, self.relation, self.enabled, self.ptype, self.rename,
                   self.remove, *self.coords.values()):

@@ -18,6 +18,7 @@ from taskspec.solver.api import TaskSpec
 
 from ..binding import is_syncing, set_options
 from ..state import AppState
+from .sensing import EstimatePlots
 
 COLORS = ("#e41a1c", "#377eb8", "#4daf4a", "#984ea3", "#ff7f00", "#a65628")
 MIN_SPAN = 1.0
@@ -39,10 +40,13 @@ class PlotsPanel:
         self._version = -1
         self._ranges: dict[str, tuple[float, float]] = {}
         self.folder = gui.add_folder("plots", expand_by_default=True)
+        self.estimates = EstimatePlots(gui, state)
+        """estimate vs truth, +-3 sigma, per coordinate of an uncertainty (tasks with estimators)"""
 
     def refresh(self, spec: TaskSpec) -> None:
         names = [c.name for c in spec.constraints if c.enabled] or [NONE]
         set_options(self.select, names, self.select.value if self.select.value in names else names[0])
+        self.estimates.refresh(spec)
 
     def _series(self, coords, suffix_unit: str):
         s = [{"label": "t [s]"}]
@@ -54,6 +58,7 @@ class PlotsPanel:
 
     def update(self, force: bool = False) -> None:
         """Redraw from the recorder if it changed (called a few times a second)."""
+        self.estimates.update(force)
         with self.state.lock:
             st = self.state
             hist = st.history

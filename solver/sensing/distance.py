@@ -49,7 +49,9 @@ class DistanceSensorModel(SensorModel):
         self.min_range, self.max_range = spec.min_range, spec.max_range
 
     def cast(self, view) -> tuple[float, np.ndarray, float, int, np.ndarray]:
-        """(t, outward normal, radial, target index, hit point) of the beam in ``view``; t = inf: none."""
+        """(t, outward normal, radial, target index, end) of the beam in ``view``; t = inf: nothing hit.
+        ``end`` is the hit point when the hit is within the range, else the
+        beam's end at max_range (what a display draws: the sensor sees no farther)."""
         R, o = view.R[self.feature], view.p[self.feature]
         u = R[:, 2]
         best = (math.inf, None, 0.0, -1)
@@ -62,7 +64,7 @@ class DistanceSensorModel(SensorModel):
             if t < best[0]:
                 best = (t, n, radial, j)
         t, n, radial, j = best
-        return t, n, radial, j, (o + t * u if t < math.inf else o + self.max_range * u)
+        return t, n, radial, j, (o + t * u if t <= self.max_range else o + self.max_range * u)
 
     def in_range(self, t: float) -> bool:
         return self.min_range <= t <= self.max_range

@@ -26,11 +26,14 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
-from ..compile import CompiledTask, resolve_frame
+from ..compile import CompiledTask, com_root, resolve_frame
 from ..poses import pose_to_se3
 from ..robots import PROJECT_ROOT
 from .frames import delta
 from .raycast import RayShape, compile_shape
+
+
+_IDENTITY = np.eye(3)
 
 
 @dataclass
@@ -49,6 +52,9 @@ class SceneObject:
     world: bool
     """its tree hangs from the world (its modelled pose is constant)"""
     children: list[int] = field(default_factory=list)
+    com_root: int | None = None
+    """a root on '<robot>/@com': the joint whose subtree's centre of mass it
+    follows (world axes, as the core's CoM features)"""
 
 
 @dataclass
@@ -76,8 +82,12 @@ class SceneGeometry:
             if o.parent in index:
                 parent = self.objects[index[o.parent]]
                 so = SceneObject(o.name, i, parent.index, parent.joint, parent.anchor, M.rotation.copy(),
-                                 M.translation.copy(), compile_shape(o.shape, PROJECT_ROOT), parent.world)
+                                 M.translation.copy(), compile_shape(o.shape, PROJECT_ROOT), parent.world,
+                                 com_root=parent.com_root)
                 parent.children.append(i)
+            elif (root := com_root(model, o.parent)) is not None:
+                so = SceneObject(o.name, i, None, 0, pin.SE3.Identity(), M.rotation.copy(), M.translation.copy(),
+                                 compile_shape(o.shape, PROJECT_ROOT), False, com_root=root)
             else:
                 joint, anchor = resolve_frame(model, o.parent)
                 so = SceneObject(o.name, i, None, joint, anchor, M.rotation.copy(), M.translation.copy(),
@@ -120,7 +130,10 @@ class SceneGeometry:
     # ------------------------------------------------------------------ poses
 
     def anchor_pose(self, so: SceneObject, data=None) -> tuple[np.ndarray, np.ndarray]:
-        """World pose of the frame a root object hangs from (``data``: Pinocchio data after kinematics)."""
+        """World pose of the frame a root object hangs from (``data``: Pinocchio data after kinematics;
+        for a CoM root, ``data.com[root]`` as the kinematics left it: world axes)."""
+        if so.com_root is not None:
+            return _IDENTITY, data.com[so.com_root].copy()
         if so.joint == 0:
             return so.anchor.rotation, so.anchor.translation
         M = data.oMi[so.joint] * so.anchor
