@@ -35,18 +35,21 @@ Differences that remain (reported, not hidden):
   target. They agree to first order near the target, which is where both run.
 - taskspec posture excludes the free-flyer through a zero joint weight, as
   Pink's PostureTask does.
+
+The same scenarios as a placo problem (:class:`PlacoSide`, for
+``bench_vs_placo.py``): see that class for the mapping. Pink and placo are
+imported only by the side that needs them (placo pins its own Pinocchio
+version, so it lives in a venv of its own, usually without Pink).
 """
 
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass
 
 import numpy as np
-import pink
 import pinocchio as pin
-from pink.limits import ConfigurationLimit, VelocityLimit
-from pink.tasks import FrameTask, PostureTask
 
 from taskspec.solver.compile import compile_task
 from taskspec.solver.simulation import Simulation
@@ -179,6 +182,9 @@ def taskspec_spec(sc: Scenario, q0: np.ndarray, poses: dict[str, pin.SE3], *, sh
     })
 
 
+_QP = Flag.QP.value
+
+
 class TaskspecSide:
     """One step: ``Simulation.step()``, the whole tick pipeline (sense,
     laws, QP hierarchy, integrate, the TickRecord) as `taskspec run` runs it."""
@@ -205,8 +211,9 @@ class TaskspecSide:
 
     def step(self) -> None:
         r = self.sim.step()
-        self.qp_ticks += bool(r.flags & Flag.QP)
-        self.non_optimal_ticks += r.status != Status.OPTIMAL
+        # plain ints: Flag & Flag builds an enum member (~1.5 us, more than a tenth of the Panda step)
+        self.qp_ticks += (r.flags._value_ & _QP) != 0
+        self.non_optimal_ticks += r.status is not Status.OPTIMAL
 
 
 # --------------------------------------------------------------------------- Pink
@@ -217,6 +224,11 @@ class PinkSide:
     updates the configuration's kinematics for the next step)."""
 
     def __init__(self, sc: Scenario, model: pin.Model, q0: np.ndarray, poses: dict[str, pin.SE3], solver: str):
+        import pink
+        from pink.limits import ConfigurationLimit, VelocityLimit
+        from pink.tasks import FrameTask, PostureTask
+
+        self._pink = pink
         self.sc, self.model, self.q0, self.solver = sc, model, q0, solver
         cost, alpha = sc.frame_cost, sc.gain * sc.dt
         self.moving = [(FrameTask(c.frame, position_cost=cost, orientation_cost=cost, gain=alpha), c, poses[c.frame])
@@ -231,7 +243,7 @@ class PinkSide:
         self.reset()
 
     def reset(self) -> None:
-        self.configuration = pink.Configuration(self.model, self.model.createData(), self.q0)
+        self.configuration = self._pink.Configuration(self.model, self.model.createData(), self.q0)
         self.n = 0
 
     @property
@@ -244,9 +256,135 @@ class PinkSide:
         for task, circle, start in self.moving:
             d, d_dot = circle.offset(t)
             task.set_target(start * pin.SE3(np.eye(3), d + d_dot / sc.gain))
-        v = pink.solve_ik(self.configuration, self.tasks, sc.dt, solver=self.solver, damping=sc.damping,
+        v = self._pink.solve_ik(self.configuration, self.tasks, sc.dt, solver=self.solver, damping=sc.damping,
                           limits=self.limits)
         self.configuration.integrate_inplace(v, sc.dt)
+        self.n += 1
+
+
+# --------------------------------------------------------------------------- placo
+
+
+def placo_urdf(sc: Scenario) -> tuple[str, str]:
+    """(path, text) of the scenario's URDF as placo loads it: the same file,
+    its collision and visual geometry removed (placo's RobotWrapper would load
+    the meshes through package:// paths it does not resolve, and no task here
+    needs geometry), locked joints made fixed (Pink's model removes them with
+    ``pin.buildReducedModel``: the same kinematics for every frame used here)."""
+    import xml.etree.ElementTree as ET
+
+    urdf = resolve_source(f"example-robot-data:{sc.robot}")[0]
+    root = ET.parse(urdf).getroot()
+    for link in root.iter("link"):
+        for tag in ("collision", "visual"):
+            for el in link.findall(tag):
+                link.remove(el)
+    for joint in root.iter("joint"):
+        if joint.get("name") in sc.locked_joints:
+            joint.set("type", "fixed")
+            for el in joint.findall("mimic"):
+                joint.remove(el)
+    return str(urdf), ET.tostring(root, encoding="unicode")
+
+
+class PlacoSide:
+    """The scenario as a placo ``KinematicsSolver`` problem. One step: set the
+    targets; ``solver.solve(True)`` (builds the tasks' rows and the QP, solves
+    it with eiquadprog, integrates q); ``robot.update_kinematics()`` (the next
+    step's frames and Jacobians). ``core_ns`` is the time of those two calls
+    alone, without the Python that sets the targets.
+
+    placo's formulation: every task is ``A dq = b`` with b the whole error
+    (position: world target - world position; orientation:
+    log3(R_target R^T), world axes; joints: target - q), a soft task costs
+    ``weight |A dq - b|^2``, plus ``regularization |dq|^2``; limits are rows
+    ``q_min <= q + dq <= q_max`` and ``|dq| <= v_max dt``. Mapping:
+
+        Pink cost c / taskspec weight c^2   ->  placo weight c^2
+        Pink damping / taskspec 1e-12       ->  placo problem.regularization = 1e-12
+        joint and velocity limits           ->  enable_joint_limits, enable_velocity_limits,
+                                                solver.dt = dt (placo's position limits close the
+                                                whole distance in one step: limit_gain 1, which
+                                                the taskspec side then uses too)
+        fixed base (Panda)                  ->  placo always adds a floating base: mask_fbase(True)
+
+    placo has no task gains: ``b`` is the whole error, i.e. gain 1 (dead-beat).
+    The gains of the other sides (K_P dt = 0.1 for frames, K dt = 0.005 for the
+    posture) are given to it through the targets, from the current pose:
+    position target ``p + K_P dt (p_lead - p)``, orientation target
+    ``exp3(K_P dt log3(R_goal R^T)) R``, joint targets ``q + K dt (q_rest - q)``,
+    so that b = K dt e exactly (p_lead: the circle led by d'/K_P, as Pink's)."""
+
+    def __init__(self, sc: Scenario, model: pin.Model, q0: np.ndarray, poses: dict[str, pin.SE3]):
+        import placo
+
+        self.sc, self.model, self.q0 = sc, model, q0
+        path, text = placo_urdf(sc)
+        self.robot = robot = placo.RobotWrapper(path, placo.Flags.ignore_collisions, text)
+        names = list(robot.model.names)[2:]  # universe, placo's floating base, then the joints
+        want = list(model.names)[2:] if sc.free_flyer else list(model.names)[1:]
+        if names != want:
+            raise SystemExit(f"{sc.name}: placo's joints {names} differ from Pink's {want}")
+        # placo's q: floating base (7) then the joints; a fixed-base robot sits at the identity
+        self._ff = 0 if sc.free_flyer else 7
+        self.q0_placo = q0.copy() if sc.free_flyer else np.concatenate((pin.neutral(robot.model)[:7], q0))
+        self.solver = solver = placo.KinematicsSolver(robot)
+        solver.dt = sc.dt
+        solver.enable_joint_limits(True)
+        solver.enable_velocity_limits(True)
+        solver.problem.regularization = sc.damping
+        if not sc.free_flyer:
+            solver.mask_fbase(True)
+        w = sc.frame_cost**2
+        self.alpha = sc.gain * sc.dt
+        self.frames = []
+        for frame, circle in [(c.frame, c) for c in sc.circles] + [(f, None) for f in sc.fixed]:
+            task = solver.add_frame_task(frame, poses[frame].homogeneous)
+            task.configure(frame, "soft", w, w)
+            self.frames.append((task, frame, circle, poses[frame]))
+        self.posture = solver.add_joints_task()
+        self.posture.configure("posture", "soft", sc.posture_cost**2)
+        self.alpha_posture = sc.posture_gain * sc.dt
+        self.joint_names = names
+        self._q_index = np.array([robot.get_joint_offset(n) for n in names])
+        self.q_rest = self.q0_placo[self._q_index]
+        self.reset()
+
+    def reset(self) -> None:
+        self.robot.state.q = self.q0_placo.copy()
+        self.robot.state.qd = np.zeros(self.robot.model.nv)
+        self.robot.update_kinematics()
+        self.n = 0
+        self.core_ns = 0
+
+    @property
+    def q(self) -> np.ndarray:
+        """q in Pink's model (no floating base for a fixed-base robot)."""
+        return self.robot.state.q[self._ff:].copy()
+
+    def _targets(self, t: float) -> None:
+        sc, robot, a = self.sc, self.robot, self.alpha
+        T = np.eye(4)
+        for task, frame, circle, start in self.frames:
+            if circle is None:
+                p_goal = start.translation
+            else:
+                d, d_dot = circle.offset(t)
+                p_goal = start.translation + start.rotation @ (d + d_dot / sc.gain)
+            M = robot.get_T_world_frame(frame)
+            R, p = M[:3, :3], M[:3, 3]
+            T[:3, :3] = pin.exp3(a * pin.log3(start.rotation @ R.T)) @ R
+            T[:3, 3] = p + a * (p_goal - p)
+            task.T_world_frame = T
+        qj = self.robot.state.q[self._q_index]
+        self.posture.set_joints(dict(zip(self.joint_names, (qj + self.alpha_posture * (self.q_rest - qj)).tolist())))
+
+    def step(self) -> None:
+        self._targets(self.n * self.sc.dt)
+        t0 = time.perf_counter_ns()
+        self.solver.solve(True)
+        self.robot.update_kinematics()
+        self.core_ns = time.perf_counter_ns() - t0
         self.n += 1
 
 

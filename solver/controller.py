@@ -82,8 +82,10 @@ class Controller:
             rows = lv.rows
             H0 = np.diag(damping_diag + (self.posture_diag if lv.posture else 0.0))
             eq, ineq = rows[is_eq[rows]], rows[~is_eq[rows]]
+            # the weights also as a column: w[:, None] once here, not a view per tick
+            w = weight[eq].copy()
             self._levels.append((_rows_index(list(eq)), len(eq), _rows_index(list(ineq)), len(ineq),
-                                 lv.posture, H0, weight[eq].copy()))
+                                 lv.posture, H0, w, w[:, None]))
 
     def posture_rate(self, q: np.ndarray, qdot: np.ndarray) -> np.ndarray:
         diff = pin.difference(self.task.model, q, self.task.q_rest)
@@ -97,16 +99,21 @@ class Controller:
         out = self.out
         posture_rate = None
         problems = []
-        for eq_rows, n_eq, in_rows, n_in, with_posture, H0, w in self._levels:
+        dot = np.dot  # the BLAS calls of `@` (bit-identical), with less call overhead
+        for eq_rows, n_eq, in_rows, n_in, with_posture, H0, w, w_col in self._levels:
             Je = None
             if n_eq:
                 Je = J[eq_rows]
-                WJ = w[:, None] * Je
-                H = H0 + Je.T @ WJ
-                g = -(WJ.T @ out.rate[eq_rows])
+                WJ = w_col * Je
+                H = dot(Je.T, WJ)
+                H += H0  # = H0 + Je^T W Je (IEEE addition commutes: the same numbers, one array less)
+                g = dot(WJ.T, out.rate[eq_rows])
+                np.negative(g, g)
                 if self.lm_damping:
                     ez = out.err_z[eq_rows]
-                    H[self._diag] += (self.lm_damping * float(ez @ (w * ez))) * self._w_q
+                    # H's diagonal as a strided view of H (H[i, i] += ..., as H[diag_indices] += did)
+                    diag = H.reshape(-1)[:: len(H) + 1]
+                    diag += (self.lm_damping * float(ez @ (w * ez))) * self._w_q
             else:
                 H = H0  # never written to: the solvers copy what they factorise
                 g = None

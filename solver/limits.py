@@ -22,6 +22,13 @@ import numpy as np
 from .compile import CompiledTask
 
 
+def _index(idx: np.ndarray):
+    """A slice for contiguous increasing indices (indexing gives views), else the index array."""
+    if len(idx) and np.array_equal(idx, np.arange(idx[0], idx[0] + len(idx))):
+        return slice(int(idx[0]), int(idx[0]) + len(idx))
+    return idx
+
+
 class JointLimits:
     def __init__(self, task: CompiledTask):
         ctl = task.spec.control
@@ -39,6 +46,12 @@ class JointLimits:
         self._neg_vmax = -task.v_max
         self._f_qlo = self._limit_factor * task.q_lower
         self._f_qhi = self._limit_factor * task.q_upper
+        # the general first-order path (a free-flyer or a continuous joint among limited ones): the
+        # limited coordinates' constant bounds gathered once, index arrays as slices where contiguous
+        self._q_lower_v = task.q_lower[self._lim_v]
+        self._q_upper_v = task.q_upper[self._lim_v]
+        self._lim_v_ix = _index(self._lim_v)
+        self._lim_q_ix = _index(self._lim_q)
 
     def velocity_bounds(self, q: np.ndarray, *, braking: bool = False) -> tuple[np.ndarray, np.ndarray]:
         """[rad/s, m/s] bounds on the next joint velocity at q (``braking``: second order)."""
@@ -48,9 +61,28 @@ class JointLimits:
             fq = self._limit_factor * q[self._q_slice]
             lb = np.maximum(self._neg_vmax, self._f_qlo - fq)
             ub = np.minimum(self.v_max, self._f_qhi - fq)
-            if (lb > ub).any():
+            if np.count_nonzero(lb > ub):  # (count_nonzero: a third of .any()'s cost)
                 np.minimum(lb, self.v_max, out=lb)
                 np.maximum(ub, self._neg_vmax, out=ub)
+            return lb, ub
+        if not braking:  # the same numbers as below, in fewer numpy calls
+            v = self._lim_v_ix
+            qi = q[self._lim_q_ix]
+            lo = self._q_lower_v - qi
+            lo *= self._limit_factor
+            hi = self._q_upper_v - qi
+            hi *= self._limit_factor
+            lb, ub = -self.v_max, self.v_max.copy()
+            lbv, ubv = lb[v], ub[v]
+            if isinstance(v, slice):  # views: in place
+                np.maximum(lbv, lo, out=lbv)
+                np.minimum(ubv, hi, out=ubv)
+            else:
+                lb[v] = np.maximum(lbv, lo)
+                ub[v] = np.minimum(ubv, hi)
+            if np.count_nonzero(lb > ub):  # (count_nonzero: a third of .any()'s cost)
+                np.minimum(lb, self.v_max, out=lb)
+                np.maximum(ub, -self.v_max, out=ub)
             return lb, ub
         lb, ub = -self.v_max, self.v_max.copy()
         v = self._lim_v
@@ -67,7 +99,7 @@ class JointLimits:
         lb = lb.copy()
         lb[v] = np.maximum(lb[v], lo)
         ub[v] = np.minimum(ub[v], hi)
-        if (lb > ub).any():
+        if np.count_nonzero(lb > ub):
             # Beyond a limit by more than v_max dt already: move back at v_max.
             np.minimum(lb, self.v_max, out=lb)
             np.maximum(ub, -self.v_max, out=ub)

@@ -40,6 +40,19 @@ Array = np.ndarray
 OptArray = np.ndarray | None
 
 
+_KKT_CORNERS: dict[int, Array] = {}
+
+
+def _kkt_corner(m: int) -> Array:
+    """-_KKT_REG I_m, the (2,2) block of the KKT matrix (made once per size, read-only)."""
+    c = _KKT_CORNERS.get(m)
+    if c is None:
+        c = _KKT_CORNERS[m] = np.zeros((m, m))  # +0.0 off the diagonal, as before (not -reg * eye: -0.0)
+        c.flat[:: m + 1] = -_KKT_REG
+        c.flags.writeable = False
+    return c
+
+
 def solve_kkt(H: Array, g: Array, A: OptArray, b: OptArray) -> Array:
     """argmin 1/2 x^T H x + g^T x s.t. A x = b (A of full row rank: see
     :func:`split_holds`), through the KKT system; a tiny regularisation
@@ -55,9 +68,8 @@ def solve_kkt(H: Array, g: Array, A: OptArray, b: OptArray) -> Array:
     K[:n, :n] = H
     K[:n, n:] = A.T
     K[n:, :n] = A
-    K[n:, n:] = 0.0
-    K[n:, n:].flat[:: m + 1] = -_KKT_REG
-    rhs = np.concatenate([-g, b])
+    K[n:, n:] = _kkt_corner(m)
+    rhs = np.concatenate((-g, b))
     _, _, x, info = lapack.dgesv(K, rhs)
     if info == 0:
         return x[:n]
@@ -231,7 +243,7 @@ def check_finite(H: Array, g: Array, C: OptArray, l: OptArray, u: OptArray) -> N
     or NaN in l, u (infinite bounds are legitimate). H is positive
     semidefinite, so an off-diagonal entry is finite where the diagonal is
     (|H_ij| <= sqrt(H_ii H_jj)); one dot product and a trace on the common path."""
-    if not math.isfinite(g @ g + H.trace()):
+    if not math.isfinite(np.dot(g, g) + H.trace()):
         raise NonFinite("non-finite cost (H or g) in a QP level")
     if C is not None and len(C) and (not np.isfinite(C).all() or np.isnan(l).any() or np.isnan(u).any()):
         raise NonFinite("non-finite inequality rows in a QP level")

@@ -537,9 +537,14 @@ def _load_one(spec: RobotSpec, path: str) -> tuple[_Robot, tuple[Path, list[str]
             model = pin.buildModelFromUrdf(str(urdf), pin.JointModelPlanar())
             # URDFs give a root joint no limits: a mobile base's own, at a walking pace
             v = np.asarray(PLANAR_BASE_VELOCITY)
-            upper, lower = model.upperVelocityLimit.copy(), model.lowerVelocityLimit.copy()
-            upper[:3], lower[:3] = v, -v
-            model.upperVelocityLimit, model.lowerVelocityLimit = upper, lower
+            if hasattr(model, "upperVelocityLimit"):  # Pinocchio 4: a lower and an upper bound
+                upper, lower = model.upperVelocityLimit.copy(), model.lowerVelocityLimit.copy()
+                upper[:3], lower[:3] = v, -v
+                model.upperVelocityLimit, model.lowerVelocityLimit = upper, lower
+            else:  # Pinocchio 3: one symmetric bound
+                vmax = model.velocityLimit.copy()
+                vmax[:3] = v
+                model.velocityLimit = vmax
         else:
             model = pin.buildModelFromUrdf(str(urdf))
     except Exception as e:  # pinocchio raises plain RuntimeError/ValueError

@@ -49,6 +49,15 @@ class PosePlan(PairPlan):
         self.ang_rows = _index(ang_rows, None)
         self.has_pos, self.has_ang = bool(pos), bool(ang)
         self.ang_list = ang
+        # All three of a block, on contiguous rows (the usual 6D or 3D constraint): the products are
+        # written straight into z and J_Z (np.dot(out=) on a row view: the same BLAS call as `@`, no
+        # temporary, no copy, and less call overhead than the matmul ufunc) and no selection is applied.
+        full = slice(None)
+        self._pos_direct = isinstance(self.pos, slice) and self.pos == full and isinstance(self.pos_rows, slice)
+        self._ang_all = isinstance(self.ang, slice) and self.ang == full
+        self._ang_direct = self._ang_all and isinstance(self.ang_rows, slice)
+        self._ang0 = self.ang_rows.start if self._ang_direct else None
+        self._Jpos_view = isinstance(self.pos_rows, slice)
         self._Einv = np.zeros((3, 3))
         self._Einv[0, 2] = 1.0
         self.refresh(R, p)
@@ -59,23 +68,41 @@ class PosePlan(PairPlan):
             self.R1t_pos = self.R1t[self.pos].copy()
 
     def evaluate(self, R, p, Jv, Jw, z, Jz) -> bool:
+        # The arithmetic is exactly that of the plain expressions (same products, same operands, same
+        # order): results are bit-identical; only temporaries, copies and index operations are saved.
         f1, f2 = self.f1, self.f2
         singular = False
+        dot = np.dot
         R1t = self.R1t if self.world1 else R[f1].T
         if self.has_pos:
             d = p[f2] - p[f1]
-            z[self.pos_rows] = (R1t @ d)[self.pos]
+            if self._pos_direct:
+                dot(R1t, d, out=z[self.pos_rows])
+            else:
+                z[self.pos_rows] = (R1t @ d)[self.pos]
             if self.world1:
-                Jz[self.pos_rows] = self.R1t_pos @ Jv[f2]
+                if self._Jpos_view:
+                    dot(self.R1t_pos, Jv[f2], out=Jz[self.pos_rows])
+                else:
+                    Jz[self.pos_rows] = self.R1t_pos @ Jv[f2]
             else:
                 V = skew(d) @ Jw[f1] - Jv[f1]
                 if not self.world2:
                     V += Jv[f2]
                 Jz[self.pos_rows] = R1t[self.pos] @ V
         if self.has_ang:
-            angles = euler_zyx(R1t @ R[f2])
-            alpha, beta = angles[0], angles[1]
-            z[self.ang_rows] = [angles[a] for a in self.ang_list]
+            # euler_zyx on Python floats (one tolist instead of six numpy scalar reads; the same doubles)
+            (r00, _, _), (r10, _, _), (r20, r21, r22) = dot(R1t, R[f2]).tolist()
+            alpha = math.atan2(r10, r00)
+            beta = math.atan2(-r20, math.hypot(r00, r10))
+            if self._ang_direct:  # three scalar writes: cheaper than a slice from a tuple
+                i = self._ang0
+                z[i], z[i + 1], z[i + 2] = alpha, beta, math.atan2(r21, r22)
+            elif self._ang_all:
+                z[self.ang_rows] = (alpha, beta, math.atan2(r21, r22))
+            else:
+                angles = (alpha, beta, math.atan2(r21, r22))
+                z[self.ang_rows] = [angles[a] for a in self.ang_list]
             Einv = self._Einv
             ca, sa, cb = math.cos(alpha), math.sin(alpha), math.cos(beta)
             if abs(cb) < EULER_SINGULAR_COS:
@@ -91,7 +118,11 @@ class PosePlan(PairPlan):
                 W = -Jw[f1]
             else:
                 W = Jw[f2] - Jw[f1]
-            Jz[self.ang_rows] = (Einv[self.ang] @ R1t) @ W
+            ER = dot(Einv if self._ang_all else Einv[self.ang], R1t)
+            if self._ang_direct:
+                dot(ER, W, out=Jz[self.ang_rows])
+            else:
+                Jz[self.ang_rows] = ER @ W
         return singular
 
 

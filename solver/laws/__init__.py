@@ -58,6 +58,71 @@ class Law:
         raise NotImplementedError
 
 
+def _rows_index(rows: list[int]):
+    """A slice for contiguous increasing rows (indexing gives views), else an index array."""
+    if rows and rows == list(range(rows[0], rows[0] + len(rows))):
+        return slice(rows[0], rows[0] + len(rows))
+    return np.array(rows, dtype=int)
+
+
+class SineTargets:
+    """The targets of several equality constraints that are plain sines
+    (``profiles._Sine``, the usual moving target), evaluated for all their rows
+    at once.
+
+    ``at(t, z_d, ff, ff2)`` writes what ``c.target.at(t)`` gives each
+    constraint into its rows of the three arrays (``ff2`` may be None: first
+    order never reads it). The arithmetic per row is exactly ``_Sine.at``'s
+    (w (t - t0) + phase, sin, cos, the same products in the same order), so
+    the numbers are bit-identical; what it saves is ~10 numpy calls and three
+    slice writes per constraint. Outside some constraint's [t0, t1] (the
+    clamped ends) it asks each profile."""
+
+    def __init__(self, constraints: list):
+        self.constraints = constraints
+        profs = [c.target for c in constraints]
+        k = [c.rows.stop - c.rows.start for c in constraints]
+        per_row = lambda vals: np.concatenate([np.broadcast_to(np.asarray(v, dtype=float), (n,))  # noqa: E731
+                                               for v, n in zip(vals, k)])
+        self.rows = _rows_index([r for c in constraints for r in range(c.rows.start, c.rows.stop)])
+        self.w = per_row([p.w for p in profs])
+        t0 = {p.t0 for p in profs}
+        self.t0 = t0.pop() if len(t0) == 1 else per_row([p.t0 for p in profs])
+        """one start time (the usual 0): t - t0 is then one float subtraction, as in _Sine.at"""
+        self.phase, self.off, self.amp = per_row([p.phase for p in profs]), per_row([p.off for p in profs]), \
+            per_row([p.amp for p in profs])
+        self.aw, self.aw2 = per_row([p.aw for p in profs]), per_row([p.aw2 for p in profs])
+        self.t_from, self.t_to = max(p.t0 for p in profs), min(p.t1 for p in profs)
+        n = len(self.w)
+        self._buf = np.empty(n)
+        self._direct = isinstance(self.rows, slice)
+
+    def at(self, t: float, z_d: np.ndarray, ff: np.ndarray, ff2: np.ndarray | None) -> None:
+        if t < self.t_from or t > self.t_to:  # some sine is clamped at its t0 or t1: each on its own
+            for c in self.constraints:
+                z_d[c.rows], ff[c.rows], f2 = c.target.at(t)
+                if ff2 is not None:
+                    ff2[c.rows] = f2
+            return
+        rows, buf = self.rows, self._buf
+        arg = self.w * (t - self.t0)
+        np.add(arg, self.phase, arg)
+        s = np.sin(arg)
+        np.multiply(self.amp, s, buf)
+        if self._direct:  # contiguous rows: write into the views (ufunc out given positionally: cheaper)
+            np.add(self.off, buf, z_d[rows])
+            np.cos(arg, buf)
+            np.multiply(self.aw, buf, ff[rows])
+            if ff2 is not None:
+                np.multiply(self.aw2, s, ff2[rows])
+            return
+        z_d[rows] = self.off + buf
+        np.cos(arg, buf)
+        ff[rows] = self.aw * buf
+        if ff2 is not None:
+            ff2[rows] = self.aw2 * s
+
+
 LAWS: dict[str, type[Law]] = {}
 
 
@@ -75,4 +140,4 @@ def get_law(kind: str) -> type[Law]:
 
 from . import force, geometric  # noqa: E402,F401  (they register themselves)
 
-__all__ = ["LAWS", "Law", "RowTargets", "get_law", "register_law"]
+__all__ = ["LAWS", "Law", "RowTargets", "SineTargets", "get_law", "register_law"]

@@ -22,10 +22,15 @@ from ..compile import GE, LE, CompiledConstraint
 from ..poses import wrap_angle
 
 
-def feedback(order: int, err, ff1, ff2, ydot, kp, kd):
+def feedback(order: int, err, ff1, ff2, ydot, kp, kd, out=None):
     """``ff1 + K_P err`` (first order), ``ff2 + K_D (ff1 - ydot) + K_P err``
-    (second order): ff1, ff2 are the target's first and second derivatives."""
+    (second order): ff1, ff2 are the target's first and second derivatives.
+    ``out`` (first order, arrays): write the rate there instead of a new array."""
     if order == 1:
+        if out is not None:  # K_P err + ff1: the same numbers (IEEE addition commutes), no temporaries
+            np.multiply(kp, err, out)
+            out += ff1
+            return out
         return ff1 + kp * err
     return ff2 + kd * (ff1 - ydot) + kp * err
 

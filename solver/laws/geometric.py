@@ -21,7 +21,8 @@ from __future__ import annotations
 import numpy as np
 
 from ..compile import EQ
-from . import Law, register_law
+from ..profiles import _Sine
+from . import Law, SineTargets, register_law
 from .feedback import feedback, relation_bounds, violation
 
 
@@ -53,9 +54,18 @@ class GeometricLaw(Law):
                 out.z_d[c.rows], self._ff[c.rows], self._ff2[c.rows] = c.target.at(0.0)
             else:
                 self._varying.append(c)
+        # plain sines (the usual moving target) are evaluated as one batch, the rest one by one
+        sines = [c for c in self._varying if type(c.target) is _Sine]
+        self._sines = SineTargets(sines) if sines else None
+        self._varying = [c for c in self._varying if type(c.target) is not _Sine]
         self._gain, self._gain_d = gain[rows], gain_d[rows]
         ang = np.concatenate([c.angular for c in eq]) if eq else np.zeros(0, dtype=bool)
         self._ang = _rows_index(list(np.nonzero(ang)[0])) if ang.any() else None
+        # first order on contiguous rows, angles contiguous too (one 6D or 3D pose, a distance...):
+        # views of the rows in the persistent arrays are made once and every step writes into them
+        self._err = np.zeros(len(rows))
+        self._fast = isinstance(self._eq, slice) and (self._ang is None or isinstance(self._ang, slice))
+        self._views = None
         mr = np.concatenate([np.full(len(c.coords), c.max_rate) for c in eq]) if eq else np.zeros(0)
         self._clamp = (np.nonzero(np.isfinite(mr))[0], mr[np.isfinite(mr)]) if np.isfinite(mr).any() else None
         self._has_eq = bool(eq)
@@ -84,14 +94,39 @@ class GeometricLaw(Law):
                 z[c.rows] = zc
         return z
 
+    def _first_order_rows(self, z: np.ndarray) -> None:
+        """The equality rows in first order, as the general branch of :meth:`evaluate` computes
+        them (the same operations on the same numbers), written straight into views of the rows."""
+        v = self._views
+        if v is None or v[0] is not z:  # z is kin.z (persistent); measured_by rows may bring another array
+            out, g = self.out, self._eq
+            v = self._views = (z, out.z_d[g], z[g], out.err[g], out.err_z[g], self._ff[g], out.rate[g],
+                               None if self._ang is None else self._err[self._ang])
+        _, z_d, zg, err_out, err_z_out, ff, rate, ang = v
+        err = np.subtract(z_d, zg, self._err)
+        if ang is not None:  # in place on a view: errors take the short way round
+            ang += np.pi
+            np.mod(ang, 2 * np.pi, out=ang)
+            ang -= np.pi
+        np.negative(err, err_out)
+        err_z_out[...] = err_out
+        feedback(1, err, ff, None, None, self._gain, None, out=rate)
+        if self._clamp is not None:
+            i, m = self._clamp
+            rate[i] = np.minimum(np.maximum(rate[i], -m), m)
+
     def evaluate(self, ctx, order):
         out, z = self.out, ctx.kin.z
         if self._has_eq:
+            if self._sines is not None:  # first order never reads ff2
+                self._sines.at(ctx.t, out.z_d, self._ff, self._ff2 if order == 2 else None)
             for c in self._varying:
                 out.z_d[c.rows], self._ff[c.rows], self._ff2[c.rows] = c.target.at(ctx.t)
         if self._any_measured and ctx.z_m is not None:
             z = self._measured_z(ctx)
-        if self._has_eq:
+        if self._has_eq and order == 1 and self._fast:
+            self._first_order_rows(z)
+        elif self._has_eq:
             g = self._eq
             err = out.z_d[g] - z[g]
             if self._ang is not None:
