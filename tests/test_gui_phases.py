@@ -567,3 +567,12 @@ def test_build_asks_before_discarding_unsaved_changes(make_app):
 def load_task_template(name: str):
     return instantiate_file(TEMPLATES / name)
 
+
+
+def test_the_event_table_keeps_a_monitor_with_absolute_values_in_its_cell():
+    """'|contact_a error| < 0.2': the bars are escaped, so the row keeps 3 cells."""
+    from taskspec.app.panels.phases import events_markdown
+    md = events_markdown([{"t": 1.5, "from": "a", "to": "b", "monitor": "(|c error| < 0.2 for 2 s) all (x)"}])
+    row = md.splitlines()[2]
+    cells = [c for c in re.split(r"(?<!\\)\|", row)][1:-1]
+    assert len(cells) == 3 and cells[2].strip() == r"(\|c error\| < 0.2 for 2 s) all (x)"

@@ -131,7 +131,9 @@ def events_markdown(events: list[dict]) -> str:
         return "*no transitions yet*"
     rows = ["| t [s] | from → to | monitor |", "| --- | --- | --- |"]
     for e in events[-EVENTS_SHOWN:]:
-        rows.append(f"| {e['t']:.3f} | {e['from']} → {e['to']} | {e['monitor']} |")
+        cells = [f"{e['t']:.3f}", f"{e['from']} → {e['to']}", str(e["monitor"])]
+        # a monitor's description has |x| (absolute values): escaped, or it splits the table's cells
+        rows.append("| " + " | ".join(c.replace("|", "\\|") for c in cells) + " |")
     more = len(events) - EVENTS_SHOWN
     return "\n".join(rows) + (f"\n\n*{more} earlier*" if more > 0 else "")
 
