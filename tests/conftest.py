@@ -6,6 +6,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -75,3 +76,46 @@ def fd_jacobian(task, kin, q: np.ndarray, h: float = 1e-6) -> np.ndarray:
         J[:, i] = dz / (2 * h)
     kin.update(q)
     return J
+
+
+# --------------------------------------------------------------------------- GUI tests (GUI-free: no browser)
+
+TIMED_SEAM = ROOT / "tests" / "data" / "seam_following_timed.json"
+"""the force seam as a time-scheduled task: what the panels of the older GUI tests drive"""
+
+
+def free_port() -> int:
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def press(button) -> None:
+    """What a click does: viser sets the button's value, which runs on_click."""
+    button.value = True
+
+
+@pytest.fixture
+def make_app(tmp_path):
+    """make(file=TIMED_SEAM, *, start=False) -> a TaskspecApp on a real viser
+    server (its own port), one session attached to the server's GUI; every
+    app and server made is stopped after the test."""
+    import viser
+
+    from taskspec.app import TaskspecApp
+
+    made = []
+
+    def make(file=TIMED_SEAM, *, start=False):
+        server = viser.ViserServer(host="127.0.0.1", port=free_port(), verbose=False)
+        app = TaskspecApp(server, file, tmp_path / "tasks", start=start)
+        app.attach()
+        made.append((app, server))
+        return app
+
+    yield make
+    for app, server in made:
+        app.stop()
+        server.stop()

@@ -13,7 +13,6 @@ import ast
 import dataclasses
 import math
 import re
-import socket
 import time
 from pathlib import Path
 
@@ -23,6 +22,7 @@ import pytest
 import viser
 from viser._scene_handles import TransformControlsEvent
 
+from conftest import press
 from taskspec.app import TaskspecApp
 from taskspec.app.convert import pose_wxyz_xyz, rpy_degrees
 from taskspec.app.scene import error_color
@@ -35,37 +35,11 @@ LIBRARY = ROOT / "saved_tasks"
 T_RE = re.compile(r"t = (\d+\.\d{3}) s")
 
 
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
-
-@pytest.fixture
-def make_app(tmp_path):
-    servers, apps = [], []
-
-    def make(file=ROOT / "tests" / "data" / "seam_following_timed.json", *, start=False) -> TaskspecApp:
-        server = viser.ViserServer(host="127.0.0.1", port=free_port(), verbose=False)
-        app = TaskspecApp(server, file, tmp_path / "tasks", start=start)
-        app.attach()
-        servers.append(server)
-        apps.append(app)
-        return app
-
-    yield make
-    for app in apps:
-        app.stop()
-    for server in servers:
-        server.stop()
 
 
 # ---------------------------------------------------------------------- driving helpers
 
-
-def press(button) -> None:
-    """What a click does: viser sets the button's value, which runs on_click."""
-    button.value = True
 
 
 def drag(app: TaskspecApp, kind: str, name: str, *, position=None, wxyz=None) -> None:

@@ -17,14 +17,13 @@ from __future__ import annotations
 
 import math
 import re
-import socket
 import time
 from pathlib import Path
 
 import numpy as np
 import pytest
-import viser
 
+from conftest import press
 from taskspec.app import TaskspecApp
 from taskspec.app.panels import phases as phases_module
 from taskspec.app.panels.monitors import SIDES, field_shape, is_combinator, monitor_models
@@ -37,33 +36,12 @@ TEMPLATES = ROOT / "saved_tasks" / "templates"
 WIDTH = re.compile(r"flex:0 0 ([\d.]+)%")
 
 
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
 
 @pytest.fixture
-def make_app(tmp_path):
-    servers, apps = [], []
+def make_app(make_app):
+    """The shared factory (conftest), with the phased seam as the default task."""
+    return lambda file=SEAM, **kw: make_app(file, **kw)
 
-    def make(file=SEAM) -> TaskspecApp:
-        server = viser.ViserServer(host="127.0.0.1", port=free_port(), verbose=False)
-        app = TaskspecApp(server, file, tmp_path / "tasks", start=False)
-        app.attach()
-        servers.append(server)
-        apps.append(app)
-        return app
-
-    yield make
-    for app in apps:
-        app.stop()
-    for server in servers:
-        server.stop()
-
-
-def press(button) -> None:
-    button.value = True
 
 
 def run_until(app, done, limit: float = 20.0) -> None:

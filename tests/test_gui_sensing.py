@@ -15,15 +15,14 @@ from __future__ import annotations
 
 import html
 import math
-import socket
 import time
 from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
 import pytest
-import viser
 
+from conftest import press
 from taskspec.app import TaskspecApp
 from taskspec.app.panels.constraints import MEASURED_BY_MODEL
 from taskspec.app.panels.sensing import BAND_FILL
@@ -37,33 +36,8 @@ ROOT = Path(__file__).resolve().parent.parent
 LIBRARY = ROOT / "saved_tasks"
 
 
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
-@pytest.fixture
-def make_app(tmp_path):
-    servers, apps = [], []
-
-    def make(file) -> TaskspecApp:
-        server = viser.ViserServer(host="127.0.0.1", port=free_port(), verbose=False)
-        app = TaskspecApp(server, file, tmp_path / "tasks", start=False)
-        app.attach()
-        servers.append(server)
-        apps.append(app)
-        return app
-
-    yield make
-    for app in apps:
-        app.stop()
-    for server in servers:
-        server.stop()
-
-
-def press(button) -> None:
-    button.value = True
 
 
 def message(app) -> str:

@@ -7,24 +7,18 @@ the form's handles driven directly."""
 
 from __future__ import annotations
 
-import socket
 from pathlib import Path
 
 import numpy as np
 import pytest
 import viser
 
+from conftest import free_port
 from taskspec.app import TaskspecApp
 from taskspec.solver.api import instantiate_file
 
 ROOT = Path(__file__).resolve().parent.parent
 TEMPLATES = sorted(p.name for p in (ROOT / "saved_tasks" / "templates").glob("*.json"))
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 @pytest.fixture(scope="module")

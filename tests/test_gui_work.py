@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import json
 import os
-import socket
 import time
 from pathlib import Path
 
@@ -24,6 +23,7 @@ import pytest
 import viser
 from viser._scene_handles import TransformControlsEvent
 
+from conftest import press
 from taskspec.app import TaskspecApp
 from taskspec.app.diagnostics import Stall, stalled_rows
 from taskspec.app.panels.constraints import coordinate_choices, live_rows
@@ -39,31 +39,8 @@ ROOT = Path(__file__).resolve().parent.parent
 LIBRARY = ROOT / "saved_tasks"
 
 
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
-@pytest.fixture
-def make_app(tmp_path):
-    made = []
-
-    def make(file=LIBRARY.parent / "tests" / "data" / "seam_following_timed.json") -> TaskspecApp:
-        server = viser.ViserServer(host="127.0.0.1", port=free_port(), verbose=False)
-        app = TaskspecApp(server, file, tmp_path / "tasks", start=False)
-        app.attach()
-        made.append((app, server))
-        return app
-
-    yield make
-    for app, server in made:
-        app.stop()
-        server.stop()
-
-
-def press(button) -> None:
-    button.value = True
 
 
 def message(ui) -> str:
