@@ -15,15 +15,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from taskspec.solver.api import Flag, Simulation, Status, binding_limits, singular_constraints
-
-try:
-    from taskspec.solver.api import analyze
-except ImportError:  # until the public API exports it: solver/analysis.py is the core's, and new
-    try:
-        from taskspec.solver.analysis import analyze
-    except ImportError:
-        analyze = None
+from taskspec.solver.api import Flag, Simulation, Status, analyze, binding_limits, singular_constraints
 
 RATE = 2.0
 """[Hz] at most this many diagnoses (and analyses) a second"""
@@ -91,9 +83,7 @@ def _controller(sim):
 def run_analysis(sim: Simulation):
     """The core's analysis of ``sim`` at its last tick (with that tick's
     targets); before the first tick, of one tick of a private copy from the
-    same state. None if the core has no analysis."""
-    if analyze is None:
-        return None
+    same state."""
     if sim.n == 0:
         other = Simulation(sim.task)
         other.reset(sim.q)

@@ -9,15 +9,25 @@ drive its handles directly and call :meth:`TaskspecApp.step_once`.
 :func:`run_gui` is what ``taskspec gui`` calls: it serves until interrupted.
 
 Threads: viser's (websocket + callback pool), the simulation thread
-(:mod:`app.simloop`, real time x speed) and the view thread here, which
-pushes the scene at ``SCENE_HZ``, each tab's status line and plots at lower
-rates, and diagnoses (joint limits, unreachable targets, the specification
-analysis) at most twice a second. All of them meet at the state's lock.
+(:mod:`app.simloop`, real time x speed) and the view thread here. A frame
+(:meth:`TaskspecApp._frame`) pushes the scene, each tab's status line and
+plots at lower rates, and diagnoses (joint limits, unreachable targets, the
+specification analysis) at most twice a second; it runs ``SCENE_HZ`` times
+a second, in the simulation thread right after each of its rounds of steps
+while it plays on schedule, else in the view thread. All of them meet at
+the state's lock.
+
+What a frame costs is mostly viser's, per message and per tab: the scene
+sends a pose, a line or an arrow only when it moved visibly (0.4 mm, see
+:data:`app.scene.MESH_STEP`), in one atomic block, and each tab's panel
+updates of a frame go out in one atomic block of that tab (a message
+outside one wakes viser's event loop by itself).
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import threading
 import time
 from pathlib import Path
@@ -33,6 +43,11 @@ from .simloop import SimLoop
 from .state import EMPTY_TEMPLATE, AppState, robots_signature
 
 SCENE_HZ = 40.0
+FRAME_GAP = (0.5, 1.15)
+"""[periods] a frame follows a round of the simulation's steps at least FRAME_GAP[0] periods after
+the last frame; the view thread draws one when there was none for FRAME_GAP[1] periods"""
+WATCHDOG = 0.1
+"""[s] how often the view thread looks for frames while the simulation plays (and draws them)"""
 TEMPLATES = PROJECT_ROOT / "saved_tasks"
 
 
@@ -73,6 +88,12 @@ class TaskspecApp:
             server.on_client_disconnect(self._disconnect)
         self._stop = threading.Event()
         self._view = threading.Thread(target=self._view_loop, name="taskspec-view", daemon=True)
+        self._frame_lock = threading.Lock()
+        self._frame_no = 0
+        self._last_frame = -1e9
+        self._moved, self._rate_since = 0, time.perf_counter()
+        self.loop.after_round = self._after_round
+        self.loop.wake = 1.0 / SCENE_HZ
         self.scene_rate = 0.0
         """measured scene updates per second (frames in which something moved)"""
         if start:
@@ -151,7 +172,7 @@ class TaskspecApp:
     def step_once(self) -> None:
         """One control tick and one view update, in the caller's thread (tests)."""
         self.state.step()
-        self.scene.update()
+        self.scene.update(force=True)  # every pose exact (the view loop sends what moved visibly)
         self.tick_stats = self.state.take_tick_stats()
         self.diagnostics.update(force=True)
         for s in self._sessions():
@@ -161,33 +182,70 @@ class TaskspecApp:
             s.analysis.update()
 
     def _view_loop(self) -> None:
-        period = 1.0 / SCENE_HZ
-        frame = 0
-        count, since = 0, time.perf_counter()
-        next_t = time.perf_counter()
+        """The frames while the simulation does not draw them: paused (at ``SCENE_HZ``), or late
+        (no frame for ``FRAME_GAP[1]`` periods). While it runs on schedule, the simulation thread
+        draws each frame right after its round of steps (:meth:`_after_round`): one thread waking
+        40 times a second, not two (each wake-up of a sleeping thread costs as much CPU as a tick:
+        cold caches)."""
+        due = FRAME_GAP[1] / SCENE_HZ
         while not self._stop.is_set():
-            try:
+            since = time.perf_counter() - self._last_frame
+            if since >= due:
+                self._frame()
+                since = 0.0
+            # while playing, the simulation thread draws: look again in a while (a frame within
+            # WATCHDOG s if it stops drawing: paused, or stuck)
+            self._stop.wait(WATCHDOG if self.state.playing else max(0.001, due - since))
+
+    def _after_round(self, caught_up: bool) -> None:
+        """Called by the simulation thread after each round of steps: a frame, if one is due
+        (``FRAME_GAP[0]`` periods after the last one when the round caught up with the clock, a
+        whole period when it is late)."""
+        since = time.perf_counter() - self._last_frame
+        if since >= (FRAME_GAP[0] if caught_up else 1.0) / SCENE_HZ:
+            self._frame()
+
+    def _frame(self) -> None:
+        """One frame: the scene, and every tab's panels at their rates (never two at once: the
+        simulation thread skips a frame the view thread is drawing)."""
+        if not self._frame_lock.acquire(blocking=False):
+            return
+        try:
+            self._last_frame = now = time.perf_counter()
+            frame = self._frame_no
+            self._frame_no += 1
+            sessions = self._sessions()
+            status = frame % STATUS_EVERY == 0
+            with contextlib.ExitStack() as atomic:
+                # The frame's messages go out together: the scene's in one block, each tab's panel
+                # updates in one block of that tab (a message outside a block wakes viser's event
+                # loop by itself), all ending at once (one wake-up of the event loop for them all).
+                atomic.enter_context(self.server.atomic())
+                if status:
+                    for s in sessions:
+                        atomic.enter_context(_atomic(s))
                 if self.scene.update():
-                    count += 1
-                sessions = self._sessions()
-                if frame % STATUS_EVERY == 0:
+                    self._moved += 1
+                if status:
                     self.tick_stats = self.state.take_tick_stats()
                     self.diagnostics.analysis_on = any(s.analysis.on for s in sessions)
                     self.diagnostics.update()
                 for s in sessions:
                     s.tick(frame)
-            except Exception as e:  # the view must survive anything, too
-                self.state.say(f"view: {type(e).__name__}: {e}", error=True)
-            frame += 1
-            now = time.perf_counter()
-            if now - since >= 1.0:
-                self.scene_rate = count / (now - since)
-                count, since = 0, now
-            next_t += period
-            delay = next_t - time.perf_counter()
-            if delay < -period:
-                next_t = time.perf_counter()
-            self._stop.wait(max(0.0, delay))
+            if now - self._rate_since >= 1.0:
+                self.scene_rate = self._moved / (now - self._rate_since)
+                self._moved, self._rate_since = 0, now
+        except Exception as e:  # the view must survive anything, too
+            self.state.say(f"view: {type(e).__name__}: {e}", error=True)
+        finally:
+            self._frame_lock.release()
+
+
+def _atomic(session):
+    """The tab's own atomic block (viser: its messages go out together), or nothing (a session on
+    the server's GUI, in tests)."""
+    client = session.client
+    return client.atomic() if client is not None else contextlib.nullcontext()
 
 
 def run_gui(file: str | None, host: str = "127.0.0.1", port: int = 8080, folder: str = "saved_tasks") -> None:

@@ -7,7 +7,11 @@ clock and the simulated time; it then steps until
     t_sim >= t_sim(anchor) + speed * (wall - wall(anchor))
 
 a few ticks per lock hold, so gizmo drags and panel edits get the lock
-within a millisecond or two. If the machine cannot keep up (more than
+within a millisecond or two. It wakes once a scene frame (:data:`WAKE`, the
+view's 25 ms) and calls :attr:`SimLoop.after_round` after each round: the
+GUI draws its frame then, in this thread, so every frame sees the
+simulation move and one thread wakes 40 times a second, not two (on this
+kind of machine a wake-up costs as much CPU as a tick). If the machine cannot keep up (more than
 ``MAX_LAG`` seconds of sim behind) it re-anchors instead of trying to catch
 up in a burst; :attr:`rate` reports the achieved sim seconds per wall second.
 When ``control.duration`` is reached it pauses, like ``taskspec run`` stops
@@ -16,8 +20,10 @@ When ``control.duration`` is reached it pauses, like ``taskspec run`` stops
 
 from __future__ import annotations
 
+import math
 import threading
 import time
+from collections.abc import Callable
 
 from .state import AppState
 
@@ -25,10 +31,11 @@ BATCH = 8
 """ticks per lock hold"""
 MAX_LAG = 0.25
 """[s of sim] behind schedule before giving up on catching up"""
-WAKE = 0.02
-"""[s of wall time] between wake-ups while on schedule: below the scene's 25 ms, so every frame of the
-scene sees the simulation move"""
-IDLE_MAX = 0.02
+WAKE = 0.025
+"""[s of wall time] between wake-ups while on schedule: one frame of the scene (server.SCENE_HZ = 40),
+which follows each round (:attr:`SimLoop.after_round`); a thread that wakes more often costs more CPU per
+tick (cold caches)"""
+IDLE_MAX = 0.05
 """[s] the longest the thread sleeps while playing (a speed change is seen this soon)"""
 RATE_WINDOW = 1.0
 """[s of wall time] over which the achieved rate is measured"""
@@ -42,6 +49,11 @@ class SimLoop:
         self.rate: float | None = None
         """achieved simulated seconds per wall-clock second (over ~1 s, or since Play
         if that was more than FIRST_RATE ago); None while paused or not measured yet"""
+        self.wake = WAKE
+        """[s of wall time] between wake-ups while on schedule (the GUI sets its frame period)"""
+        self.after_round: Callable[[bool], None] | None = None
+        """called after each round of steps, outside the lock, with whether it caught up with the
+        clock (the GUI draws its frame then: :meth:`app.server.TaskspecApp._after_round`)"""
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name="taskspec-sim", daemon=True)
         self._rate_wall = time.perf_counter()
@@ -74,12 +86,18 @@ class SimLoop:
                 target = anchor_t + speed * (time.perf_counter() - anchor_wall)
                 stepped = self._step_until(target)
                 self._measure()
-                if not stepped or state.sim.t + 0.5 * sim.task.dt > target:
-                    # on schedule: sleep until WAKE seconds of sim are due (a thread that wakes for every
-                    # tick or two costs twice the CPU per tick: cold caches)
-                    ahead = max(BATCH * sim.task.dt, WAKE * speed)
-                    due = anchor_wall + (state.sim.t + ahead - anchor_t) / speed
-                    self._stop.wait(min(IDLE_MAX, max(0.0, due - time.perf_counter())))
+                caught_up = state.sim.t + 0.5 * sim.task.dt > target
+                if stepped and self.after_round is not None:
+                    self.after_round(caught_up)
+                if not stepped or caught_up:
+                    # on schedule: sleep until the next wake-up of a fixed grid, WAKE seconds apart (or
+                    # BATCH ticks of sim at low speeds): a wake-up that came late does not delay the
+                    # next ones (the scene's frames follow them). A thread that wakes for every tick or
+                    # two costs twice the CPU per tick (cold caches).
+                    every = max(self.wake, BATCH * sim.task.dt / speed)
+                    now = time.perf_counter()
+                    due = anchor_wall + (math.floor((now - anchor_wall) / every) + 1) * every
+                    self._stop.wait(min(IDLE_MAX, max(0.0, due - now)))
                 elif target - state.sim.t > MAX_LAG:
                     epoch = None  # re-anchor: run as fast as possible from here
             except Exception as e:  # the loop never dies

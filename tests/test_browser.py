@@ -33,9 +33,9 @@ ROOT = Path(__file__).resolve().parent.parent
 OUT = ROOT / "out"
 DEBUG = bool(__import__("os").environ.get("TASKSPEC_BROWSER_DEBUG"))
 T_RE = re.compile(r"t = (\d+\.\d{3}) s")
-UPLOTS = """() => Object.values((window.__viserTestpoints || {}).uplots || {}).map(
-    (u) => ({n: u.chart.data[0].length, w: u.chart.width, x0: u.chart.data[0][0],
-             x1: u.chart.data[0][u.chart.data[0].length - 1]}))"""
+UPLOTS = """() => Object.entries((window.__viserTestpoints || {}).uplots || {}).map(
+    ([id, u]) => ({id: id, n: u.chart.data[0].length, w: u.chart.width, x0: u.chart.data[0][0],
+                   x1: u.chart.data[0][u.chart.data[0].length - 1]}))"""
 
 pytestmark = [
     pytest.mark.browser,
@@ -142,7 +142,7 @@ class Page:
         self.session = wait_for(lambda: next((s for s in app.sessions.values() if s.client is not None
                                               and s not in before), None), 20, "the tab's session")
         # the first render of the meshes (software WebGL): until it is done the page takes no clicks
-        wait_for(lambda: self.canvas().std() > 5 or None, 60, "the first render")
+        wait_for(lambda: self.canvas().std() > 5 or None, 60, "the first render", poll=0.5)
         self.page.get_by_role("tab", name="Task", exact=True).click(timeout=60_000)
 
     @_timed
@@ -195,10 +195,24 @@ class Page:
         """Canvas columns left of the control panel (which floats over the canvas)."""
         return int(self.page.get_by_role("tab", name="Task", exact=True).bounding_box()["x"] - 30)
 
-    def still(self) -> np.ndarray | None:
-        """The canvas, if two pictures in a row are the same (nothing moving)."""
-        a, b = self.canvas(), self.canvas()
-        return b if np.mean(np.abs(a - b).max(axis=2) > 24) < 1e-4 else None
+    def frames(self) -> int:
+        """Frames the page's renderer has drawn (three.js' counter, which viser exposes to tests)."""
+        return int(self.page.evaluate(
+            "() => ((window.__viserTestpoints || {}).rendererInfo || {render: {frame: 0}}).render.frame"))
+
+    def still(self, quiet: float = 0.4) -> np.ndarray | None:
+        """The canvas, once the page has drawn no new frame for ``quiet`` seconds (viser draws on
+        demand: nothing moves; its once-a-second heartbeat draws the same picture), else None."""
+        n, since, give_up = self.frames(), time.monotonic(), time.monotonic() + 5 * quiet
+        while time.monotonic() - since < quiet:
+            if time.monotonic() > give_up:
+                return None
+            time.sleep(0.05)
+            m = self.frames()
+            if m != n:
+                n, since = m, time.monotonic()
+        a = self.canvas()
+        return a if self.frames() - n <= 1 else None  # (one frame: the heartbeat, or the screenshot's own)
 
     def canvas(self) -> np.ndarray:
         return pixels(self.page.locator("canvas").first.screenshot())
@@ -215,8 +229,8 @@ def spec_where(app, predicate, timeout: float, what: str):
 # ---------------------------------------------------------------------- the authoring flow
 
 
-@pytest.mark.xfail(reason="issue 10 is open: this page-driving test passes on a quiet machine but times out "
-                          "now and then on a loaded 2-core one (software WebGL); it still runs and reports", strict=False)
+@pytest.mark.xfail(reason="issue 10 is open: this page-driving test passes alone (3 runs in a row) but failed once "
+                          "inside the full suite on this loaded 2-core machine; it still runs and reports", strict=False)
 def test_authoring_a_task_in_the_page_then_running_it_headless(gui):
     """Issue 10's first paragraph, clicked: New (empty), add a Panda, an
     object (plate), a feature on the hand link ('Add feature on this link'),
@@ -293,7 +307,7 @@ def test_authoring_a_task_in_the_page_then_running_it_headless(gui):
     ui.click("Save As")
     saved = st.folder / "authored.json"
     wait_for(saved.is_file, 10, f"{saved} to be written")
-    from taskspec.app.state import process_umask
+    from taskspec.solver.api import process_umask
 
     assert saved.stat().st_mode & 0o777 == 0o666 & ~process_umask()  # 0644 under the usual umask, not 0600
 
@@ -372,8 +386,6 @@ def _drag(ui: Page, start, direction, *, button: str, pixels: float = 60.0) -> N
     m.up(button=button)
 
 
-@pytest.mark.xfail(reason="issue 10 is open: this page-driving test passes on a quiet machine but times out "
-                          "now and then on a loaded 2-core one (software WebGL); it still runs and reports", strict=False)
 def test_gizmo_drags_left_moves_the_object_right_moves_the_camera(gui):
     ui = gui
     open_template(ui, "seam_following.json")
@@ -427,12 +439,20 @@ SERIES = np.array([(0xE4, 0x1A, 0x1C), (0x37, 0x7E, 0xB8), (0x4D, 0xAF, 0x4A)])
 """the first plot colours (app.panels.plots.COLORS)"""
 
 
-def _data(ui: Page, min_points: int):
-    """Every uPlot chart in the page holds at least ``min_points`` samples (a quick look, in the page's
-    JavaScript: what the time limits are checked with)."""
+def _data(ui: Page, min_points: int, old=()):
+    """Every uPlot chart in the page holds at least ``min_points`` samples, and none of them is one of
+    the charts ``old`` (ids): a quick look, in the page's JavaScript, at the charts the server made
+    after an edit or an Open (what the time limits are checked with; a chart of a hidden tab holds
+    its data too)."""
     charts = ui.page.evaluate(UPLOTS)
     ui.last_curves = charts
-    return charts if charts and min(c["n"] for c in charts) >= min_points else None
+    if not charts or any(c["id"] in old for c in charts):
+        return None
+    return charts if min(c["n"] for c in charts) >= min_points else None
+
+
+def _chart_ids(ui: Page) -> set[str]:
+    return {c["id"] for c in ui.page.evaluate(UPLOTS)}
 
 
 def _curves(ui: Page, min_points: int = 10):
@@ -452,17 +472,24 @@ def _curves(ui: Page, min_points: int = 10):
     return charts if near.sum() > 30 else None
 
 
+PLOT_BOUND = 2.0
+"""[s] the issue's bound: curves within 2 s after an edit and after Open"""
+
+
 def test_plots_show_curves_after_an_edit_and_after_open(gui):
-    """(The one sample 2 s after a mode change seen before was the geometric seam's 12 s duration
-    pausing the run in the middle of the test: the set-up now gives it a longer run.)"""
+    """The edit (the control mode) and the Open are clicked in the page while the simulation runs;
+    within 2 s the page holds new charts with data (uPlot's own data, read in the page), and then
+    their canvases show the curves. The page is steered to the controls while the simulation is
+    paused (software WebGL draws every frame of a moving scene on the CPU: a page busy with that
+    answers clicks in seconds); it runs from just before the click that is timed.
+    (The one sample 2 s after a mode change seen before was the geometric seam's 12 s duration
+    pausing the run in the middle of the test: the set-up gives it a longer run.)"""
     ui = gui
     open_template(ui, "seam_following_geometric.json")
     st = ui.app.state
     # (set-up) its 12 s would pause the run in the middle of the test; and a file to open later
     st.edit("a longer run", lambda d: d["control"].__setitem__("duration", 600.0))
     st.save("plots.json")
-    if DEBUG:
-        print("  plots test: duration", st.spec.control.duration, st.spec.name)
     try:
         ui.tab("Plots")
         ui.click("Play")
@@ -472,29 +499,48 @@ def test_plots_show_curves_after_an_edit_and_after_open(gui):
             ui.shot("debug_plots.png")
             raise AssertionError(f"no curves: {getattr(ui, 'last_curves', None)}") from None
 
-        ui.choose("control mode", "acceleration")  # an edit that restarts the plots' history
+        # the edit that restarts the plots' history: the control mode, in the page
+        st.set_playing(False)
+        ui.field("control mode").click()
+        option = ui.page.get_by_role("option", name="acceleration", exact=True).filter(visible=True)
+        option.wait_for()
+        old = _chart_ids(ui)
+        st.set_playing(True)
+        option.click()
         t_edit = time.monotonic()
         spec_where(ui.app, lambda s: s.control.mode == "acceleration", 5, "the edit")
         try:
-            # the issue asks for 2 s; 3 s here so that a CI machine with the simulation thread and a
-            # software-WebGL Chromium on 2 cores does not fail it
-            wait_for(lambda: _data(ui, 5), 3.0 - (time.monotonic() - t_edit), "data within 3 s of the edit")
+            wait_for(lambda: _data(ui, 5, old), PLOT_BOUND - (time.monotonic() - t_edit),
+                     f"new charts with data within {PLOT_BOUND:g} s of the edit")
+            ui.edit_s = time.monotonic() - t_edit
             charts = wait_for(lambda: _curves(ui, 5), 10, "the curves drawn")
         except AssertionError:
             ui.shot("debug_plots.png")
-            raise AssertionError(f"no curves 3 s after the edit: {getattr(ui, 'last_curves', None)}") from None
+            raise AssertionError(f"no curves {PLOT_BOUND:g} s after the edit: {getattr(ui, 'last_curves', None)}") \
+                from None
         assert all(c["x0"] >= 0 for c in charts)
         ui.shot("gui_plots.png")
 
+        # Open, in the page: the mode change is unsaved, so the modal asks first; Discard opens
+        st.set_playing(False)
         ui.tab("Task")
         ui.choose("file", "plots.json")
         ui.click("Open")
-        ui.click("Discard")  # the mode change is unsaved: the modal asks first
+        discard = ui.page.get_by_role("button", name="Discard", exact=True).filter(visible=True)
+        discard.wait_for()
+        old = _chart_ids(ui)
+        st.set_playing(True)  # a running simulation runs on into the task opened
+        discard.click()
+        t_open = time.monotonic()
         spec_where(ui.app, lambda s: s.control.mode == "velocity", 10, "plots.json opened")
+        wait_for(lambda: _data(ui, 5, old), PLOT_BOUND - (time.monotonic() - t_open),
+                 f"new charts with data within {PLOT_BOUND:g} s of Open")
+        ui.open_s = time.monotonic() - t_open
+        st.set_playing(False)  # (the data is there: the page shows the tab sooner when the scene is still)
         ui.tab("Plots")
-        t_open = time.monotonic()  # (switching tabs can take seconds in software WebGL: not the plots' time)
-        wait_for(lambda: _data(ui, 5), 3.0 - (time.monotonic() - t_open), "data within 3 s of Open")
         wait_for(lambda: _curves(ui, 5), 10, "the curves drawn after Open")
+        print(f"\nplots: new charts with data {ui.edit_s:.2f} s after the edit, {ui.open_s:.2f} s after Open "
+              f"(bound {PLOT_BOUND:g} s)")
     finally:
         st.set_playing(False)
 
@@ -558,7 +604,31 @@ def _cpu_seconds() -> float:
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
-@pytest.mark.xfail(reason="issue 10 is open: the server takes 36-44 % of one core with two tabs and the "
+def _cpu_snapshot() -> tuple[float, float]:
+    """(CPU seconds the whole machine has been busy, CPU seconds of this process and the processes it
+    started - the server, Playwright's driver, the browser): the difference over a measurement is
+    the work of others (other tests, builds) on the same cores."""
+    import os
+
+    hz = os.sysconf("SC_CLK_TCK")
+    fields = Path("/proc/stat").read_text().split("\n", 1)[0].split()[1:]
+    user, nice, system, _idle, _iowait, irq, softirq, steal = (int(v) for v in fields[:8])
+    busy = (user + nice + system + irq + softirq + steal) / hz
+    ours = 0.0
+    for pid in [os.getpid(), *_descendants(os.getpid())]:
+        try:
+            f = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        ours += (int(f[11]) + int(f[12])) / hz
+    return busy, ours
+
+
+OTHERS_MAX = 0.5
+"""[cores] the speed figures are held against the GUI only while other work uses less than this"""
+
+
+@pytest.mark.xfail(reason="issue 10 is open: the server takes 31-36 % of one core with two tabs and the "
                           "analysis on here (the issue asks <= 30 %)", strict=False)
 def test_two_tabs_each_their_own_selection_one_simulation_and_the_server_cpu(gui, browser):
     import json
@@ -591,17 +661,21 @@ def test_two_tabs_each_their_own_selection_one_simulation_and_the_server_cpu(gui
                  "labels, frames and lines to go in tab 1")
         assert changed(other.canvas(), theirs, scene_2) < 1e-4, "tab 2 changed too"
 
+        # Speed: speed 1, two tabs, the analysis panel on (as it is by default) and shown in tab 1, ~10 s
+        ui.tab("Analysis")  # (before Play: a page drawing a moving scene takes clicks slowly)
         other.click("Play")
         wait_for(lambda: all(float(T_RE.search(p.status()).group(1)) > 0.5 for p in (ui, other)) or None, 15,
                  "both tabs to show the one simulation running")
-        # Speed: speed 1, two tabs, the analysis panel on (as it is by default), ~10 s
-        ui.tab("Analysis")
         assert ui.session.analysis.on and app.diagnostics.analysis_on
         _browser_yields()
-        c0, w0, u0, s0, th0 = _cpu_seconds(), time.monotonic(), app.scene.updates, st.sim.t, _thread_cpu()
+        time.sleep(1.0)  # (the first second after Play: the panels' first updates, the browsers' priority)
+        c0, w0, u0, s0, th0, m0 = (_cpu_seconds(), time.monotonic(), app.scene.updates, st.sim.t, _thread_cpu(),
+                                   _cpu_snapshot())
         time.sleep(10.0)
-        c1, w1, u1, s1, th1 = _cpu_seconds(), time.monotonic(), app.scene.updates, st.sim.t, _thread_cpu()
+        c1, w1, u1, s1, th1, m1 = (_cpu_seconds(), time.monotonic(), app.scene.updates, st.sim.t, _thread_cpu(),
+                                   _cpu_snapshot())
         cpu, scene_hz = (c1 - c0) / (w1 - w0), (u1 - u0) / (w1 - w0)
+        others = max(0.0, (m1[0] - m0[0]) - (m1[1] - m0[1])) / (w1 - w0)
         import os
 
         load = os.getloadavg()[0] / (os.cpu_count() or 1)
@@ -609,17 +683,18 @@ def test_two_tabs_each_their_own_selection_one_simulation_and_the_server_cpu(gui
                    "tabs": 2, "speed": st.speed, "analysis_on": True,
                    "sim_seconds_per_second": round((s1 - s0) / (w1 - w0), 3),
                    "task": "seam_following.json", "seconds": round(w1 - w0, 1),
-                   "machine_load_per_core": round(load, 2),
+                   "machine_load_per_core": round(load, 2), "other_work_cores": round(others, 2),
                    "threads": {k: round((v - th0.get(k, 0.0)) / (w1 - w0), 3) for k, v in th1.items()
                                if v - th0.get(k, 0.0) > 0.005}}
         OUT.mkdir(parents=True, exist_ok=True)
         (OUT / "gui_speed.json").write_text(json.dumps(figures, indent=2) + "\n")
         print(f"\nGUI server: {cpu:.1%} of one core, scene {scene_hz:.1f} Hz (two tabs, speed 1, analysis on)")
         assert "free:" in ui.page.get_by_text("free:").first.inner_text()  # the analysis panel, live
-        # Both figures need the machine to itself: on cores busy with other work (load per core above
-        # 1.5) this process waits for the CPU (fewer frames), and what it gets costs more (cold caches);
-        # the figures are recorded then, and said, but not held against the GUI.
-        if load > 1.5 or figures["sim_seconds_per_second"] < 0.95:
+        # Both figures need the machine to itself (but for this test's own browser): on cores busy with
+        # other work (other processes using OTHERS_MAX cores or more) this process waits for the CPU
+        # (fewer frames), and what it gets costs more (cold caches); the figures are recorded then, and
+        # said, but not held against the GUI.
+        if others >= OTHERS_MAX or figures["sim_seconds_per_second"] < 0.95:
             import warnings
 
             warnings.warn(f"machine too busy to measure the GUI's speed: {figures}", stacklevel=1)
