@@ -56,15 +56,21 @@ def _as_list(v) -> list[float]:
     return list(v) if isinstance(v, list) else [v]
 
 
-def _positive(v, what: str = "must be > 0"):
-    if any(not (x > 0 and math.isfinite(x)) for x in _as_list(v)):
+MAX_SIGMA = 1e6
+"""[unit] the largest standard deviation (of a prior, a sensor, a process) a file may give: its
+square (the filter's variance) and everything made of it stay finite"""
+
+
+def _positive(v, what: str = f"must be > 0 and <= {MAX_SIGMA:g}"):
+    if any(not (0 < x <= MAX_SIGMA) for x in _as_list(v)):
         raise ValueError(what if not isinstance(v, list) else f"{what} (got {v})")
     return v
 
 
 def _nonnegative(v):
-    if any(not (x >= 0 and math.isfinite(x)) for x in _as_list(v)):
-        raise ValueError("must be >= 0" if not isinstance(v, list) else f"must be >= 0 (got {v})")
+    if any(not (0 <= x <= MAX_SIGMA) for x in _as_list(v)):
+        what = f"must be >= 0 and <= {MAX_SIGMA:g}"
+        raise ValueError(what if not isinstance(v, list) else f"{what} (got {v})")
     return v
 
 

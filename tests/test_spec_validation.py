@@ -597,3 +597,18 @@ def test_a_contact_opening_needs_a_force_row_on_the_pose_charts_z_alone():
     assert "pose chart's z alone" in str(issue) and "['z', 'x']" in str(issue)
     d["simulation"]["contacts"]["press"]["opening"]["radius"] = 0.0
     assert any(i.path.startswith("simulation.contacts.press.opening.radius") for i in issues_of(d))
+
+
+@pytest.mark.parametrize(("key", "value"), [("sigma", 1.7976931348623157e308), ("rate_sigma", 1e300),
+                                            ("process_noise", 1e7)])
+def test_a_standard_deviation_too_large_to_square_is_refused_with_its_path(key, value):
+    """A prior sigma of 1e300 ran and logged sigma = inf (its square overflows in
+    the filter): refused at the file, with the JSON path and the bound."""
+    d = json.loads((ROOT / "saved_tasks" / "moving_object_tracking.json").read_text())
+    u = d["uncertainties"][0]
+    u[key] = [value] + list(u[key][1:]) if isinstance(u.get(key), list) else value
+    with pytest.raises(TaskError) as exc:
+        parse_task(d)
+    assert [i.path.split(".")[1] for i in exc.value.issues] == [key]
+    assert all(i.path.startswith("uncertainties[0].") for i in exc.value.issues)
+    assert "<= 1e+06" in str(exc.value)
