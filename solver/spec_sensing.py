@@ -67,6 +67,13 @@ def _positive(v, what: str = f"must be > 0 and <= {MAX_SIGMA:g}"):
     return v
 
 
+def _within(v, what: str):
+    """A truth motion's numbers: finite and within +-MAX_SIGMA (1e300 m/s would overflow every pose)."""
+    if any(not (abs(x) <= MAX_SIGMA) for x in v):
+        raise ValueError(f"{what} must be within +-{MAX_SIGMA:g} (got {list(v)})")
+    return v
+
+
 def _nonnegative(v):
     if any(not (0 <= x <= MAX_SIGMA) for x in _as_list(v)):
         what = f"must be >= 0 and <= {MAX_SIGMA:g}"
@@ -98,6 +105,11 @@ class ConstantVelocityMotion(_Model):
         _nonnegative(list(v))
         return v
 
+    @field_validator("xyz", "rpy")
+    @classmethod
+    def _rates(cls, v):
+        return _within(v, "a rate")
+
 
 class SineMotion(_Model):
     """chi(t) = offset + amplitude * sin(2 pi t / period + phase), per coordinate."""
@@ -105,6 +117,11 @@ class SineMotion(_Model):
     type: Literal["sine"]
     xyz: Vec3 = Field((0.0, 0.0, 0.0), description="amplitudes [m]")
     rpy: Vec3 = Field((0.0, 0.0, 0.0), description="amplitudes [rad]")
+
+    @field_validator("xyz", "rpy")
+    @classmethod
+    def _amplitudes(cls, v):
+        return _within(v, "an amplitude")
     period: float = Field(gt=0, description="[s]")
     phase: float = Field(0.0, description="[rad]")
 

@@ -612,3 +612,13 @@ def test_a_standard_deviation_too_large_to_square_is_refused_with_its_path(key, 
     assert [i.path.split(".")[1] for i in exc.value.issues] == [key]
     assert all(i.path.startswith("uncertainties[0].") for i in exc.value.issues)
     assert "<= 1e+06" in str(exc.value)
+
+
+def test_a_truth_motion_of_1e300_is_refused_with_its_path():
+    """A conveyor at 1e300 m/s overflowed inside the filter's NEES: refused at the file."""
+    d = json.loads((ROOT / "saved_tasks" / "moving_object_tracking.json").read_text())
+    d["objects"][0]["truth"]["motion"]["xyz"][1] = 1e300
+    with pytest.raises(TaskError) as exc:
+        parse_task(d)
+    assert len(exc.value.issues) == 1 and exc.value.issues[0].path.startswith("objects[0].truth.motion")
+    assert "xyz" in exc.value.issues[0].path and "within +-1e+06" in str(exc.value)
