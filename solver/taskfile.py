@@ -213,6 +213,11 @@ def check_references(spec: TaskSpec) -> list[Issue]:
     if spec.control.mode not in MODES:
         issues.append(Issue("control.mode", f"unknown control mode '{spec.control.mode}'; "
                                             f"known: {', '.join(sorted(MODES))}"))
+    from .robots import PROJECT_ROOT  # late, as above
+
+    for i, o in enumerate(spec.objects):  # a mesh the ray casts and the GUI load: it must be there
+        if o.shape is not None and o.shape.type == "mesh" and not (PROJECT_ROOT / o.shape.file).is_file():
+            issues.append(Issue(f"objects[{i}].shape.file", f"no file '{o.shape.file}' in the project"))
     for name in spec.simulation.contacts:
         if name not in constraints:
             issues.append(Issue(f"simulation.contacts.{name}", f"'{name}' is not a constraint"))

@@ -343,7 +343,7 @@ SHAPES = st.one_of(
     st.builds(lambda s: {"type": "plane", "size": s}, st.lists(POSITIVE, min_size=2, max_size=2)),
     st.builds(lambda r, h: {"type": "cylinder", "radius": r, "length": h}, POSITIVE, POSITIVE),
     st.builds(lambda r: {"type": "sphere", "radius": r}, POSITIVE),
-    st.builds(lambda s: {"type": "mesh", "file": "assets/tool.stl", "scale": s}, POSITIVE),
+    st.builds(lambda s: {"type": "mesh", "file": "assets/meshes/wedge.obj", "scale": s}, POSITIVE),
 )
 
 
@@ -622,3 +622,12 @@ def test_a_truth_motion_of_1e300_is_refused_with_its_path():
         parse_task(d)
     assert len(exc.value.issues) == 1 and exc.value.issues[0].path.startswith("objects[0].truth.motion")
     assert "xyz" in exc.value.issues[0].path and "within +-1e+06" in str(exc.value)
+
+
+def test_a_mesh_shape_whose_file_is_missing_is_refused_at_validation():
+    """It passed validation and crashed the run of a task with sensing (the ray
+    casts load it): refused with its path, without the absolute path."""
+    d = json.loads((ROOT / "saved_tasks" / "moving_object_tracking.json").read_text())
+    d["objects"][0]["shape"] = {"type": "mesh", "file": "assets/nope.stl"}
+    issue = only_issue(d, "objects[0].shape.file")
+    assert "no file 'assets/nope.stl' in the project" in str(issue) and str(ROOT) not in str(issue)
