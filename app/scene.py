@@ -49,13 +49,13 @@ from collections.abc import Callable
 import numpy as np
 import trimesh
 
-from taskspec.solver.api import (PROJECT_ROOT, CompiledTask, TaskSpec, TickRecord, anchor_placements,
-                                  frame_placements)
+from taskspec.solver.api import PROJECT_ROOT, AnchorPlacer, CompiledTask, TaskSpec, TickRecord, frame_placements
 
 from .convert import gizmo_pose, pose_wxyz_xyz, se3_wxyz
 from .geometry import GeometryPiece, robot_geometry
 from .scene_sensing import SensingScene
 from .state import AppState
+from .wire import set_position, set_wxyz
 
 TOLERANCE = {"m": 0.01, "rad": 0.1}
 """errors shown fully red, per unit of the chart's coordinate: 1 cm, 0.1 rad"""
@@ -191,6 +191,8 @@ class SharedScene:
         """bumped when the object/feature nodes are rebuilt (the tabs rebuild their gizmos on it)"""
         self._sig: dict[str, object] = {}
         self._last_key = None
+        self._placers: tuple | None = None
+        """(task, frames, AnchorPlacer) of the last update"""
         self._sent: dict[object, tuple] = {}
         """robot mesh index, (anchor, root index) -> (handle, wxyz, xyz) last sent; ('line' | 'arrow' |
         'color', constraint) -> (handle, points or colour) last sent"""
@@ -373,8 +375,7 @@ class SharedScene:
             if not force and key == self._last_key:
                 return False
             self._last_key = key
-            frames = [piece.frame for piece, _ in self.robot_nodes] + [a for a in self.anchors if a != "world"]
-            placed = anchor_placements(task, q, frames)  # robot frames and CoM parents
+            placed = self._placer(task)(q)  # robot frames and CoM parents
             R, p = st.feature_poses()
             with self.server.atomic():
                 for i, (piece, h) in enumerate(self.robot_nodes):
@@ -393,10 +394,19 @@ class SharedScene:
             self.updates += 1
             return True
 
+    def _placer(self, task: CompiledTask) -> AnchorPlacer:
+        """The placements of the robot meshes' frames and the object trees' anchors, for ``task``
+        (made again when the task or the nodes changed: a recompile, a rebuild)."""
+        frames = tuple([piece.frame for piece, _ in self.robot_nodes] + [a for a in self.anchors if a != "world"])
+        placer = self._placers
+        if placer is None or placer[0] is not task or placer[1] != frames:
+            placer = self._placers = (task, frames, AnchorPlacer(task, frames))
+        return placer[2]
+
     def _push_mesh(self, i, h, wxyz, xyz, force: bool) -> None:
         """A robot mesh's (or an anchor's, ``i`` its key) pose, if it moved visibly since it was last
         sent (MESH_STEP): a slow motion (seam following at 1 cm/s moves 0.25 mm a frame) sends the
-        meshes every other frame, not 40 times a second. The lines and arrows have the same step
+        meshes every other frame, not every frame. The lines and arrows have the same step
         (:meth:`_push_points`): nothing the eye can see is held back more than 0.4 mm."""
         last = self._sent.get(i)
         xyz = (float(xyz[0]), float(xyz[1]), float(xyz[2]))
@@ -406,11 +416,12 @@ class SharedScene:
             return
         # the orientation and the position each when it moved by its step (a translation alone
         # sends one message, not two)
+        # (:mod:`app.wire`: viser's setters would compare again, at 4x the cost)
         if max(abs(a - b) for a, b in zip(wxyz, last[1])) >= MESH_STEP[1]:
-            h.wxyz = wxyz
+            set_wxyz(h, wxyz)
             last = self._sent[i] = (h, wxyz, last[2])
         if max(abs(a - b) for a, b in zip(xyz, last[2])) >= MESH_STEP[0]:
-            h.position = xyz
+            set_position(h, xyz)
             self._sent[i] = (h, last[1], xyz)
 
     def _push_points(self, key, h, points: np.ndarray, force: bool) -> None:

@@ -39,6 +39,8 @@ import trimesh
 
 from taskspec.solver.api import PROJECT_ROOT, TaskSpec, estimate_ellipsoids, object_poses, sensor_rays
 
+from .wire import set_position, set_wxyz
+
 GHOST_COLOR = (40, 200, 110)
 GHOST_OPACITY = 0.35
 ELLIPSOID_COLOR = (60, 120, 230)
@@ -352,7 +354,9 @@ class SensingScene:
             return
         _, sent_q, sent_p = last
         if _moved(sent_q, wxyz):
-            h.wxyz = sent_q = wxyz
+            set_wxyz(h, wxyz)
+            sent_q = wxyz
         if _moved(sent_p, xyz):
-            h.position = sent_p = xyz
+            set_position(h, xyz)
+            sent_p = xyz
         self._sent[id(h)] = (h, sent_q, sent_p)

@@ -42,7 +42,11 @@ from .session import STATUS_EVERY, Session
 from .simloop import SimLoop
 from .state import EMPTY_TEMPLATE, AppState, robots_signature
 
-SCENE_HZ = 40.0
+SCENE_HZ = 35.0
+"""frames a second: the scene (and the simulation's wake-ups, which the frames follow; at least 30 are
+wanted). Each frame costs a wake-up of two threads (the simulation's, viser's event loop), and a
+thread that wakes from sleep runs its first milliseconds slower (cold caches: ~1.5 ms of extra CPU
+per wake-up on the 2-core VM, measured on the seam's ticks): 35 frames cost ~12 % less than 40"""
 FRAME_GAP = (0.5, 1.15)
 """[periods] a frame follows a round of the simulation's steps at least FRAME_GAP[0] periods after
 the last frame; the view thread draws one when there was none for FRAME_GAP[1] periods"""
@@ -92,6 +96,7 @@ class TaskspecApp:
         self._frame_no = 0
         self._last_frame = -1e9
         self._moved, self._rate_since = 0, time.perf_counter()
+        _send_at_once(getattr(server, "_websock_server", None))
         self.loop.after_round = self._after_round
         self.loop.wake = 1.0 / SCENE_HZ
         self.scene_rate = 0.0
@@ -115,6 +120,7 @@ class TaskspecApp:
         return session
 
     def _connect(self, client) -> None:
+        _send_at_once(getattr(client, "_websock_connection", None))
         session = self.attach(client.gui, client.scene, client)
         session.frame_camera()
 
@@ -136,10 +142,14 @@ class TaskspecApp:
     # ------------------------------------------------------------------ wiring
 
     def _on_change(self, what: str, origin) -> None:
+        # what a change redraws goes out as one websocket message per tab (viser sends the updates
+        # of an atomic block together): the page applies a refresh of every panel at once
         if what == "task":
-            self.scene.sync()
+            with self.server.atomic():
+                self.scene.sync()
         for s in self._sessions():
-            s.on_change(what, origin)
+            with _atomic(s):
+                s.on_change(what, origin)
         if what == "task":
             framed = (self.state.loads, robots_signature(self.state.spec))
             if framed != self._framed:  # a task was opened or made new, or robots were added or moved
@@ -185,8 +195,8 @@ class TaskspecApp:
         """The frames while the simulation does not draw them: paused (at ``SCENE_HZ``), or late
         (no frame for ``FRAME_GAP[1]`` periods). While it runs on schedule, the simulation thread
         draws each frame right after its round of steps (:meth:`_after_round`): one thread waking
-        40 times a second, not two (each wake-up of a sleeping thread costs as much CPU as a tick:
-        cold caches)."""
+        SCENE_HZ times a second, not two (each wake-up of a sleeping thread costs as much CPU as
+        several ticks: cold caches)."""
         due = FRAME_GAP[1] / SCENE_HZ
         while not self._stop.is_set():
             since = time.perf_counter() - self._last_frame
@@ -239,6 +249,17 @@ class TaskspecApp:
             self.state.say(f"view: {type(e).__name__}: {e}", error=True)
         finally:
             self._frame_lock.release()
+
+
+def _send_at_once(handler) -> None:
+    """viser waits 1/60 s after each websocket message it sends, to gather the updates pushed one by
+    one after it; a frame here pushes its updates in atomic blocks, and an edit's redraw too, so the
+    wait only costs a wake-up of viser's event loop (a timer) per message and tab. Best effort (a
+    viser internal, ``AsyncMessageBuffer.window_duration_sec``): nothing changes if it is not there."""
+    try:
+        handler.get_message_buffer().window_duration_sec = 0.0
+    except Exception:
+        pass
 
 
 def _atomic(session):

@@ -35,9 +35,9 @@ from .panels.view import ViewPanel
 from .scene import DEFAULT_ASPECT, DEFAULT_FOV, TabScene, framing
 
 STATUS_EVERY = 4
-"""status line every 4th frame of the view loop (10 Hz at 40 Hz)"""
+"""status line every 4th frame (8.75 Hz at server.SCENE_HZ = 35)"""
 PLOTS_EVERY = 8
-"""plots, live table and JSON every 8th frame (5 Hz)"""
+"""plots, live table and JSON every 8th frame (4.4 Hz)"""
 
 
 class Session:
@@ -243,7 +243,7 @@ class Session:
     # ------------------------------------------------------------------ periodic
 
     def tick(self, frame: int, *, now: float | None = None) -> None:
-        """Called by the view loop every frame (40 Hz): the slower parts at their rates."""
+        """Called every frame (server.SCENE_HZ): the slower parts at their rates."""
         if self.closed:
             return
         now = time.monotonic() if now is None else now

@@ -7,10 +7,10 @@ clock and the simulated time; it then steps until
     t_sim >= t_sim(anchor) + speed * (wall - wall(anchor))
 
 a few ticks per lock hold, so gizmo drags and panel edits get the lock
-within a millisecond or two. It wakes once a scene frame (:data:`WAKE`, the
-view's 25 ms) and calls :attr:`SimLoop.after_round` after each round: the
+within a millisecond or two. It wakes once a scene frame (:attr:`SimLoop.wake`,
+the GUI's frame period) and calls :attr:`SimLoop.after_round` after each round: the
 GUI draws its frame then, in this thread, so every frame sees the
-simulation move and one thread wakes 40 times a second, not two (on this
+simulation move and one thread wakes once a frame, not two (on this
 kind of machine a wake-up costs as much CPU as a tick). If the machine cannot keep up (more than
 ``MAX_LAG`` seconds of sim behind) it re-anchors instead of trying to catch
 up in a burst; :attr:`rate` reports the achieved sim seconds per wall second.
@@ -32,11 +32,13 @@ BATCH = 8
 MAX_LAG = 0.25
 """[s of sim] behind schedule before giving up on catching up"""
 WAKE = 0.025
-"""[s of wall time] between wake-ups while on schedule: one frame of the scene (server.SCENE_HZ = 40),
-which follows each round (:attr:`SimLoop.after_round`); a thread that wakes more often costs more CPU per
-tick (cold caches)"""
+"""[s of wall time] between wake-ups while on schedule, by default (the GUI sets :attr:`SimLoop.wake` to its
+frame period, 1 / server.SCENE_HZ; each frame follows a round: :attr:`SimLoop.after_round`); a thread that
+wakes more often costs more CPU per tick (cold caches)"""
 IDLE_MAX = 0.05
 """[s] the longest the thread sleeps while playing (a speed change is seen this soon)"""
+PAUSED_WAIT = 0.02
+"""[s] how often the thread looks whether Play was pressed, while paused"""
 RATE_WINDOW = 1.0
 """[s of wall time] over which the achieved rate is measured"""
 FIRST_RATE = 0.2
@@ -81,7 +83,7 @@ class SimLoop:
                         self._rate_wall, self._rate_t = anchor_wall, sim.t
                 if not playing:
                     self.rate = None
-                    self._stop.wait(0.01)
+                    self._stop.wait(PAUSED_WAIT)
                     continue
                 target = anchor_t + speed * (time.perf_counter() - anchor_wall)
                 stepped = self._step_until(target)

@@ -200,8 +200,9 @@ def start(task: Path, tabs: int):
     server = viser.ViserServer(host="127.0.0.1", port=port, verbose=False)
     import tempfile
 
-    folder = Path(tempfile.mkdtemp(prefix="soak_gui_"))
+    folder = Path(tempfile.mkdtemp(prefix="soak_gui_"))  # (removed by stop())
     app = TaskspecApp(server, task, folder)
+    app.soak_folder = folder
     url = f"http://127.0.0.1:{port}/"
     pw = sync_playwright().start()
     browser = pw.chromium.launch(executable_path=CHROMIUM, args=ARGS)
@@ -225,6 +226,11 @@ def stop(server, app, pw, browser, pages) -> None:
     pw.stop()
     app.stop()
     server.stop()
+    import shutil
+
+    folder = getattr(app, "soak_folder", None)
+    if folder is not None:
+        shutil.rmtree(folder, ignore_errors=True)
 
 
 def sample(app, pages, last: dict) -> dict:

@@ -22,6 +22,8 @@ pure hierarchy solver :func:`solve_lexicographic`.
 
 from __future__ import annotations
 
+import numpy as _np
+
 from .analysis import DependentRow, LevelAnalysis, SpecAnalysis, analyze, analyze_at, analyze_simulation
 from .charts import CHARTS, DEFAULT_CHART, Chart, PairPlan, get_chart, register_chart
 from .compile import CompiledConstraint, CompiledFeature, CompiledTask, compile_task, resolve_frame
@@ -85,30 +87,54 @@ def anchor_placements(task: CompiledTask, q, names) -> dict:
     world axes: exactly where :func:`compile_task` puts the features of an
     object on it). Names the model lacks are left out. For viewers, which
     must place an object where the core does without knowing how a CoM
-    parent works."""
-    import numpy as _np
-    import pinocchio as _pin
+    parent works. A viewer that asks every frame: :class:`AnchorPlacer`."""
+    return AnchorPlacer(task, names)(q)
 
-    names = list(dict.fromkeys(names))
-    coms = [n for n in names if n.endswith("/@com")]
-    out = frame_placements(task, q, [n for n in names if n != "world" and n not in coms])
-    if "world" in names:
-        out["world"] = _pin.SE3.Identity()
-    if coms:
-        model = task.model
-        data = model.createData()
-        _pin.computeJointJacobians(model, data, _np.asarray(q, dtype=float))
-        for n in coms:
-            robot = n[: -len("/@com")]
-            roots = [j for j in range(1, model.njoints) if model.names[j].startswith(robot + "/")]
-            if roots:
+
+class AnchorPlacer:
+    """:func:`anchor_placements` for one task and one list of names, asked
+    again and again (a viewer's frames, 35 a second): the frame ids, the CoM
+    subtree roots and the Pinocchio data are looked up and made once; each
+    call is one forward-kinematics pass and a placement per named frame."""
+
+    def __init__(self, task: CompiledTask, names):
+        import pinocchio as _pin
+
+        self._pin = _pin
+        self.model = model = task.model
+        self.data = model.createData()
+        names = list(dict.fromkeys(names))
+        self.world = "world" in names
+        self.frames = [(n, model.getFrameId(n)) for n in names
+                       if n != "world" and not n.endswith("/@com") and model.existFrame(n)]
+        self.coms = []
+        for n in names:
+            if n.endswith("/@com"):
+                robot = n[: -len("/@com")]
+                roots = [j for j in range(1, model.njoints) if model.names[j].startswith(robot + "/")]
+                if roots:
+                    self.coms.append((n, roots[0]))
+
+    def __call__(self, q) -> dict:
+        pin, model, data = self._pin, self.model, self.data
+        q = _np.asarray(q, dtype=float)
+        out = {}
+        if self.frames:
+            pin.forwardKinematics(model, data, q)
+            for n, i in self.frames:
+                out[n] = pin.SE3(pin.updateFramePlacement(model, data, i))
+        if self.world:
+            out["world"] = pin.SE3.Identity()
+        if self.coms:
+            pin.computeJointJacobians(model, data, q)
+            for n, root in self.coms:
                 # as Kinematics does (centerOfMass's subtree CoMs are in the joints' local frames)
-                _pin.jacobianSubtreeCenterOfMass(model, data, roots[0])
-                out[n] = _pin.SE3(_np.eye(3), _np.array(data.com[roots[0]]))
-    return out
+                pin.jacobianSubtreeCenterOfMass(model, data, root)
+                out[n] = pin.SE3(_np.eye(3), _np.array(data.com[root]))
+        return out
 
 
-__all__ += ["anchor_placements"]  # for viewers: where object trees hang (robot frames and CoM parents)
+__all__ += ["anchor_placements", "AnchorPlacer"]  # for viewers: where object trees hang (robot frames and CoM parents)
 
 
 # ---------------------------------------------------------------------- phases, for the GUI

@@ -624,6 +624,8 @@ def _cpu_snapshot() -> tuple[float, float]:
     return busy, ours
 
 
+MEASURE_S = 15.0
+"""[s] the speed figures are averaged over this long"""
 OTHERS_MAX = 0.5
 """[cores] the speed figures are held against the GUI only while other work uses less than this"""
 
@@ -661,7 +663,7 @@ def test_two_tabs_each_their_own_selection_one_simulation_and_the_server_cpu(gui
                  "labels, frames and lines to go in tab 1")
         assert changed(other.canvas(), theirs, scene_2) < 1e-4, "tab 2 changed too"
 
-        # Speed: speed 1, two tabs, the analysis panel on (as it is by default) and shown in tab 1, ~10 s
+        # Speed: speed 1, two tabs, the analysis panel on (as it is by default) and shown in tab 1
         ui.tab("Analysis")  # (before Play: a page drawing a moving scene takes clicks slowly)
         other.click("Play")
         wait_for(lambda: all(float(T_RE.search(p.status()).group(1)) > 0.5 for p in (ui, other)) or None, 15,
@@ -671,7 +673,7 @@ def test_two_tabs_each_their_own_selection_one_simulation_and_the_server_cpu(gui
         time.sleep(1.0)  # (the first second after Play: the panels' first updates, the browsers' priority)
         c0, w0, u0, s0, th0, m0 = (_cpu_seconds(), time.monotonic(), app.scene.updates, st.sim.t, _thread_cpu(),
                                    _cpu_snapshot())
-        time.sleep(10.0)
+        time.sleep(MEASURE_S)
         c1, w1, u1, s1, th1, m1 = (_cpu_seconds(), time.monotonic(), app.scene.updates, st.sim.t, _thread_cpu(),
                                    _cpu_snapshot())
         cpu, scene_hz = (c1 - c0) / (w1 - w0), (u1 - u0) / (w1 - w0)

@@ -26,6 +26,7 @@ from conftest import press
 from taskspec.app import TaskspecApp
 from taskspec.app.convert import pose_wxyz_xyz, rpy_degrees
 from taskspec.app.scene import error_color
+from taskspec.app.server import SCENE_HZ
 from taskspec.app.state import EMPTY_TEMPLATE
 from taskspec.solver import api
 from taskspec.solver.api import CHARTS, Flag, Pose, Status, TaskSpec, load_task, simulate, to_dict
@@ -348,12 +349,15 @@ def test_background_loop_keeps_real_time_and_scene_rate(make_app):
     app.ui.sim.speed.value = 2.0
     app.ui.sim.press("Play")
     time.sleep(0.3)
-    t0, w0 = app.state.sim.t, time.perf_counter()
+    t0, w0, u0 = app.state.sim.t, time.perf_counter(), app.scene.updates
     time.sleep(1.5)
-    rate = (app.state.sim.t - t0) / (time.perf_counter() - w0)
+    span = time.perf_counter() - w0
+    rate = (app.state.sim.t - t0) / span
     assert 1.5 < rate < 2.5  # 2x real time, paced (not as fast as possible)
-    assert app.scene_rate >= 30.0
-    assert app.scene.updates > 30
+    # the frames follow the simulation's rounds, about SCENE_HZ a second (the watchdog alone would
+    # draw 1 / WATCHDOG = 10): a bound a loaded machine keeps; the >= 30 Hz figure is the browser
+    # test's and bench/soak_gui.py's, measured alone
+    assert (app.scene.updates - u0) / span > 0.6 * SCENE_HZ
 
 
 def test_scene_draws_robot_objects_features_constraints_and_forces(make_app):
