@@ -84,8 +84,10 @@ class Controller:
             eq, ineq = rows[is_eq[rows]], rows[~is_eq[rows]]
             # the weights also as a column: w[:, None] once here, not a view per tick
             w = weight[eq].copy()
+            # a level without equalities has the constant H0 as its H: its trace (the QP's finiteness check) once
+            trace = H0.trace() if not len(eq) else None
             self._levels.append((_rows_index(list(eq)), len(eq), _rows_index(list(ineq)), len(ineq),
-                                 lv.posture, H0, w, w[:, None]))
+                                 lv.posture, H0, w, w[:, None], trace))
 
     def posture_rate(self, q: np.ndarray, qdot: np.ndarray) -> np.ndarray:
         diff = pin.difference(self.task.model, q, self.task.q_rest)
@@ -100,7 +102,7 @@ class Controller:
         posture_rate = None
         problems = []
         dot = np.dot  # the BLAS calls of `@` (bit-identical), with less call overhead
-        for eq_rows, n_eq, in_rows, n_in, with_posture, H0, w, w_col in self._levels:
+        for eq_rows, n_eq, in_rows, n_in, with_posture, H0, w, w_col, trace in self._levels:
             Je = None
             if n_eq:
                 Je = J[eq_rows]
@@ -113,7 +115,7 @@ class Controller:
                     ez = out.err_z[eq_rows]
                     # H's diagonal as a strided view of H (H[i, i] += ..., as H[diag_indices] += did)
                     diag = H.reshape(-1)[:: len(H) + 1]
-                    diag += (self.lm_damping * float(ez @ (w * ez))) * self._w_q
+                    diag += (self.lm_damping * float(dot(ez, w * ez))) * self._w_q
             else:
                 H = H0  # never written to: the solvers copy what they factorise
                 g = None
@@ -131,9 +133,10 @@ class Controller:
                 # a posture above other levels is held like any other row (lexicographic order)
                 hold = self._posture_rows if Je is None else np.vstack((Je, self._posture_rows))
             if n_in:
-                problems.append(LevelProblem(H, g, hold, J[in_rows], out.rate_lo[in_rows], out.rate_hi[in_rows]))
+                problems.append(LevelProblem(H, g, hold, J[in_rows], out.rate_lo[in_rows], out.rate_hi[in_rows],
+                                             trace))
             else:
-                problems.append(LevelProblem(H, g, hold))
+                problems.append(LevelProblem(H, g, hold, trace=trace))
         return problems
 
     def step(self, ctx) -> None:

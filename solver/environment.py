@@ -58,6 +58,9 @@ class Environment:
             self.offset[s] = c.offset
             self.rows[s] = np.arange(c.rows.start, c.rows.stop)
         self.openings = Openings(task)
+        r = self.rows
+        # contiguous rows (the usual case) as a slice: z[rows] is then a view, not a gathered copy
+        self._z_rows = slice(int(r[0]), int(r[0]) + m) if m and np.array_equal(r, np.arange(r[0], r[0] + m)) else r
 
     @property
     def empty(self) -> bool:
@@ -66,7 +69,7 @@ class Environment:
     def true_force(self, z: np.ndarray, R=None, p=None) -> np.ndarray:
         """[N] the real contact force of every force row at the coordinates z
         (R, p: the features' world poses, needed only by openings)."""
-        pen = self.sign * (z[self.rows] - self.offset)
+        pen = self.sign * (z[self._z_rows] - self.offset)
         F = self.k_real * np.maximum(pen, 0.0)
         if self.openings.items:
             self.openings.apply(F, R, p)

@@ -47,6 +47,8 @@ class LevelProblem:
     """(m, n) this level's inequality rows, with bounds l <= C x <= u"""
     l: np.ndarray | None = None
     u: np.ndarray | None = None
+    trace: float | None = None
+    """H's trace when the caller knows it (a constant H, made once): the finiteness check then reads it"""
 
 
 @dataclass(frozen=True, slots=True)
@@ -122,7 +124,7 @@ def solve_raw(levels: list[LevelProblem], lb: np.ndarray, ub: np.ndarray, backen
             u = lv.u.copy() if u is None else np.concatenate((u, lv.u))
         retries = backend.retries
         x, st, used_qp, slack = solve_level(backend, lv.H, lv.g, A, b, C, l, u, lb, ub, shortcut=shortcut,
-                                            x_prev=x, n_soft=n_in)
+                                            x_prev=x, n_soft=n_in, h_trace=lv.trace)
         if used_qp:
             flags |= _QP
             if backend.retries != retries:
@@ -133,7 +135,7 @@ def solve_raw(levels: list[LevelProblem], lb: np.ndarray, ub: np.ndarray, backen
             break
         if lv.hold is not None and len(lv.hold):
             Je = lv.hold
-            bx = Je @ x
+            bx = np.dot(Je, x)  # the same BLAS product as `@` (bit-identical), with less call overhead
             A = Je if A is None else np.vstack((A, Je))
             b = bx if b is None else np.concatenate((b, bx))
         if n_in:

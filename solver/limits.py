@@ -42,7 +42,6 @@ class JointLimits:
         self._lim_v = np.nonzero(lim)[0]
         self._lim_q = task.q_index[lim]
         self._all_limited = bool(lim.all()) and np.array_equal(task.q_index, np.arange(nv)) and task.model.nq == nv
-        self._q_slice = slice(0, nv)
         self._neg_vmax = -task.v_max
         self._f_qlo = self._limit_factor * task.q_lower
         self._f_qhi = self._limit_factor * task.q_upper
@@ -58,7 +57,7 @@ class JointLimits:
         task = self.task
         if self._all_limited and not braking:
             # every coordinate a limited 1-DOF joint, q and v indices alike: 5 array operations
-            fq = self._limit_factor * q[self._q_slice]
+            fq = self._limit_factor * q  # nq == nv here: q[:nv] is all of q (no view to make)
             lb = np.maximum(self._neg_vmax, self._f_qlo - fq)
             ub = np.minimum(self.v_max, self._f_qhi - fq)
             if np.count_nonzero(lb > ub):  # (count_nonzero: a third of .any()'s cost)

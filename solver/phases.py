@@ -63,6 +63,13 @@ class PhaseProfile(CompiledProfile):
     def __init__(self, inner: CompiledProfile, clock: PhaseClock, *, local: bool, blend: float):
         self.inner, self.clock, self.local, self.blend = inner, clock, local, blend
         self.offset: np.ndarray | None = None
+        self._inner_constant = inner.constant
+
+    @property
+    def steady(self) -> bool:
+        """A constant inner profile and no blend pending: at(t) returns the inner's own arrays
+        until :meth:`PhaseMachine.enter` sets a blend offset."""
+        return self.offset is None and self._inner_constant
 
     def at(self, t):
         tau = t - self.clock.t_entry
@@ -74,6 +81,12 @@ class PhaseProfile(CompiledProfile):
                 return v + off * s, d1 - off / self.blend, d2
             self.offset = None
         return v, d1, d2
+
+    def into(self, t, v, d1, d2):
+        if self.offset is None:  # no blend: the inner's values, written by the inner (at(t) without the copies)
+            self.inner.into(t - self.clock.t_entry if self.local else t, v, d1, d2)
+        else:
+            v[...], d1[...], d2[...] = self.at(t)
 
 
 @dataclasses.dataclass
@@ -115,7 +128,7 @@ class PhaseMachine:
                 if i == to or self.plans[i].final or self.plans[i].error:
                     continue
                 state: list = []
-                check = self._monitor(tr.when, by_name, state)
+                check = self._monitor(tr.when, by_name, state, self.plans[i].controller.out)
                 label = tr.name or f"transitions[{j}] ({_describe(tr.when)})"
                 self._out[i].append((to, check, state, label))
         self.reset()
@@ -163,40 +176,79 @@ class PhaseMachine:
         view = dataclasses.replace(task, constraints=cs, levels=build_levels(cs, task.spec.posture.priority))
         return PhasePlan(i, ph.name, Controller(view, mode), cs, blended, ph.final, ph.error, ph.message)
 
-    def _monitor(self, m, by_name: dict[str, CompiledConstraint], state: list) -> Check:
-        """A closure ``check(ctx) -> bool`` for one monitor (dwell state in ``state``)."""
+    def _monitor(self, m, by_name: dict[str, CompiledConstraint], state: list, out) -> Check:
+        """A closure ``check(ctx) -> bool`` for one monitor (dwell state in ``state``).
+
+        ``out`` is the row targets (z_d, errors, F_d) of the controller of the phase the transition
+        leaves: its monitors run only while that phase is active, so they read that plan's numbers.
+        A monitor on one row (a one-row constraint, or an ``index``) compares Python floats: the same
+        comparison of the same doubles as ``np.any`` / ``np.all`` on a one-element array (NaN compares
+        false either way), without the ~2-4 us those cost per call in the 1 kHz tick."""
         if m.type == "time":
-            after = m.after
+            clock, after = self.clock, m.after - _EPS_T  # subtracted once: the same double every tick
 
             def check(ctx):
-                return ctx.t - self.clock.t_entry >= after - _EPS_T
+                return ctx.t - clock.t_entry >= after
             return check
         if m.type in ("all", "any"):
-            subs = [self._monitor(s, by_name, state) for s in m.of]
+            subs = [self._monitor(s, by_name, state, out) for s in m.of]
             if m.type == "all":
-                return lambda ctx: all([s(ctx) for s in subs])  # every one evaluated: dwell clocks run
-            return lambda ctx: any([s(ctx) for s in subs])
+                def check(ctx):
+                    ok = True
+                    for s in subs:  # every one evaluated (no short cut): their dwell clocks run
+                        if not s(ctx):
+                            ok = False
+                    return ok
+            else:
+                def check(ctx):
+                    ok = False
+                    for s in subs:
+                        if s(ctx):
+                            ok = True
+                    return ok
+            return check
         if m.type == "error_below":
             c = by_name[m.constraint]
             tol = np.broadcast_to(np.asarray(m.tolerance, dtype=float), (len(c.coords),)).copy()
             rows = c.rows
+            if len(tol) == 1:
+                i, tol_1 = rows.start, float(tol[0])
 
-            def raw(ctx):
-                return bool(np.all(np.abs(self.controller.out.err[rows]) < tol))
+                def raw(ctx):
+                    return abs(out.err.item(i)) < tol_1
+            else:
+                def raw(ctx):
+                    return bool(np.all(np.abs(out.err[rows]) < tol))
         else:
             name, _, qty = m.signal.rpartition("/")
-            get = self._sensing_signal(name, qty) if name[:2] in ("S/", "U/") else _signal(by_name[name], qty)
             idx = m.index
             above, below, absolute = m.above, m.below, m.absolute
-
-            def raw(ctx):
-                v = get(ctx, self.controller.out)
-                if idx is not None:
-                    v = v[idx:idx + 1]
+            one = None if name[:2] in ("S/", "U/") else _row_signal(by_name[name], qty, idx, out)
+            if one is not None:  # one row, a float: what np.any(v > above) (or < below) is on one element
                 if absolute:
-                    v = np.abs(v)
-                return bool(np.any(v > above)) if above is not None else bool(np.any(v < below))
-        dwell = m.dwell
+                    if above is not None:
+                        def raw(ctx):
+                            return abs(one(ctx)) > above
+                    else:
+                        def raw(ctx):
+                            return abs(one(ctx)) < below
+                elif above is not None:
+                    def raw(ctx):
+                        return one(ctx) > above
+                else:
+                    def raw(ctx):
+                        return one(ctx) < below
+            else:
+                get = self._sensing_signal(name, qty) if name[:2] in ("S/", "U/") else _signal(by_name[name], qty)
+
+                def raw(ctx):
+                    v = get(ctx, out)
+                    if idx is not None:
+                        v = v[idx:idx + 1]
+                    if absolute:
+                        v = np.abs(v)
+                    return bool(np.any(v > above)) if above is not None else bool(np.any(v < below))
+        dwell = m.dwell - _EPS_T  # subtracted once, as above
         slot = len(state)
         state.append(None)  # time since which the condition holds
 
@@ -204,9 +256,10 @@ class PhaseMachine:
             if not raw(ctx):
                 state[slot] = None
                 return False
-            if state[slot] is None:
-                state[slot] = ctx.t
-            return ctx.t - state[slot] >= dwell - _EPS_T
+            since = state[slot]
+            if since is None:
+                since = state[slot] = ctx.t
+            return ctx.t - since >= dwell
         return check
 
     def _sensing_signal(self, name: str, qty: str):
@@ -312,6 +365,29 @@ class PhaseMachine:
 
 _NO_READING = np.array([math.nan])
 """a sensor without a sample yet: compares false both ways"""
+
+
+def _row_signal(c: CompiledConstraint, qty: str, idx: int | None, out):
+    """A getter ``one(ctx) -> float`` of one row of ``C/<qty>`` (row ``idx``, or the only row), or
+    None where the monitor reads several rows (or a row the constraint does not have: check_phases
+    reports it, the array path below never fires on it)."""
+    k = len(c.coords)
+    j = 0 if idx is None and k == 1 else idx
+    if j is None or j >= k:
+        return None
+    if qty in ("z", "z_d", "error"):
+        i = c.rows.start + j
+        if qty == "z":
+            return lambda ctx: ctx.kin.z.item(i)
+        if qty == "z_d":
+            return lambda ctx: out.z_d.item(i)
+        return lambda ctx: out.err.item(i)
+    if c.force_slice is None or qty not in ("F", "F_d"):
+        return None
+    i = c.force_slice.start + j
+    if qty == "F":
+        return lambda ctx: ctx.F_m.item(i)
+    return lambda ctx: out.F_d.item(i)
 
 
 def _signal(c: CompiledConstraint, qty: str):

@@ -23,13 +23,22 @@ def _vec(v, k: int) -> np.ndarray:
 class CompiledProfile:
     constant = False
     """True if z_d never changes (the tick then evaluates it once)"""
+    steady = False
+    """True while ``at(t)`` returns the same values at every t until something outside changes the
+    profile (a phase's constant target once its blend is over: see ``phases.PhaseProfile``); a law
+    may then keep what it wrote (``laws.EachTargets``)"""
 
     def at(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:  # pragma: no cover
         raise NotImplementedError
 
+    def into(self, t: float, v: np.ndarray, d1: np.ndarray, d2: np.ndarray) -> None:
+        """Write ``at(t)`` into v, d1, d2 (views of a law's rows); a profile may do it without temporaries."""
+        v[...], d1[...], d2[...] = self.at(t)
+
 
 class _Constant(CompiledProfile):
     constant = True
+    steady = True
 
     def __init__(self, p: Constant, k: int):
         self.v = _vec(p.value, k)
@@ -72,6 +81,18 @@ class _Sine(CompiledProfile):
         arg = self.w * (t - self.t0) + self.phase
         s = np.sin(arg)
         return self.off + self.amp * s, self.aw * np.cos(arg), self.aw2 * s
+
+    def into(self, t, v, d1, d2):
+        # at(t)'s operations on the same operands (bit-identical), the results written in place
+        if t < self.t0 or t > self.t1:
+            return CompiledProfile.into(self, t, v, d1, d2)
+        arg = self.w * (t - self.t0) + self.phase
+        s = np.sin(arg)
+        np.multiply(self.amp, s, v)
+        np.add(self.off, v, v)  # off + amp sin(arg)
+        np.cos(arg, arg)
+        np.multiply(self.aw, arg, d1)
+        np.multiply(self.aw2, s, d2)
 
 
 MIN_GAP = 1e-9

@@ -39,6 +39,9 @@ _SLACK_WEIGHT = 1e6
 Array = np.ndarray
 OptArray = np.ndarray | None
 
+_min, _max = np.minimum.reduce, np.maximum.reduce
+"""``a.min()``, ``a.max()`` without the method's Python wrapper (the same reduction: same value, NaN propagates)"""
+
 
 _KKT_CORNERS: dict[int, Array] = {}
 
@@ -211,11 +214,11 @@ def split_holds(A: Array, b: Array, H: Array, g: Array) -> tuple[OptArray, OptAr
     and A, b are then used as they are."""
     m = A.shape[0]
     if m <= A.shape[1]:
-        G = A @ A.T
-        c, info = lapack.dpotrf(G, lower=0, clean=0)
+        G = np.dot(A, A.T)  # the same BLAS product as `@` (bit-identical), with less call overhead
+        c, info = lapack.dpotrf(G, 0, 0)  # lower=0, clean=0, positionally (f2py parses keywords slowly)
         if info == 0:
             # m * max diag(G) bounds the 1-norm of G from above: rcond errs low (safe side).
-            rcond, info = lapack.dpocon(c, m * G.diagonal().max())
+            rcond, info = lapack.dpocon(c, m * _max(G.diagonal()))
             if info == 0 and rcond > 10.0 * HOLD_RTOL**2:
                 return A, b, H, g
     U, S, Vt, info = lapack.dgesdd(A, full_matrices=0)
@@ -238,12 +241,13 @@ class NonFinite(ValueError):
     """A level's data holds NaN or inf where numbers are needed: the tick reports error."""
 
 
-def check_finite(H: Array, g: Array, C: OptArray, l: OptArray, u: OptArray) -> None:
+def check_finite(H: Array, g: Array, C: OptArray, l: OptArray, u: OptArray, trace: float | None = None) -> None:
     """Raise :class:`NonFinite` for NaN/inf in g or on H's diagonal, or in C,
     or NaN in l, u (infinite bounds are legitimate). H is positive
     semidefinite, so an off-diagonal entry is finite where the diagonal is
-    (|H_ij| <= sqrt(H_ii H_jj)); one dot product and a trace on the common path."""
-    if not math.isfinite(np.dot(g, g) + H.trace()):
+    (|H_ij| <= sqrt(H_ii H_jj)); one dot product and a trace on the common path
+    (``trace``: H.trace() made once by the caller, for a constant H)."""
+    if not math.isfinite(np.dot(g, g) + (H.trace() if trace is None else trace)):
         raise NonFinite("non-finite cost (H or g) in a QP level")
     if C is not None and len(C) and (not np.isfinite(C).all() or np.isnan(l).any() or np.isnan(u).any()):
         raise NonFinite("non-finite inequality rows in a QP level")
@@ -251,7 +255,8 @@ def check_finite(H: Array, g: Array, C: OptArray, l: OptArray, u: OptArray) -> N
 
 def solve_level(backend: QPBackend, H: Array, g: Array, A: OptArray, b: OptArray, C: OptArray, l: OptArray,
                 u: OptArray, lb: Array, ub: Array, *, shortcut: bool = True,
-                x_prev: OptArray = None, n_soft: int | None = None) -> tuple[Array, int, bool, float | None]:
+                x_prev: OptArray = None, n_soft: int | None = None,
+                h_trace: float | None = None) -> tuple[Array, int, bool, float | None]:
     """Solve one level; returns (x, status, used_qp, bound slack min(x - lb, ub - x) or None if not computed).
 
     ``x_prev`` is the solution of the level above (it satisfies every hold
@@ -261,14 +266,16 @@ def solve_level(backend: QPBackend, H: Array, g: Array, A: OptArray, b: OptArray
     them if None) are softened: hard rows (torque limits) and the rows of
     higher levels never are, nor are the variable bounds.
 
+    ``h_trace``: H.trace() when the caller made it once (a constant H; see :func:`check_finite`).
+
     Raises :class:`NonFinite` for NaN/inf data (the hierarchy reports error)."""
-    check_finite(H, g, C, l, u)
+    check_finite(H, g, C, l, u, h_trace)
     if A is not None and len(A):
         A, b, H, g = split_holds(A, b, H, g)
     x0 = solve_kkt(H, g, A, b)
     if shortcut:
         # bounds first (the slack is returned: the hierarchy's limit flag needs it), then the rows
-        slack = np.minimum(x0 - lb, ub - x0).min() if len(x0) else np.inf
+        slack = _min(np.minimum(x0 - lb, ub - x0)) if len(x0) else np.inf
         if slack >= -_FEAS_TOL and (C is None or not len(C) or _rows_hold(C @ x0, l, u)):
             return x0, OPTIMAL, False, slack
     x = backend.solve(H, g, A, b, C, l, u, lb, ub)

@@ -44,5 +44,6 @@ class ForceSensor:
         """[N] the reading at tick n, given the true force and the previous reading."""
         raw = F_true + self.noise(n)
         if previous is None or self.alpha >= 1.0:
-            return np.asarray(raw, dtype=float).copy()
+            # raw is a new array (the sum): a copy of it would only cost time
+            return raw if isinstance(raw, np.ndarray) and raw.dtype == float else np.asarray(raw, dtype=float).copy()
         return previous + self.alpha * (raw - previous)

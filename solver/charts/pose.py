@@ -49,6 +49,10 @@ class PosePlan(PairPlan):
         self.ang_rows = _index(ang_rows, None)
         self.has_pos, self.has_ang = bool(pos), bool(ang)
         self.ang_list = ang
+        # a selection of the coordinates (a distance and two angles of one pair...): (row, coordinate)
+        # pairs, one scalar write each (cheaper than a list or a gathered copy to an index array)
+        self._pos_pairs = list(zip(pos_rows, pos))
+        self._ang_pairs = list(zip(ang_rows, ang))
         # All three of a block, on contiguous rows (the usual 6D or 3D constraint): the products are
         # written straight into z and J_Z (np.dot(out=) on a row view: the same BLAS call as `@`, no
         # temporary, no copy, and less call overhead than the matmul ufunc) and no selection is applied.
@@ -58,8 +62,11 @@ class PosePlan(PairPlan):
         self._ang_direct = self._ang_all and isinstance(self.ang_rows, slice)
         self._ang0 = self.ang_rows.start if self._ang_direct else None
         self._Jpos_view = isinstance(self.pos_rows, slice)
+        self._Jang_view = isinstance(self.ang_rows, slice)
         self._Einv = np.zeros((3, 3))
         self._Einv[0, 2] = 1.0
+        # the selected rows of E^-1, as a view made once when they are contiguous (E^-1 is filled in place)
+        self._Einv_sel = self._Einv if self._ang_all else self._Einv[self.ang] if isinstance(self.ang, slice) else None
         self.refresh(R, p)
 
     def refresh(self, R, p) -> None:
@@ -78,13 +85,15 @@ class PosePlan(PairPlan):
             d = p[f2] - p[f1]
             if self._pos_direct:
                 dot(R1t, d, out=z[self.pos_rows])
-            else:
-                z[self.pos_rows] = (R1t @ d)[self.pos]
+            else:  # the whole product R1^T d, then the selected coordinates
+                dz = dot(R1t, d).tolist()
+                for r, k in self._pos_pairs:
+                    z[r] = dz[k]
             if self.world1:
                 if self._Jpos_view:
                     dot(self.R1t_pos, Jv[f2], out=Jz[self.pos_rows])
                 else:
-                    Jz[self.pos_rows] = self.R1t_pos @ Jv[f2]
+                    Jz[self.pos_rows] = dot(self.R1t_pos, Jv[f2])
             else:
                 V = skew(d) @ Jw[f1] - Jv[f1]
                 if not self.world2:
@@ -102,7 +111,8 @@ class PosePlan(PairPlan):
                 z[self.ang_rows] = (alpha, beta, math.atan2(r21, r22))
             else:
                 angles = (alpha, beta, math.atan2(r21, r22))
-                z[self.ang_rows] = [angles[a] for a in self.ang_list]
+                for r, a in self._ang_pairs:
+                    z[r] = angles[a]
             Einv = self._Einv
             ca, sa, cb = math.cos(alpha), math.sin(alpha), math.cos(beta)
             if abs(cb) < EULER_SINGULAR_COS:
@@ -118,11 +128,11 @@ class PosePlan(PairPlan):
                 W = -Jw[f1]
             else:
                 W = Jw[f2] - Jw[f1]
-            ER = dot(Einv if self._ang_all else Einv[self.ang], R1t)
-            if self._ang_direct:
+            ER = dot(self._Einv_sel if self._Einv_sel is not None else Einv[self.ang], R1t)
+            if self._Jang_view:
                 dot(ER, W, out=Jz[self.ang_rows])
             else:
-                Jz[self.ang_rows] = ER @ W
+                Jz[self.ang_rows] = dot(ER, W)
         return singular
 
 

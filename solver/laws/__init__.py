@@ -123,6 +123,35 @@ class SineTargets:
             ff2[rows] = self.aw2 * s
 
 
+class EachTargets:
+    """The targets of the equality constraints that are evaluated one at a time (those
+    :class:`SineTargets` does not batch), each written into its rows of three arrays: the value
+    and its first and second derivatives.
+
+    ``items``: (profile, rows (a slice), value array, rate array, second derivative array) per
+    constraint. The profile writes into views of its rows made once (``CompiledProfile.into``:
+    the numbers of ``at(t)``, without its temporaries). A profile that is ``steady`` (a phase's
+    constant target once its blend is over: ``at(t)`` then gives the same arrays tick after tick)
+    is written once and left as it is until it stops being steady (entering its phase again sets
+    a blend offset): the same numbers in the rows, without the profile call and three writes
+    (~2 us) per constraint and tick. The arrays are the law's own: nothing else writes these rows."""
+
+    def __init__(self, items: list[tuple]):
+        if not all(isinstance(i, slice) for _, i, _, _, _ in items):
+            raise TypeError("EachTargets needs the rows as slices (their views are written)")
+        self.items = [(prof, v[i], d1[i], d2[i]) for prof, i, v, d1, d2 in items]
+        self._written = [False] * len(items)
+        """per item: its rows hold what at(t) gives while the profile stays steady"""
+
+    def at(self, t: float) -> None:
+        written = self._written
+        for k, (prof, v, d1, d2) in enumerate(self.items):
+            if written[k] and prof.steady:
+                continue
+            prof.into(t, v, d1, d2)
+            written[k] = prof.steady  # after into(): a blend that just ran out leaves the inner's values
+
+
 LAWS: dict[str, type[Law]] = {}
 
 
@@ -140,4 +169,4 @@ def get_law(kind: str) -> type[Law]:
 
 from . import force, geometric  # noqa: E402,F401  (they register themselves)
 
-__all__ = ["LAWS", "Law", "RowTargets", "SineTargets", "get_law", "register_law"]
+__all__ = ["LAWS", "EachTargets", "Law", "RowTargets", "SineTargets", "get_law", "register_law"]

@@ -22,7 +22,7 @@ import numpy as np
 
 from ..compile import EQ
 from ..profiles import _Sine
-from . import Law, SineTargets, register_law
+from . import EachTargets, Law, SineTargets, register_law
 from .feedback import feedback, relation_bounds, violation
 
 
@@ -58,6 +58,8 @@ class GeometricLaw(Law):
         sines = [c for c in self._varying if type(c.target) is _Sine]
         self._sines = SineTargets(sines) if sines else None
         self._varying = [c for c in self._varying if type(c.target) is not _Sine]
+        self._each = EachTargets([(c.target, c.rows, out.z_d, self._ff, self._ff2) for c in self._varying]) \
+            if self._varying else None
         self._gain, self._gain_d = gain[rows], gain_d[rows]
         ang = np.concatenate([c.angular for c in eq]) if eq else np.zeros(0, dtype=bool)
         self._ang = _rows_index(list(np.nonzero(ang)[0])) if ang.any() else None
@@ -120,8 +122,8 @@ class GeometricLaw(Law):
         if self._has_eq:
             if self._sines is not None:  # first order never reads ff2
                 self._sines.at(ctx.t, out.z_d, self._ff, self._ff2 if order == 2 else None)
-            for c in self._varying:
-                out.z_d[c.rows], self._ff[c.rows], self._ff2[c.rows] = c.target.at(ctx.t)
+            if self._each is not None:
+                self._each.at(ctx.t)
         if self._any_measured and ctx.z_m is not None:
             z = self._measured_z(ctx)
         if self._has_eq and order == 1 and self._fast:
