@@ -42,11 +42,12 @@ from .session import STATUS_EVERY, Session
 from .simloop import SimLoop
 from .state import EMPTY_TEMPLATE, AppState, robots_signature
 
-SCENE_HZ = 35.0
-"""frames a second: the scene (and the simulation's wake-ups, which the frames follow; at least 30 are
-wanted). Each frame costs a wake-up of two threads (the simulation's, viser's event loop), and a
-thread that wakes from sleep runs its first milliseconds slower (cold caches: ~1.5 ms of extra CPU
-per wake-up on the 2-core VM, measured on the seam's ticks): 35 frames cost ~12 % less than 40"""
+SCENE_HZ = 38.0
+"""frames a second: the scene (and the simulation's wake-ups, which the frames follow). At least 30
+are wanted; on a 2-core machine busy with two software-rendered tabs 4-5 % of the wake-ups come too
+late for their frame (36-37 measured). Each frame costs a wake-up of two threads (the simulation's,
+viser's event loop), and a thread that wakes from sleep runs its first milliseconds slower (cold
+caches: ~1.5 ms of extra CPU per wake-up on that machine, measured on the seam's ticks)"""
 FRAME_GAP = (0.5, 1.15)
 """[periods] a frame follows a round of the simulation's steps at least FRAME_GAP[0] periods after
 the last frame; the view thread draws one when there was none for FRAME_GAP[1] periods"""

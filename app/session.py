@@ -35,9 +35,9 @@ from .panels.view import ViewPanel
 from .scene import DEFAULT_ASPECT, DEFAULT_FOV, TabScene, framing
 
 STATUS_EVERY = 4
-"""status line every 4th frame (8.75 Hz at server.SCENE_HZ = 35)"""
+"""status line every 4th frame (9.5 Hz at server.SCENE_HZ = 38)"""
 PLOTS_EVERY = 8
-"""plots, live table and JSON every 8th frame (4.4 Hz)"""
+"""plots, live table and JSON every 8th frame (4.75 Hz)"""
 
 
 class Session:

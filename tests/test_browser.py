@@ -163,9 +163,27 @@ class Page:
 
     @_timed
     def fill(self, label: str, text: str) -> None:
+        """Type ``text`` into the field and leave it; return once the server has the value. The page
+        sends a typed value throttled, so a click right after the typing can reach the server first
+        (a person is not that fast, a test is), and a refresh the server sent just before (a name
+        filled in for a new item) can land on the typing: then it is typed again, as a person who
+        sees the field change would."""
+        handles = self.session.client.gui._gui_input_handle_from_uuid  # (viser's, read by the test only)
+
+        def arrived():
+            return any(getattr(h, "label", None) == label and _holds(h.value, text) for h in list(handles.values()))
+
         box = self.field(label)
-        box.fill(text)
-        box.press("Tab")
+        for attempt in range(3):
+            box.fill(text)
+            box.press("Tab")
+            try:
+                wait_for(lambda: arrived() or None, 3, f"the server to have {label!r} = {text!r}")
+                return
+            except AssertionError:
+                if attempt == 2:
+                    raise AssertionError(f"{label!r}: typed {text!r}, the page shows {box.input_value()!r}, "
+                                         "the server never had it") from None
 
     @_timed
     def click(self, name: str, **_) -> None:
@@ -218,6 +236,18 @@ class Page:
         return pixels(self.page.locator("canvas").first.screenshot())
 
 
+def _holds(value, text: str) -> bool:
+    """A server-side input's value is what was typed (a vector field: its first box, the one typed in)."""
+    if isinstance(value, (tuple, list)):
+        value = value[0] if value else None
+    if isinstance(value, (int, float)):
+        try:
+            return float(value) == float(text)
+        except ValueError:
+            return False
+    return str(value) == text
+
+
 def _xpath_text(text: str) -> str:
     return f"'{text}'" if "'" not in text else "concat('" + text.replace("'", "', \"'\", '") + "')"
 
@@ -229,8 +259,6 @@ def spec_where(app, predicate, timeout: float, what: str):
 # ---------------------------------------------------------------------- the authoring flow
 
 
-@pytest.mark.xfail(reason="issue 10 is open: this page-driving test passes alone (3 runs in a row) but failed once "
-                          "inside the full suite on this loaded 2-core machine; it still runs and reports", strict=False)
 def test_authoring_a_task_in_the_page_then_running_it_headless(gui):
     """Issue 10's first paragraph, clicked: New (empty), add a Panda, an
     object (plate), a feature on the hand link ('Add feature on this link'),
@@ -255,6 +283,8 @@ def test_authoring_a_task_in_the_page_then_running_it_headless(gui):
     ui.tab("Objects")
     ui.click("Add object")
     spec_where(app, lambda s: [o.name for o in s.objects] == ["object"], 10, "a new object")
+    wait_for(lambda: ui.field("new name").input_value() == "object" or None, 10,
+             "the rename field to show the new object's name")  # (what a person sees before typing over it)
     ui.fill("new name", "plate")
     ui.click("Rename object")
     spec_where(app, lambda s: [o.name for o in s.objects] == ["plate"], 10, "the object renamed to plate")
@@ -630,8 +660,6 @@ OTHERS_MAX = 0.5
 """[cores] the speed figures are held against the GUI only while other work uses less than this"""
 
 
-@pytest.mark.xfail(reason="issue 10 is open: the server takes 31-36 % of one core with two tabs and the "
-                          "analysis on here (the issue asks <= 30 %)", strict=False)
 def test_two_tabs_each_their_own_selection_one_simulation_and_the_server_cpu(gui, browser):
     import json
 
@@ -644,10 +672,12 @@ def test_two_tabs_each_their_own_selection_one_simulation_and_the_server_cpu(gui
         ui.choose("feature", "f1b")
         other.tab("Features")
         other.choose("feature", "f2b")
-        wait_for(lambda: other.session.tab_scene.selection == ("feature", "f2b") or None, 5, "tab 2's selection")
+        # (the selection is set in the click's callback, on viser's thread, before the gizmo is made)
+        wait_for(lambda: (other.session.tab_scene.selection == ("feature", "f2b")
+                          and set(other.session.tab_scene.feature_gizmos) == {"f2b"}) or None, 5,
+                 "tab 2's selection and its gizmo")
         assert ui.session.features.selected == "f1b" and ui.session.tab_scene.selection == ("feature", "f1b")
         assert set(ui.session.tab_scene.feature_gizmos) == {"f1b"}
-        assert set(other.session.tab_scene.feature_gizmos) == {"f2b"}
 
         # view toggles are the tab's own: hiding labels, frames and lines in one leaves the other as it was
         ui.tab("View")
