@@ -443,11 +443,17 @@ def test_every_field_of_the_task_model_has_a_widget(make_app):
         for field in model.model_fields:
             assert f"{section}.{field}" in bound, f"no widget for {section}.{field}"
     r, o, f, c = app.ui.robots, app.ui.objects, app.ui.features, app.ui.constraints
+    ph, tr, sn = app.ui.phases.phases, app.ui.phases.transitions, app.ui.sensing
     widgets = {
         S.TaskSpec: {"format": None, "name": app.ui.task.name, "description": app.ui.task.description, "robots": r.add,
                      "objects": o.add, "features": f.add, "constraints": c.add, "posture": app.ui.settings.posture,
                      "control": app.ui.settings.control, "simulation": c.k_real,
-                     **app.ui.settings.phases},  # phases, transitions, ...: JSON editors
+                     "phases": ph.add, "transitions": tr.add, "sensors": sn.sensors.add,
+                     "uncertainties": sn.uncertainties.add, "estimators": sn.estimators.add,
+                     **app.ui.settings.unpanelled},  # what the model gains: a JSON editor each
+        S.Phase: {"name": ph.rename, "description": ph.description, "initial": ph.initial, "constraints": ph.all_active,
+                  "overrides": ph.override, "blend": ph.blend, "final": ph.end, "error": ph.end, "message": ph.message},
+        S.Transition: {"from_": tr.from_, "to": tr.to, "when": tr.monitor, "name": tr.name},
         S.RobotSpec: {"name": r.rename, "source": r.source, "base": r.base, "mount": r.mount,
                       "base_pose": r.base_pose, "reference": r.reference, "initial_q": r.joint_sliders,
                       "locked_joints": r.joint_locks, **r.extra},
@@ -472,7 +478,7 @@ def test_every_field_of_the_task_model_has_a_widget(make_app):
         S.Waypoints: {"type": c.ptype, "times": c.p["times"], "values": c.p["values"]},
     }
     # fields the model gained after the panels were written get a JSON editor each; at most a few
-    assert sum(len(p.extra) for p in (r, o, f, c)) + len(app.ui.settings.phases) <= 10
+    assert sum(len(p.extra) for p in (r, o, f, c)) + len(app.ui.settings.unpanelled) <= 10
     for model, fields in widgets.items():
         assert set(model.model_fields) == set(fields), f"{model.__name__}: fields without a widget"
         assert all(v is not None for k, v in fields.items() if k != "format")

@@ -1,7 +1,9 @@
 """Settings panel: control (dt, duration, QP solver, damping, limits),
-posture (redundancy resolution, paper V), the simulated force sensor, and
-the task's phases and transitions (as JSON: the state machine has no
-panel of its own yet).
+posture (redundancy resolution, paper V), the simulated force sensor, and a
+JSON editor for each section of the task model no panel edits field by
+field (none today: phases and transitions have the Phases tab, sensors,
+uncertainties and estimators the Sensing tab; a section the model gains
+gets one until it has a panel).
 
 Each field is bound under its JSON path (``control.dt``...), so a test can
 check that every field of these sections has a widget. ``control.mode`` is
@@ -112,23 +114,23 @@ class SettingsPanel:
                     gui.add_number(label, cast(0), step=step), f"simulation.force_sensor.{field}",
                     _get(*path, field), lambda d, v, field=field, cast=cast: _set(*path, field)(d, cast(v)))
 
-        self.phases = {}
-        """JSON editors of the task's sections without a panel of their own (phases, transitions, and
-        whatever the model gains: sensors, estimators...)"""
+        self.unpanelled = {}
+        """JSON editors of the task's sections without a panel of their own (what the model gains)"""
         extra = [k for k in TaskSpec.model_fields if k not in PANELLED]
         if extra:
             with gui.add_folder(f"{', '.join(extra)} (JSON)", expand_by_default=False):
                 for key in extra:
                     desc = TaskSpec.model_fields[key].description or f"the task's '{key}' as JSON"
-                    self.phases[key] = b.bind(
+                    self.unpanelled[key] = b.bind(
                         gui.add_text(key, "[]", multiline=True, hint=desc), key,
                         lambda s, key=key: _json_value(getattr(s, key)),
                         lambda d, v, key=key: d.__setitem__(key, _parse_any_json(v, key)), same=_same_any_json)
 
 
 PANELLED = {"format", "name", "description", "robots", "objects", "features", "constraints", "posture", "control",
-            "simulation"}
-"""TaskSpec fields the panels edit field by field"""
+            "simulation", "phases", "transitions", "sensors", "uncertainties", "estimators"}
+"""TaskSpec fields the panels edit field by field (phases and transitions: the Phases tab; sensors,
+uncertainties, estimators: the Sensing tab)"""
 
 
 def _dump(v):
