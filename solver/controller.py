@@ -82,12 +82,14 @@ class Controller:
             rows = lv.rows
             H0 = np.diag(damping_diag + (self.posture_diag if lv.posture else 0.0))
             eq, ineq = rows[is_eq[rows]], rows[~is_eq[rows]]
-            # the weights also as a column: w[:, None] once here, not a view per tick
+            # the weights also as a full (n_eq, nv) C-contiguous matrix, made once: W * Je is then the
+            # same products w_k * J_kj as w[:, None] * Je, without the broadcasting iterator (2x cheaper)
             w = weight[eq].copy()
+            w_full = np.ascontiguousarray(np.broadcast_to(w[:, None], (len(eq), nv)))
             # a level without equalities has the constant H0 as its H: its trace (the QP's finiteness check) once
             trace = H0.trace() if not len(eq) else None
             self._levels.append((_rows_index(list(eq)), len(eq), _rows_index(list(ineq)), len(ineq),
-                                 lv.posture, H0, w, w[:, None], trace))
+                                 lv.posture, H0, w, w_full, trace))
 
     def posture_rate(self, q: np.ndarray, qdot: np.ndarray) -> np.ndarray:
         diff = pin.difference(self.task.model, q, self.task.q_rest)
@@ -102,11 +104,11 @@ class Controller:
         posture_rate = None
         problems = []
         dot = np.dot  # the BLAS calls of `@` (bit-identical), with less call overhead
-        for eq_rows, n_eq, in_rows, n_in, with_posture, H0, w, w_col, trace in self._levels:
+        for eq_rows, n_eq, in_rows, n_in, with_posture, H0, w, w_full, trace in self._levels:
             Je = None
             if n_eq:
                 Je = J[eq_rows]
-                WJ = w_col * Je
+                WJ = w_full * Je
                 H = dot(Je.T, WJ)
                 H += H0  # = H0 + Je^T W Je (IEEE addition commutes: the same numbers, one array less)
                 g = dot(WJ.T, out.rate[eq_rows])

@@ -82,11 +82,12 @@ class Kinematics:
         pin.computeJointJacobians(model, data, q)
         lwa = pin.LOCAL_WORLD_ALIGNED
         R, p, Jv, Jw = self.R, self.p, self.Jv, self.Jw
+        placement, jacobian = pin.updateFramePlacement, pin.getFrameJacobian  # looked up once, not per feature
         for i, fid in self._robot:
-            M = pin.updateFramePlacement(model, data, fid)
+            M = placement(model, data, fid)
             R[i] = M.rotation
             p[i] = M.translation
-            J6 = pin.getFrameJacobian(model, data, fid, lwa)
+            J6 = jacobian(model, data, fid, lwa)
             Jv[i] = J6[:3]
             Jw[i] = J6[3:]
         for i, root, p_off in self._com:  # centre-of-mass features (after computeJointJacobians)

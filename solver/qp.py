@@ -39,7 +39,7 @@ _SLACK_WEIGHT = 1e6
 Array = np.ndarray
 OptArray = np.ndarray | None
 
-_min, _max = np.minimum.reduce, np.maximum.reduce
+_min, _max, _sum = np.minimum.reduce, np.maximum.reduce, np.add.reduce
 """``a.min()``, ``a.max()`` without the method's Python wrapper (the same reduction: same value, NaN propagates)"""
 
 
@@ -62,7 +62,8 @@ def solve_kkt(H: Array, g: Array, A: OptArray, b: OptArray) -> Array:
     of its (2,2) block guards against rows that are nearly dependent."""
     # LAPACK directly: numpy.linalg.solve's checks cost 3x the solve at this size.
     if A is None or len(A) == 0:
-        _, x, info = lapack.dposv(H, -g)
+        # lower=0, overwrite_a=0, overwrite_b=1 positionally: -g is a fresh array, no copy of it is needed
+        _, x, info = lapack.dposv(H, -g, 0, 0, 1)
         if info == 0:
             return x
         return np.linalg.lstsq(H, -g, rcond=None)[0]
@@ -247,7 +248,8 @@ def check_finite(H: Array, g: Array, C: OptArray, l: OptArray, u: OptArray, trac
     semidefinite, so an off-diagonal entry is finite where the diagonal is
     (|H_ij| <= sqrt(H_ii H_jj)); one dot product and a trace on the common path
     (``trace``: H.trace() made once by the caller, for a constant H)."""
-    if not math.isfinite(np.dot(g, g) + (H.trace() if trace is None else trace)):
+    # add.reduce of H's diagonal view is what H.trace() computes (PyArray_Trace), without its wrapper
+    if not math.isfinite(np.dot(g, g) + (_sum(H.diagonal()) if trace is None else trace)):
         raise NonFinite("non-finite cost (H or g) in a QP level")
     if C is not None and len(C) and (not np.isfinite(C).all() or np.isnan(l).any() or np.isnan(u).any()):
         raise NonFinite("non-finite inequality rows in a QP level")

@@ -68,11 +68,50 @@ class PosePlan(PairPlan):
         # the selected rows of E^-1, as a view made once when they are contiguous (E^-1 is filled in place)
         self._Einv_sel = self._Einv if self._ang_all else self._Einv[self.ang] if isinstance(self.ang, slice) else None
         self.refresh(R, p)
+        # the usual 6D constraint to a world-fixed f1 (a frame held at, or moving about, a pose in the
+        # world): every row direct. Its own evaluate, with the views of z and J_Z made once (see
+        # _evaluate_fixed6): the same operations as evaluate's branches for this case
+        self._fixed6_views = None
+        if world1 and not world2 and self._pos_direct and self._ang_direct:
+            self.evaluate = self._evaluate_fixed6
+            self._d = np.empty(3)
+            self._Einv_mv = memoryview(self._Einv).cast("B").cast("d")
+            """scalar writes into E^-1 through its buffer: the same doubles, half a numpy setitem's cost"""
 
     def refresh(self, R, p) -> None:
         if self.world1:  # R1 is constant: precompute the pieces of R1^T
             self.R1t = R[self.f1].T.copy()
             self.R1t_pos = self.R1t[self.pos].copy()
+
+    def _evaluate_fixed6(self, R, p, Jv, Jw, z, Jz) -> bool:
+        """:meth:`evaluate` for world1, not world2, all six coordinates on contiguous rows: the same
+        floating-point operations on the same operands (R1^T (p2 - p1) and R1^T J_v2 by np.dot into
+        the row views, the angles and E^-1 from R1^T R2 as Python floats, E^-1 R1^T J_w2)."""
+        v = self._fixed6_views
+        if v is None or v[0] is not z or v[1] is not Jz:  # z, J_Z are kin's persistent arrays (others: made anew)
+            pr, ar = self.pos_rows, self.ang_rows
+            zs = memoryview(z) if z.dtype == np.float64 and z.ndim == 1 else z
+            v = self._fixed6_views = (z, Jz, z[pr], Jz[pr], Jz[ar], zs, self._ang0)
+        _, _, z_pos, J_pos, J_ang, zs, i = v
+        f2 = self.f2
+        dot = np.dot
+        R1t = self.R1t
+        dot(R1t, np.subtract(p[f2], p[self.f1], self._d), out=z_pos)
+        dot(self.R1t_pos, Jv[f2], out=J_pos)
+        (r00, _, _), (r10, _, _), (r20, r21, r22) = dot(R1t, R[f2]).tolist()
+        alpha = math.atan2(r10, r00)
+        beta = math.atan2(-r20, math.hypot(r00, r10))
+        zs[i], zs[i + 1], zs[i + 2] = alpha, beta, math.atan2(r21, r22)
+        ca, sa, cb = math.cos(alpha), math.sin(alpha), math.cos(beta)
+        singular = False
+        if abs(cb) < EULER_SINGULAR_COS:
+            singular = True
+            cb = math.copysign(EULER_SINGULAR_COS, cb if cb != 0 else 1.0)
+        tb = math.sin(beta) / cb
+        E = self._Einv_mv  # row-major (3, 3): [0, 0], [0, 1], [1, 0], [1, 1], [2, 0], [2, 1]
+        E[0], E[1], E[3], E[4], E[6], E[7] = ca * tb, sa * tb, -sa, ca, ca / cb, sa / cb
+        dot(dot(self._Einv, R1t), Jw[f2], out=J_ang)
+        return singular
 
     def evaluate(self, R, p, Jv, Jw, z, Jz) -> bool:
         # The arithmetic is exactly that of the plain expressions (same products, same operands, same

@@ -96,6 +96,8 @@ class SineTargets:
         n = len(self.w)
         self._buf = np.empty(n)
         self._direct = isinstance(self.rows, slice)
+        self._views = None
+        """(z_d, ff, ff2, and their row views): the law's persistent arrays, sliced once"""
 
     def at(self, t: float, z_d: np.ndarray, ff: np.ndarray, ff2: np.ndarray | None) -> None:
         if t < self.t_from or t > self.t_to:  # some sine is clamped at its t0 or t1: each on its own
@@ -110,11 +112,14 @@ class SineTargets:
         s = np.sin(arg)
         np.multiply(self.amp, s, buf)
         if self._direct:  # contiguous rows: write into the views (ufunc out given positionally: cheaper)
-            np.add(self.off, buf, z_d[rows])
+            v = self._views
+            if v is None or v[0] is not z_d or v[1] is not ff or v[2] is not ff2:
+                v = self._views = (z_d, ff, ff2, z_d[rows], ff[rows], None if ff2 is None else ff2[rows])
+            np.add(self.off, buf, v[3])
             np.cos(arg, buf)
-            np.multiply(self.aw, buf, ff[rows])
+            np.multiply(self.aw, buf, v[4])
             if ff2 is not None:
-                np.multiply(self.aw2, s, ff2[rows])
+                np.multiply(self.aw2, s, v[5])
             return
         z_d[rows] = self.off + buf
         np.cos(arg, buf)

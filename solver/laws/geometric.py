@@ -33,6 +33,10 @@ def _rows_index(rows: list[int]):
     return np.array(rows, dtype=int)
 
 
+_TWO_PI = 2 * np.pi
+"""the same double as ``2 * np.pi`` written inline (a doubling is exact)"""
+
+
 @register_law
 class GeometricLaw(Law):
     kind = "geometric"
@@ -108,11 +112,12 @@ class GeometricLaw(Law):
         err = np.subtract(z_d, zg, self._err)
         if ang is not None:  # in place on a view: errors take the short way round
             ang += np.pi
-            np.mod(ang, 2 * np.pi, out=ang)
+            np.mod(ang, _TWO_PI, ang)  # (out positionally: cheaper)
             ang -= np.pi
         np.negative(err, err_out)
         err_z_out[...] = err_out
-        feedback(1, err, ff, None, None, self._gain, None, out=rate)
+        np.multiply(self._gain, err, rate)  # feedback(1, err, ff, ..., out=rate), inlined: K_P err + ff1
+        rate += ff
         if self._clamp is not None:
             i, m = self._clamp
             rate[i] = np.minimum(np.maximum(rate[i], -m), m)
