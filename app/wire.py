@@ -23,32 +23,26 @@ except (ImportError, AttributeError):  # another viser: the public setters
     _ORIENT = _POS = None
 
 
-def set_wxyz(h, wxyz: tuple[float, float, float, float]) -> None:
-    """``h.wxyz = wxyz`` (a unit quaternion, plain floats)."""
+def _set(h, attr: str, message, value: tuple) -> None:
+    """``setattr(h, attr, value)`` the fast way: the node's state written in place, its ``message``
+    class queued; viser's public setter if the internals are not there (or the node was removed:
+    that setter raises as viser does)."""
     impl = getattr(h, "_impl", None)
-    if _ORIENT is None or impl is None or getattr(impl, "removed", True):
-        h.wxyz = wxyz
+    if message is None or impl is None or getattr(impl, "removed", True):
+        setattr(h, attr, value)
         return
     try:
-        impl.wxyz[:] = wxyz
-        impl.api._queue_scene_message(_ORIENT(impl.name, wxyz))
+        getattr(impl, attr)[:] = value
+        impl.api._queue_scene_message(message(impl.name, value))
     except AttributeError:
-        h.wxyz = wxyz
+        setattr(h, attr, value)
+
+
+def set_wxyz(h, wxyz: tuple[float, float, float, float]) -> None:
+    """``h.wxyz = wxyz`` (a unit quaternion, plain floats)."""
+    _set(h, "wxyz", _ORIENT, wxyz)
 
 
 def set_position(h, xyz: tuple[float, float, float]) -> None:
     """``h.position = xyz`` [m] (plain floats)."""
-    impl = getattr(h, "_impl", None)
-    if _POS is None or impl is None or getattr(impl, "removed", True):
-        h.position = xyz
-        return
-    try:
-        impl.position[:] = xyz
-        impl.api._queue_scene_message(_POS(impl.name, xyz))
-    except AttributeError:
-        h.position = xyz
-
-
-def set_pose(h, wxyz: tuple[float, float, float, float], xyz: tuple[float, float, float]) -> None:
-    set_wxyz(h, wxyz)
-    set_position(h, xyz)
+    _set(h, "position", _POS, xyz)

@@ -30,7 +30,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import os
 import sys
 import time
@@ -44,13 +43,8 @@ DRIFT_TOL = 1e-6
 """[m, rad] allowed growth of a held equality's error after convergence"""
 RSS_TOL_MB = 5.0
 
-
-def rss_mb() -> float:
-    with open("/proc/self/status") as f:
-        for line in f:
-            if line.startswith("VmRSS:"):
-                return int(line.split()[1]) / 1024
-    return math.nan
+sys.path.insert(0, str(ROOT / "bench"))
+from procstat import rss_mb  # noqa: E402
 
 
 def soak_one(path: str, sim_seconds: float) -> dict:

@@ -40,7 +40,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import os
 import re
 import socket
@@ -53,58 +52,13 @@ ROOT = Path(__file__).resolve().parent.parent
 CHROMIUM = "/usr/bin/chromium"
 ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
         "--disable-background-networking", "--disable-component-update", "--disable-sync"]
+sys.path.insert(0, str(Path(__file__).resolve().parent))  # (run as a script or loaded by path)
+from procstat import children_yield, cpu_seconds, machine_busy, rss_mb, thread_cpu, tree_cpu  # noqa: E402
+
 T_RE = re.compile(r"t = (\d+\.\d{3}) s")
 RSS_TOL_MB = 5.0
 MIN_SCENE_HZ = 30.0
 MAX_CPU = 0.30
-
-
-def rss_mb() -> float:
-    with open("/proc/self/status") as f:
-        for line in f:
-            if line.startswith("VmRSS:"):
-                return int(line.split()[1]) / 1024
-    return math.nan
-
-
-def cpu_seconds() -> float:
-    """CPU time (user + system) of this process, every thread."""
-    fields = Path("/proc/self/stat").read_text().rsplit(")", 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
-
-
-def thread_cpu() -> dict[str, float]:
-    """CPU seconds per thread of this process, by thread name."""
-    names = {t.native_id: t.name for t in threading.enumerate()}
-    out: dict[str, float] = {}
-    for task in Path("/proc/self/task").iterdir():
-        try:
-            f = (task / "stat").read_text().rsplit(")", 1)[1].split()
-        except OSError:
-            continue
-        name = names.get(int(task.name), "other")
-        name = re.sub(r"_\d+$", "", name)  # ThreadPoolExecutor-0_3 -> ThreadPoolExecutor-0
-        out[name] = out.get(name, 0.0) + (int(f[11]) + int(f[12])) / os.sysconf("SC_CLK_TCK")
-    return out
-
-
-def machine_busy() -> float:
-    """CPU seconds the whole machine has been busy (/proc/stat)."""
-    fields = Path("/proc/stat").read_text().split("\n", 1)[0].split()[1:9]
-    user, nice, system, _idle, _iowait, irq, softirq, steal = (int(v) for v in fields)
-    return (user + nice + system + irq + softirq + steal) / os.sysconf("SC_CLK_TCK")
-
-
-def tree_cpu() -> float:
-    """CPU seconds of this process and every process it started (Playwright's driver, the browser)."""
-    total = 0.0
-    for pid in [os.getpid(), *descendants(os.getpid())]:
-        try:
-            f = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
-        except OSError:
-            continue
-        total += (int(f[11]) + int(f[12])) / os.sysconf("SC_CLK_TCK")
-    return total
 
 
 def free_port() -> int:
@@ -162,34 +116,6 @@ class Looper(threading.Thread):
                     self.loops += 1
 
 
-def descendants(pid: int) -> list[int]:
-    """Every process started (directly or not) by ``pid``: here, Playwright's driver and the browser."""
-    children: dict[int, list[int]] = {}
-    for entry in Path("/proc").iterdir():
-        if entry.name.isdigit():
-            try:
-                ppid = int((entry / "stat").read_text().rsplit(")", 1)[1].split()[1])
-            except (OSError, ValueError, IndexError):
-                continue
-            children.setdefault(ppid, []).append(int(entry.name))
-    out, todo = [], [pid]
-    while todo:
-        for c in children.get(todo.pop(), []):
-            out.append(c)
-            todo.append(c)
-    return out
-
-
-def browser_yields() -> None:
-    """Software WebGL draws the tabs on the CPU, on the cores the server runs on: the browser
-    processes run at a lower priority (as a page drawn by a GPU would leave the CPU to the server)."""
-    for pid in descendants(os.getpid()):
-        try:
-            os.setpriority(os.PRIO_PROCESS, pid, 15)
-        except OSError:
-            pass
-
-
 def start(task: Path, tabs: int):
     import viser
     from playwright.sync_api import sync_playwright
@@ -210,7 +136,7 @@ def start(task: Path, tabs: int):
              for i in range(tabs)]
     if pages:
         pages[0].page.get_by_role("tab", name="Analysis", exact=True).click(timeout=120_000)
-    browser_yields()
+    children_yield()
     app.state.set_speed(1.0)
     app.state.set_playing(True)
     return server, app, pw, browser, pages

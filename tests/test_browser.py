@@ -578,81 +578,18 @@ def test_plots_show_curves_after_an_edit_and_after_open(gui):
 # ---------------------------------------------------------------------- two tabs, speed
 
 
-def _descendants(pid: int) -> list[int]:
-    """Every process started (directly or not) by ``pid``: here, Playwright's driver and the browser."""
-    children: dict[int, list[int]] = {}
-    for entry in Path("/proc").iterdir():
-        if entry.name.isdigit():
-            try:
-                ppid = int((entry / "stat").read_text().rsplit(")", 1)[1].split()[1])
-            except (OSError, ValueError, IndexError):
-                continue
-            children.setdefault(ppid, []).append(int(entry.name))
-    out, todo = [], [pid]
-    while todo:
-        for c in children.get(todo.pop(), []):
-            out.append(c)
-            todo.append(c)
-    return out
+def _procstat():
+    """bench/procstat.py (the soaks' /proc readings: this process's CPU, its threads', the
+    machine's, the processes it started), loaded by path: bench/ is scripts, not a package."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("taskspec_bench_procstat", ROOT / "bench" / "procstat.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
 
 
-def _browser_yields() -> None:
-    """Software WebGL renders both tabs on the CPU, on the same two cores as the server: the browser
-    processes this test started run at a lower priority during the measurement, as a page drawn by a
-    GPU would leave the CPU to the server."""
-    import os
-
-    for pid in _descendants(os.getpid()):
-        try:
-            os.setpriority(os.PRIO_PROCESS, pid, 15)
-        except OSError:
-            pass
-
-
-def _thread_cpu() -> dict[str, float]:
-    """CPU seconds per thread of this process, by thread name."""
-    import os
-    import threading
-
-    names = {t.native_id: t.name for t in threading.enumerate()}
-    out: dict[str, float] = {}
-    for task in Path("/proc/self/task").iterdir():
-        try:
-            f = (task / "stat").read_text().rsplit(")", 1)[1].split()
-        except OSError:
-            continue
-        name = names.get(int(task.name), "other")
-        out[name] = out.get(name, 0.0) + (int(f[11]) + int(f[12])) / os.sysconf("SC_CLK_TCK")
-    return out
-
-
-def _cpu_seconds() -> float:
-    """CPU time (user + system) of this process, every thread: the GUI server's."""
-    import os
-
-    fields = Path("/proc/self/stat").read_text().rsplit(")", 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
-
-
-def _cpu_snapshot() -> tuple[float, float]:
-    """(CPU seconds the whole machine has been busy, CPU seconds of this process and the processes it
-    started - the server, Playwright's driver, the browser): the difference over a measurement is
-    the work of others (other tests, builds) on the same cores."""
-    import os
-
-    hz = os.sysconf("SC_CLK_TCK")
-    fields = Path("/proc/stat").read_text().split("\n", 1)[0].split()[1:]
-    user, nice, system, _idle, _iowait, irq, softirq, steal = (int(v) for v in fields[:8])
-    busy = (user + nice + system + irq + softirq + steal) / hz
-    ours = 0.0
-    for pid in [os.getpid(), *_descendants(os.getpid())]:
-        try:
-            f = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
-        except OSError:
-            continue
-        ours += (int(f[11]) + int(f[12])) / hz
-    return busy, ours
-
+procstat = _procstat()
 
 MEASURE_S = 15.0
 """[s] the speed figures are averaged over this long"""
@@ -699,13 +636,13 @@ def test_two_tabs_each_their_own_selection_one_simulation_and_the_server_cpu(gui
         wait_for(lambda: all(float(T_RE.search(p.status()).group(1)) > 0.5 for p in (ui, other)) or None, 15,
                  "both tabs to show the one simulation running")
         assert ui.session.analysis.on and app.diagnostics.analysis_on
-        _browser_yields()
+        procstat.children_yield()
         time.sleep(1.0)  # (the first second after Play: the panels' first updates, the browsers' priority)
-        c0, w0, u0, s0, th0, m0 = (_cpu_seconds(), time.monotonic(), app.scene.updates, st.sim.t, _thread_cpu(),
-                                   _cpu_snapshot())
+        c0, w0, u0, s0, th0, m0 = (procstat.cpu_seconds(), time.monotonic(), app.scene.updates, st.sim.t,
+                                   procstat.thread_cpu(), (procstat.machine_busy(), procstat.tree_cpu()))
         time.sleep(MEASURE_S)
-        c1, w1, u1, s1, th1, m1 = (_cpu_seconds(), time.monotonic(), app.scene.updates, st.sim.t, _thread_cpu(),
-                                   _cpu_snapshot())
+        c1, w1, u1, s1, th1, m1 = (procstat.cpu_seconds(), time.monotonic(), app.scene.updates, st.sim.t,
+                                   procstat.thread_cpu(), (procstat.machine_busy(), procstat.tree_cpu()))
         cpu, scene_hz = (c1 - c0) / (w1 - w0), (u1 - u0) / (w1 - w0)
         others = max(0.0, (m1[0] - m0[0]) - (m1[1] - m0[1])) / (w1 - w0)
         import os

@@ -99,17 +99,9 @@ class PosePlan(PairPlan):
         dot(R1t, np.subtract(p[f2], p[self.f1], self._d), out=z_pos)
         dot(self.R1t_pos, Jv[f2], out=J_pos)
         (r00, _, _), (r10, _, _), (r20, r21, r22) = dot(R1t, R[f2]).tolist()
-        alpha = math.atan2(r10, r00)
-        beta = math.atan2(-r20, math.hypot(r00, r10))
-        zs[i], zs[i + 1], zs[i + 2] = alpha, beta, math.atan2(r21, r22)
-        ca, sa, cb = math.cos(alpha), math.sin(alpha), math.cos(beta)
-        singular = False
-        if abs(cb) < EULER_SINGULAR_COS:
-            singular = True
-            cb = math.copysign(EULER_SINGULAR_COS, cb if cb != 0 else 1.0)
-        tb = math.sin(beta) / cb
+        zs[i], zs[i + 1], zs[i + 2], e, singular = _zyx_rates(r00, r10, r20, r21, r22)
         E = self._Einv_mv  # row-major (3, 3): [0, 0], [0, 1], [1, 0], [1, 1], [2, 0], [2, 1]
-        E[0], E[1], E[3], E[4], E[6], E[7] = ca * tb, sa * tb, -sa, ca, ca / cb, sa / cb
+        E[0], E[1], E[3], E[4], E[6], E[7] = e
         dot(dot(self._Einv, R1t), Jw[f2], out=J_ang)
         return singular
 
@@ -141,26 +133,18 @@ class PosePlan(PairPlan):
         if self.has_ang:
             # euler_zyx on Python floats (one tolist instead of six numpy scalar reads; the same doubles)
             (r00, _, _), (r10, _, _), (r20, r21, r22) = dot(R1t, R[f2]).tolist()
-            alpha = math.atan2(r10, r00)
-            beta = math.atan2(-r20, math.hypot(r00, r10))
+            alpha, beta, gamma, e, singular = _zyx_rates(r00, r10, r20, r21, r22)
             if self._ang_direct:  # three scalar writes: cheaper than a slice from a tuple
                 i = self._ang0
-                z[i], z[i + 1], z[i + 2] = alpha, beta, math.atan2(r21, r22)
+                z[i], z[i + 1], z[i + 2] = alpha, beta, gamma
             elif self._ang_all:
-                z[self.ang_rows] = (alpha, beta, math.atan2(r21, r22))
+                z[self.ang_rows] = (alpha, beta, gamma)
             else:
-                angles = (alpha, beta, math.atan2(r21, r22))
+                angles = (alpha, beta, gamma)
                 for r, a in self._ang_pairs:
                     z[r] = angles[a]
             Einv = self._Einv
-            ca, sa, cb = math.cos(alpha), math.sin(alpha), math.cos(beta)
-            if abs(cb) < EULER_SINGULAR_COS:
-                singular = True
-                cb = math.copysign(EULER_SINGULAR_COS, cb if cb != 0 else 1.0)
-            tb = math.sin(beta) / cb
-            Einv[0, 0], Einv[0, 1] = ca * tb, sa * tb
-            Einv[1, 0], Einv[1, 1] = -sa, ca
-            Einv[2, 0], Einv[2, 1] = ca / cb, sa / cb
+            Einv[0, 0], Einv[0, 1], Einv[1, 0], Einv[1, 1], Einv[2, 0], Einv[2, 1] = e
             if self.world1:
                 W = Jw[f2]
             elif self.world2:
@@ -173,6 +157,24 @@ class PosePlan(PairPlan):
             else:
                 Jz[self.ang_rows] = dot(ER, W)
         return singular
+
+
+def _zyx_rates(r00: float, r10: float, r20: float, r21: float, r22: float):
+    """From the entries r_ij of R = R1^T R2: its ZYX Euler angles (alpha, beta, gamma) [rad], the
+    six entries of E^-1 that depend on them ((0,0), (0,1), (1,0), (1,1), (2,0), (2,1); omega in f1
+    = E(alpha, beta) [alpha', beta', gamma']', the third column of E^-1 is constant), and whether
+    beta is at the singularity +-90 deg (cos beta clamped to EULER_SINGULAR_COS there). On Python
+    floats: six numpy scalar reads and writes cost more than the arithmetic."""
+    alpha = math.atan2(r10, r00)
+    beta = math.atan2(-r20, math.hypot(r00, r10))
+    gamma = math.atan2(r21, r22)
+    ca, sa, cb = math.cos(alpha), math.sin(alpha), math.cos(beta)
+    singular = False
+    if abs(cb) < EULER_SINGULAR_COS:
+        singular = True
+        cb = math.copysign(EULER_SINGULAR_COS, cb if cb != 0 else 1.0)
+    tb = math.sin(beta) / cb
+    return alpha, beta, gamma, (ca * tb, sa * tb, -sa, ca, ca / cb, sa / cb), singular
 
 
 @register_chart
