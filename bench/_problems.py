@@ -51,12 +51,12 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from taskspec.solver.compile import compile_task
-from taskspec.solver.simulation import Simulation
-from taskspec.solver.status import Flag, Status
-from taskspec.solver.robots import resolve_source
-from taskspec.solver.spec import COORDINATES, TaskSpec
-from taskspec.solver.taskfile import parse_task
+from taskspec.solver.compile.task import compile_task
+from taskspec.solver.tick.simulation import Simulation
+from taskspec.solver.control.status import Flag, Status
+from taskspec.solver.compile.robots import resolve_source
+from taskspec.solver.spec.task import COORDINATES, TaskSpec
+from taskspec.solver.spec.taskfile import parse_task
 
 
 @dataclass(frozen=True)

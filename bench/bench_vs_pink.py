@@ -56,7 +56,7 @@ from _problems import (  # noqa: E402
 )
 
 from taskspec.solver import Simulation, load_task  # noqa: E402
-from taskspec.solver.robots import PROJECT_ROOT  # noqa: E402
+from taskspec.solver.compile.robots import PROJECT_ROOT  # noqa: E402
 
 SIDES = {"taskspec": "taskspec", "taskspec_qp": "taskspec (QP)", "pink_piqp": "Pink+piqp", "pink_daqp": "Pink+daqp"}
 SEAM_TASKS = ("seam_following_geometric.json", "seam_following.json", "seam_following_uncertain.json")

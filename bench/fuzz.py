@@ -74,7 +74,7 @@ OUTCOMES = ("valid+ran", "refused", *FAILURES)
 
 def library() -> list[tuple[str, dict]]:
     """(file name, parsed JSON) of every shipped task (saved_tasks/MANIFEST)."""
-    from taskspec.solver.taskfile import shipped_tasks
+    from taskspec.solver.spec.taskfile import shipped_tasks
 
     return [(p.name, json.loads(p.read_text(encoding="utf-8"))) for p in shipped_tasks()]
 

@@ -49,11 +49,11 @@ from procstat import rss_mb  # noqa: E402
 
 def soak_one(path: str, sim_seconds: float) -> dict:
     """Soak one task file; the figures as a dict (see the module docstring)."""
-    from taskspec.solver.compile import EQ, compile_task
-    from taskspec.solver.recorder import Recorder
-    from taskspec.solver.simulation import Simulation
-    from taskspec.solver.status import Status
-    from taskspec.solver.taskfile import load_task
+    from taskspec.solver.compile.task import EQ, compile_task
+    from taskspec.solver.run.recorder import Recorder
+    from taskspec.solver.tick.simulation import Simulation
+    from taskspec.solver.control.status import Status
+    from taskspec.solver.spec.taskfile import load_task
 
     spec = load_task(path)
     task = compile_task(spec)
@@ -198,7 +198,7 @@ def _print(r: dict) -> None:
 
 
 def main(argv=None) -> int:
-    from taskspec.solver.taskfile import shipped_tasks
+    from taskspec.solver.spec.taskfile import shipped_tasks
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--sim-seconds", type=float, default=3600.0, help="simulated seconds per task (default 1 h)")

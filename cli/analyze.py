@@ -1,5 +1,5 @@
 """``taskspec analyze FILE [--at T] [--json OUT]``: the specification analysis
-of :mod:`taskspec.solver.analysis`, headless.
+of :mod:`taskspec.solver.run.analysis`, headless.
 
 Prints one line per priority level (rows, rank, redundant and conflicting
 rows by name), each followed by what it means, then the free DOF; ``--json``
@@ -46,10 +46,10 @@ def _bad(message: str) -> int:
 
 def cmd_analyze(args) -> int:
     from taskspec.cli.main import _print_issues  # late: cli.main registers this module
-    from taskspec.solver.analysis import RTOL, analyze_at
-    from taskspec.solver.compile import compile_task
-    from taskspec.solver.errors import TaskError
-    from taskspec.solver.taskfile import load_task
+    from taskspec.solver.run.analysis import RTOL, analyze_at
+    from taskspec.solver.compile.task import compile_task
+    from taskspec.solver.spec.errors import TaskError
+    from taskspec.solver.spec.taskfile import load_task
 
     if args.at is not None and not (args.at >= 0.0 and args.at < float("inf")):
         return _bad(f"--at must be a time >= 0 (got {args.at})")

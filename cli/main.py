@@ -18,7 +18,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-from taskspec.solver.errors import TaskError, TaskspecError
+from taskspec.solver.spec.errors import TaskError, TaskspecError
 
 EXIT_OK, EXIT_INTERNAL, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
 
@@ -33,8 +33,8 @@ def _print_issues(err: TaskError) -> None:
 
 def _load(path: str, params: list[str] | None, **kw):
     """A task file, or a template instantiated with ``-p name=value`` (its defaults otherwise)."""
-    from taskspec.solver.taskfile import load_task
-    from taskspec.solver.templates import instantiate_file
+    from taskspec.solver.spec.taskfile import load_task
+    from taskspec.solver.spec.templates import instantiate_file
 
     from .templates import parse_param_args
 
@@ -54,8 +54,8 @@ def _is_template_file(path: str) -> bool:
 
 
 def cmd_validate(args) -> int:
-    from taskspec.solver.compile import compile_task
-    from taskspec.solver.taskfile import load_task
+    from taskspec.solver.compile.task import compile_task
+    from taskspec.solver.spec.taskfile import load_task
 
     status = EXIT_OK
     for f in args.files:
@@ -79,7 +79,7 @@ def cmd_validate(args) -> int:
 
 
 def cmd_schema(args) -> int:
-    from taskspec.solver.spec import TaskSpec
+    from taskspec.solver.spec.task import TaskSpec
 
     print(json.dumps(TaskSpec.model_json_schema(), indent=2))
     return EXIT_OK
@@ -99,9 +99,9 @@ def _prepare_out(out: Path) -> str | None:
 
 
 def cmd_run(args) -> int:
-    from taskspec.solver.compile import compile_task
-    from taskspec.solver.runner import check_run_length, simulate, write_outputs
-    from taskspec.solver.taskfile import load_task
+    from taskspec.solver.compile.task import compile_task
+    from taskspec.solver.run.runner import check_run_length, simulate, write_outputs
+    from taskspec.solver.spec.taskfile import load_task
 
     try:
         spec = _load(args.file, args.params, max_ticks=args.max_ticks)

@@ -38,7 +38,7 @@ import numpy as np
 import pinocchio as pin
 
 from taskspec.solver import api
-from taskspec.solver.charts import safe_radius
+from taskspec.solver.compile.charts import safe_radius
 
 
 @api.register_chart

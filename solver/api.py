@@ -24,37 +24,37 @@ from __future__ import annotations
 
 import numpy as _np
 
-from .analysis import DependentRow, LevelAnalysis, SpecAnalysis, analyze, analyze_at, analyze_simulation
-from .charts import CHARTS, DEFAULT_CHART, Chart, PairPlan, get_chart, register_chart
-from .compile import CompiledConstraint, CompiledFeature, CompiledTask, compile_task, resolve_frame
-from .errors import Issue, RobotNotFound, SaveError, TaskError, TaskspecError
-from .hierarchy import Bounds, HardRows, LevelProblem, Solution, solve_lexicographic
-from .introspect import (JointInfo, LimitHit, binding_limits, frame_placements, robot_frames, robot_joints,
+from .run.analysis import DependentRow, LevelAnalysis, SpecAnalysis, analyze, analyze_at, analyze_simulation
+from .compile.charts import CHARTS, DEFAULT_CHART, Chart, PairPlan, get_chart, register_chart
+from .compile.task import CompiledConstraint, CompiledFeature, CompiledTask, compile_task, resolve_frame
+from .spec.errors import Issue, RobotNotFound, SaveError, TaskError, TaskspecError
+from .control.hierarchy import Bounds, HardRows, LevelProblem, Solution, solve_lexicographic
+from .run.introspect import (JointInfo, LimitHit, binding_limits, frame_placements, robot_frames, robot_joints,
                          singular_constraints)
-from .kinematics import Kinematics
-from .laws import LAWS, Law, RowTargets, get_law, register_law
-from .laws.feedback import feedback
-from .modes import MODES, Mode, get_mode, register_mode
-from .pipeline import STAGE_ORDER, Stage, TickContext
-from .poses import euler_zyx, pose_to_se3, wrap_angle
-from .qp import QPBackend
-from .recorder import Recorder
-from .robots import CATALOG, PROJECT_ROOT, build_system, erd_robots_dir, joint_limits, resolve_source
-from .runner import RunLog, run_task, simulate, summarize, write_outputs
-from .simulation import Simulation, TickRecord, feature_poses
-from .spec import FORMAT_VERSION, ConstraintSpec, ControlSpec, Pose, RobotSpec, TaskSpec
-from .status import FLAG_LABELS, Flag, Status
-from .taskfile import (check_references, dumps, load_task, parse_task, process_umask, safe_task_path, save_task,
+from .control.kinematics import Kinematics
+from .control.laws import LAWS, Law, RowTargets, get_law, register_law
+from .control.laws.feedback import feedback
+from .control.modes import MODES, Mode, get_mode, register_mode
+from .tick.pipeline import STAGE_ORDER, Stage, TickContext
+from .compile.poses import euler_zyx, pose_to_se3, wrap_angle
+from .control.qp import QPBackend
+from .run.recorder import Recorder
+from .compile.robots import CATALOG, PROJECT_ROOT, build_system, erd_robots_dir, joint_limits, resolve_source
+from .run.runner import RunLog, run_task, simulate, summarize, write_outputs
+from .tick.simulation import Simulation, TickRecord, feature_poses
+from .spec.task import FORMAT_VERSION, ConstraintSpec, ControlSpec, Pose, RobotSpec, TaskSpec
+from .control.status import FLAG_LABELS, Flag, Status
+from .spec.taskfile import (check_references, dumps, load_task, parse_task, process_umask, safe_task_path, save_task,
                        to_dict)
-from .templates import (Parameter, check_values, instantiate, instantiate_file, is_template, load_template,
+from .spec.templates import (Parameter, check_values, instantiate, instantiate_file, is_template, load_template,
                         template_description, template_parameters)
-from .phases import PhaseMachine, check_phases
-from .spec_phases import SENSOR_SIGNALS, SIGNALS, UNCERTAINTY_SIGNALS, Phase, Transition
+from .tick.phases import PhaseMachine, check_phases
+from .spec.phases import SENSOR_SIGNALS, SIGNALS, UNCERTAINTY_SIGNALS, Phase, Transition
 from .estimation.status import EstimatorStatus
-from .sensing.display import Ellipsoid, ObjectPose, estimate_ellipsoids, object_poses, sensor_rays
+from .run.display import Ellipsoid, ObjectPose, estimate_ellipsoids, object_poses, sensor_rays
 from .sensing.layout import SensingLayout, SensingRecord, has_sensing, sensing_layout
-from .sensing.report import nees_statistics
-from .spec_sensing import (DistanceSensorSpec, EstimatorSpec, ForceSensorSpec, PoseSensorSpec, TruthSpec,
+from .run.report import nees_statistics
+from .spec.sensing import (DistanceSensorSpec, EstimatorSpec, ForceSensorSpec, PoseSensorSpec, TruthSpec,
                            UncertaintySpec, check_sensing)
 
 __all__ = [

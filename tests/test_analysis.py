@@ -15,13 +15,13 @@ import pytest
 
 from taskspec.cli.analyze import add_parser
 from taskspec.cli.analyze import main as analyze_main
-from taskspec.solver.analysis import (CONFLICT, DEPENDENT, REDUNDANT, SpecAnalysis, analyze, analyze_at,
+from taskspec.solver.run.analysis import (CONFLICT, DEPENDENT, REDUNDANT, SpecAnalysis, analyze, analyze_at,
                                       analyze_simulation)
-from taskspec.solver.compile import compile_task
-from taskspec.solver.kinematics import Kinematics
-from taskspec.solver.runner import simulate
-from taskspec.solver.simulation import Simulation
-from taskspec.solver.taskfile import dumps, load_task, parse_task, to_dict
+from taskspec.solver.compile.task import compile_task
+from taskspec.solver.control.kinematics import Kinematics
+from taskspec.solver.run.runner import simulate
+from taskspec.solver.tick.simulation import Simulation
+from taskspec.solver.spec.taskfile import dumps, load_task, parse_task, to_dict
 
 TASKS = Path(__file__).resolve().parent.parent / "saved_tasks"
 CONFLICT_TASK = TASKS / "conflict_priorities.json"

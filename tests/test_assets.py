@@ -8,10 +8,10 @@ import math
 import numpy as np
 import pinocchio as pin
 
-from taskspec.solver.compile import compile_task
-from taskspec.solver.kinematics import Kinematics
-from taskspec.solver.runner import simulate
-from taskspec.solver.taskfile import parse_task
+from taskspec.solver.compile.task import compile_task
+from taskspec.solver.control.kinematics import Kinematics
+from taskspec.solver.run.runner import simulate
+from taskspec.solver.spec.taskfile import parse_task
 
 URDF = "assets/robots/planar_3r.urdf"
 

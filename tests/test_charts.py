@@ -27,12 +27,12 @@ import pinocchio as pin
 import pytest
 
 from conftest import fd_jacobian, panda, random_configuration, task_dict
-from taskspec.solver.charts import CHARTS, SINGULAR_EPS, PairPlan
-from taskspec.solver.compile import compile_task
-from taskspec.solver.errors import TaskError
-from taskspec.solver.kinematics import Kinematics
-from taskspec.solver.runner import simulate
-from taskspec.solver.taskfile import parse_task
+from taskspec.solver.compile.charts import CHARTS, SINGULAR_EPS, PairPlan
+from taskspec.solver.compile.task import compile_task
+from taskspec.solver.spec.errors import TaskError
+from taskspec.solver.control.kinematics import Kinematics
+from taskspec.solver.run.runner import simulate
+from taskspec.solver.spec.taskfile import parse_task
 
 FD_STEP = 1e-6
 FD_TOL = 1e-6

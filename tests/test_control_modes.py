@@ -8,13 +8,13 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from taskspec.solver.compile import compile_task
-from taskspec.solver.kinematics import Kinematics
-from taskspec.solver.modes import get_mode
-from taskspec.solver.errors import TaskError
-from taskspec.solver.status import Status
-from taskspec.solver.runner import simulate
-from taskspec.solver.taskfile import load_task, parse_task, to_dict
+from taskspec.solver.compile.task import compile_task
+from taskspec.solver.control.kinematics import Kinematics
+from taskspec.solver.control.modes import get_mode
+from taskspec.solver.spec.errors import TaskError
+from taskspec.solver.control.status import Status
+from taskspec.solver.run.runner import simulate
+from taskspec.solver.spec.taskfile import load_task, parse_task, to_dict
 
 from conftest import panda, random_configuration
 

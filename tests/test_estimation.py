@@ -15,16 +15,16 @@ import numpy as np
 import pytest
 
 from conftest import ROOT, task_dict
-from taskspec.solver.compile import compile_task
-from taskspec.solver.errors import TaskError
+from taskspec.solver.compile.task import compile_task
+from taskspec.solver.spec.errors import TaskError
 from taskspec.solver.estimation.ekf import EKF
 from taskspec.solver.estimation.process import blocks
 from taskspec.solver.estimation.status import EstimatorStatus
-from taskspec.solver.runner import run_task, simulate
+from taskspec.solver.run.runner import run_task, simulate
 from taskspec.solver.sensing.layout import has_sensing
-from taskspec.solver.sensing.report import integrated_autocorrelation, nees_statistics
-from taskspec.solver.simulation import Simulation
-from taskspec.solver.taskfile import load_task, parse_task
+from taskspec.solver.run.report import integrated_autocorrelation, nees_statistics
+from taskspec.solver.tick.simulation import Simulation
+from taskspec.solver.spec.taskfile import load_task, parse_task
 
 TASKS = ROOT / "saved_tasks"
 LEGACY = ["seam_following.json", "seam_following_geometric.json", "seam_following_mismatch.json",
@@ -274,8 +274,8 @@ def test_an_object_carried_by_an_object_compiles_to_the_same_features():
         constraints=[{"name": "c", "f1": "f", "f2": "t", "coords": ["x"], "target": {"type": "constant", "value": 0}}])
     import pinocchio as pin
 
-    from taskspec.solver.poses import pose_to_se3
-    from taskspec.solver.spec import Pose
+    from taskspec.solver.compile.poses import pose_to_se3
+    from taskspec.solver.spec.task import Pose
 
     M = pose_to_se3(Pose(xyz=(0.3, 0.1, 0.2), rpy=(0.1, 0.2, 0.3))) * pose_to_se3(
         Pose(xyz=(0.05, 0.0, 0.1), rpy=(0.0, 0.5, 0.0))) * pin.SE3(np.eye(3), np.array([0.01, 0.02, 0.03]))

@@ -10,11 +10,11 @@ import pytest
 
 from conftest import task_dict
 
-from taskspec.solver.compile import compile_task
-from taskspec.solver.pipeline import TickContext
-from taskspec.solver.sensors import ForceSensor
-from taskspec.solver.runner import simulate
-from taskspec.solver.taskfile import parse_task
+from taskspec.solver.compile.task import compile_task
+from taskspec.solver.tick.pipeline import TickContext
+from taskspec.solver.sensing.legacy_force import ForceSensor
+from taskspec.solver.run.runner import simulate
+from taskspec.solver.spec.taskfile import parse_task
 
 K = 5000.0  # N/m
 

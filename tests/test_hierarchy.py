@@ -19,9 +19,9 @@ import itertools
 import numpy as np
 import pytest
 
-from taskspec.solver.hierarchy import BOUND_TOL, QP_BOUND_TOL, Bounds, HardRows, LevelProblem, safe_stop, solve_lexicographic
-from taskspec.solver.qp import QPBackend
-from taskspec.solver.status import Flag, Status
+from taskspec.solver.control.hierarchy import BOUND_TOL, QP_BOUND_TOL, Bounds, HardRows, LevelProblem, safe_stop, solve_lexicographic
+from taskspec.solver.control.qp import QPBackend
+from taskspec.solver.control.status import Flag, Status
 
 INF = np.inf
 

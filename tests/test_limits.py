@@ -14,8 +14,8 @@ import pytest
 
 from conftest import panda, task_dict
 from taskspec.solver import api
-from taskspec.solver.qp import QPBackend
-from taskspec.solver.status import Flag, Status
+from taskspec.solver.control.qp import QPBackend
+from taskspec.solver.control.status import Flag, Status
 
 OBJECTS = [{"name": "table"}, {"name": "tool", "parent": "panda/panda_hand_tcp"}]
 FEATURES = [{"name": "w", "object": "table"}, {"name": "ee", "object": "tool"}]
@@ -164,7 +164,7 @@ class FlakyPiqp(QPBackend):
     """piqp that fails its first try on every solve (as it does, rarely, on a feasible QP)."""
 
     def _solve_piqp(self, H, g, A, b, C, l, u, lb, ub, settings):
-        from taskspec.solver.qp import PIQP_PRIMARY
+        from taskspec.solver.control.qp import PIQP_PRIMARY
 
         if settings is PIQP_PRIMARY:
             return None

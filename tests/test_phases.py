@@ -254,7 +254,7 @@ def test_plots_shade_every_phase_visit_in_its_phase_colour():
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from taskspec.solver.runner import phase_spans, shade_phases
+    from taskspec.solver.run.runner import phase_spans, shade_phases
     d = reach_task(TWO_PHASES, [{"from": "settle", "to": "lower", "when": SETTLED},
                                 {"from": "lower", "to": "done", "when": {"type": "time", "after": 1.5}}])
     spec, log = run(d)

@@ -17,10 +17,10 @@ import numpy as np
 import pytest
 
 from conftest import task_dict
-from taskspec.solver.poses import EULER_SINGULAR_COS
-from taskspec.solver.status import Flag, Status
-from taskspec.solver.simulation import Simulation
-from taskspec.solver.taskfile import parse_task
+from taskspec.solver.compile.poses import EULER_SINGULAR_COS
+from taskspec.solver.control.status import Flag, Status
+from taskspec.solver.tick.simulation import Simulation
+from taskspec.solver.spec.taskfile import parse_task
 
 DT = 0.01
 OBJECTS = [{"name": "table"}, {"name": "tool", "parent": "panda/panda_hand_tcp"},

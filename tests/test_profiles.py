@@ -6,8 +6,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from taskspec.solver.profiles import compile_profile
-from taskspec.solver.spec import Constant, Ramp, Sine, Waypoints
+from taskspec.solver.compile.profiles import compile_profile
+from taskspec.solver.spec.task import Constant, Ramp, Sine, Waypoints
 
 PROFILES = [
     Constant(type="constant", value=[0.1, -0.2]),

@@ -19,10 +19,10 @@ import pytest
 
 from conftest import ROOT, task_dict
 from taskspec.cli import main
-from taskspec.solver import robots as robots_mod
-from taskspec.solver.compile import compile_task
-from taskspec.solver.errors import TaskError
-from taskspec.solver.taskfile import MAX_DEPTH, dumps, load_task, parse_task, shipped_tasks
+from taskspec.solver.compile import robots as robots_mod
+from taskspec.solver.compile.task import compile_task
+from taskspec.solver.spec.errors import TaskError
+from taskspec.solver.spec.taskfile import MAX_DEPTH, dumps, load_task, parse_task, shipped_tasks
 
 GEOMETRIC = ROOT / "saved_tasks" / "seam_following_geometric.json"
 BASE = json.loads(GEOMETRIC.read_text())
@@ -249,7 +249,7 @@ def test_a_normal_run_says_ok(tmp_path, capsys):
 
 
 def test_a_non_finite_state_stops_the_run_and_keeps_the_log(tmp_path, capsys, monkeypatch):
-    from taskspec.solver.modes.velocity import VelocityMode
+    from taskspec.solver.control.modes.velocity import VelocityMode
 
     original = VelocityMode.integrate
     calls = []
@@ -276,7 +276,7 @@ def test_a_non_finite_state_stops_the_run_and_keeps_the_log(tmp_path, capsys, mo
 def test_a_non_finite_target_stops_the_run_at_its_tick(tmp_path, monkeypatch):
     """A NaN the state check cannot see (the hierarchy answers it with a safe
     stop, status error): the row check finds it and names the constraint."""
-    from taskspec.solver.runner import simulate
+    from taskspec.solver.run.runner import simulate
 
     task = compile_task(load_task(GEOMETRIC))
     c = task.constraint("along_seam")
@@ -295,7 +295,7 @@ def test_a_non_finite_target_stops_the_run_at_its_tick(tmp_path, monkeypatch):
 
 
 def test_ctrl_c_writes_a_valid_partial_log(tmp_path, capsys, monkeypatch):
-    from taskspec.solver.simulation import Simulation
+    from taskspec.solver.tick.simulation import Simulation
 
     original = Simulation.step
 
@@ -316,7 +316,7 @@ def test_ctrl_c_writes_a_valid_partial_log(tmp_path, capsys, monkeypatch):
 
 
 def test_ctrl_c_while_writing_leaves_no_half_written_file(tmp_path, monkeypatch):
-    from taskspec.solver import runner
+    from taskspec.solver.run import runner
 
     log = runner.simulate(load_task(GEOMETRIC), duration=0.05, progress=False)
 

@@ -13,10 +13,10 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from taskspec.solver import robots as R
-from taskspec.solver.errors import RobotNotFound, TaskError
-from taskspec.solver.robots import CATALOG, CatalogEntry, build_system, catalog_problems, erd_robots_dir, resolve_source
-from taskspec.solver.spec import RobotSpec
+from taskspec.solver.compile import robots as R
+from taskspec.solver.spec.errors import RobotNotFound, TaskError
+from taskspec.solver.compile.robots import CATALOG, CatalogEntry, build_system, catalog_problems, erd_robots_dir, resolve_source
+from taskspec.solver.spec.task import RobotSpec
 
 LEGACY = {
     "panda": CatalogEntry("panda_description/urdf/panda.urdf", "panda_description/srdf/panda.srdf", "default",

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from taskspec.cli import main
-from taskspec.solver.taskfile import dumps, load_task
+from taskspec.solver.spec.taskfile import dumps, load_task
 
 ROOT = Path(__file__).resolve().parent.parent
 GEOMETRIC = ROOT / "saved_tasks" / "seam_following_geometric.json"
@@ -42,7 +42,7 @@ def test_log_is_consistent_with_integration(run_dir):
     """Row n+1's q is row n's q integrated with row n's qdot over dt."""
     import pinocchio as pin
 
-    from taskspec.solver.compile import compile_task
+    from taskspec.solver.compile.task import compile_task
 
     task = compile_task(load_task(GEOMETRIC))
     log = np.load(run_dir / "log.npz")

@@ -12,8 +12,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from taskspec.solver.runner import run_task
-from taskspec.solver.taskfile import load_task
+from taskspec.solver.run.runner import run_task
+from taskspec.solver.spec.taskfile import load_task
 
 ROOT = Path(__file__).resolve().parent.parent
 TASKS = ROOT / "saved_tasks"

@@ -24,8 +24,8 @@ import pytest
 from scipy import stats
 
 from conftest import ROOT
-from taskspec.solver.runner import run_task
-from taskspec.solver.taskfile import load_task, parse_task, to_dict
+from taskspec.solver.run.runner import run_task
+from taskspec.solver.spec.taskfile import load_task, parse_task, to_dict
 
 TASKS = ROOT / "saved_tasks"
 

@@ -14,12 +14,12 @@ import pytest
 import trimesh
 
 from conftest import panda, random_configuration, task_dict
-from taskspec.solver.compile import compile_task
-from taskspec.solver.runner import simulate
+from taskspec.solver.compile.task import compile_task
+from taskspec.solver.run.runner import simulate
 from taskspec.solver.sensing.noise import SeededNoise
 from taskspec.solver.sensing.raycast import BoxShape, CylinderShape, MeshShape, PlaneShape, SphereShape, cast_world
-from taskspec.solver.simulation import Simulation
-from taskspec.solver.taskfile import parse_task
+from taskspec.solver.tick.simulation import Simulation
+from taskspec.solver.spec.taskfile import parse_task
 
 FD_STEP = 1e-6
 FD_TOL = 1e-6

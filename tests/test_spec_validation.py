@@ -16,10 +16,10 @@ from hypothesis import strategies as st
 
 from conftest import ROOT, task_dict
 from taskspec.cli import main
-from taskspec.solver.compile import compile_task
-from taskspec.solver.errors import SaveError, TaskError
-from taskspec.solver.spec import COORDINATES, TaskSpec
-from taskspec.solver.taskfile import dumps, load_task, parse_task, safe_task_path, save_task, shipped_tasks
+from taskspec.solver.compile.task import compile_task
+from taskspec.solver.spec.errors import SaveError, TaskError
+from taskspec.solver.spec.task import COORDINATES, TaskSpec
+from taskspec.solver.spec.taskfile import dumps, load_task, parse_task, safe_task_path, save_task, shipped_tasks
 
 SAVED_TASKS = shipped_tasks()  # the MANIFEST: a user's own file in saved_tasks/ is not the library
 
@@ -451,7 +451,7 @@ def test_save_task_writes_the_canonical_text(tmp_path):
 def test_saved_files_get_document_permissions_not_mkstemps_0600(tmp_path, umask):
     """The CLI (instantiate -o) and the GUI write through save_task: a task file
     is a document to share, 0666 less the umask (0644 under the usual 022)."""
-    from taskspec.solver.taskfile import process_umask
+    from taskspec.solver.spec.taskfile import process_umask
     old = os.umask(umask)
     try:
         assert process_umask() == umask

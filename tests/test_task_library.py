@@ -7,11 +7,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from taskspec.solver.compile import compile_task
-from taskspec.solver.status import Flag
-from taskspec.solver.kinematics import Kinematics
-from taskspec.solver.runner import simulate
-from taskspec.solver.taskfile import dumps, load_task, parse_task, shipped_tasks, to_dict
+from taskspec.solver.compile.task import compile_task
+from taskspec.solver.control.status import Flag
+from taskspec.solver.control.kinematics import Kinematics
+from taskspec.solver.run.runner import simulate
+from taskspec.solver.spec.taskfile import dumps, load_task, parse_task, shipped_tasks, to_dict
 
 TASKS = Path(__file__).resolve().parent.parent / "saved_tasks"
 ALL = sorted(p.name for p in shipped_tasks(TASKS))  # the MANIFEST, not whatever lies in the folder

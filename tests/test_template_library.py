@@ -27,7 +27,7 @@ import pytest
 from conftest import fd_jacobian, ROOT
 from conftest import random_configuration as _random_configuration
 from taskspec.solver import api
-from taskspec.solver.templates import load_template, template_description, template_parameters
+from taskspec.solver.spec.templates import load_template, template_description, template_parameters
 
 TEMPLATES = ROOT / "saved_tasks" / "templates"
 LIBRARY = ["peg_in_hole", "surface_polishing", "spray_painting", "hand_grasp", "cooperating_robots",

@@ -14,11 +14,11 @@ import pytest
 
 from taskspec.cli.templates import main as instantiate_main
 from taskspec.cli.templates import parse_param_args
-from taskspec.solver.compile import compile_task
-from taskspec.solver.errors import TaskError
-from taskspec.solver.runner import simulate, summarize
-from taskspec.solver.taskfile import dumps, load_task, parse_task
-from taskspec.solver.templates import (
+from taskspec.solver.compile.task import compile_task
+from taskspec.solver.spec.errors import TaskError
+from taskspec.solver.run.runner import simulate, summarize
+from taskspec.solver.spec.taskfile import dumps, load_task, parse_task
+from taskspec.solver.spec.templates import (
     ExpressionError, check_values, evaluate, instantiate, instantiate_file, is_template, load_template,
     template_description, template_parameters,
 )

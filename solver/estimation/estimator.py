@@ -31,12 +31,12 @@ import math
 
 import numpy as np
 
-from ..poses import wrap_angle
+from ..compile.poses import wrap_angle
 from ..sensing.base import Sample, SensorModel, per_reading
 from ..sensing.frames import as_index, cross_columns, displacement_twist
 from ..sensing.scene import Displaced, SceneGeometry
 from ..sensing.view import Twist, View
-from ..spec_sensing import ANGULAR_COORDS, POSE_COORDS
+from ..spec.sensing import ANGULAR_COORDS, POSE_COORDS
 from .ekf import EKF
 from .placement import RigidBlock
 from .process import block_diag, blocks

@@ -23,7 +23,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from ..compile import CompiledTask
+from ..compile.task import CompiledTask
 from .noise import SeededNoise
 from .view import View
 

@@ -42,7 +42,7 @@ class DistanceSensorModel(SensorModel):
         if spec.targets:
             self.targets = [names[t] for t in spec.targets]
         else:
-            from ..spec_sensing import object_root
+            from ..spec.sensing import object_root
 
             self.targets = [i for i, o in enumerate(objects)
                             if o.shape is not None and i != own and object_root(task.spec, i) == "world"]

@@ -14,7 +14,7 @@ moves B with the world twist
 
 where E_rpy maps roll-pitch-yaw rates to the angular velocity in A:
 E_rpy = [Rz Ry e_x, Rz e_y, e_z] (the columns of the ZYX map E of
-:mod:`taskspec.solver.poses`, in reverse order). A point x carried by B
+:mod:`taskspec.solver.compile.poses`, in reverse order). A point x carried by B
 moves with v_B + w x (x - p_B): that is the "twist closure" of the
 uncertainty coordinates, the same one that gives J_Z from joint rates.
 """

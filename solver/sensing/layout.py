@@ -26,7 +26,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..spec import TaskSpec
+from ..spec.task import TaskSpec
 
 
 @dataclass

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..charts import get_chart
+from ..compile.charts import get_chart
 from .base import SensorModel
 
 _ANGLES = ("alpha", "beta", "gamma")

@@ -7,7 +7,7 @@ cylinder and on a sphere, 0 elsewhere): what the distance sensor's
 Jacobian needs (see :mod:`.distance`). If the ray starts inside a solid,
 the hit is where it leaves it.
 
-Shapes (:mod:`taskspec.solver.spec`): box (edge lengths, centred), plane
+Shapes (:mod:`taskspec.solver.spec.task`): box (edge lengths, centred), plane
 (z = 0 of the object, infinite: its size is only for drawing), cylinder
 (axis z, centred, with caps), sphere, mesh (triangles of a file under
 assets/, Moller-Trumbore over all triangles at once).

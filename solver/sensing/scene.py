@@ -26,9 +26,9 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
-from ..compile import CompiledTask, com_root, resolve_frame
-from ..poses import pose_to_se3
-from ..robots import PROJECT_ROOT
+from ..compile.task import CompiledTask, com_root, resolve_frame
+from ..compile.poses import pose_to_se3
+from ..compile.robots import PROJECT_ROOT
 from .frames import delta
 from .raycast import RayShape, compile_shape
 

@@ -1,0 +1,734 @@
+"""Robots: find their URDFs, load them, and append them into one model.
+
+PyPI's ``example-robot-data`` ships URDF, SRDF and meshes only (no Python
+module) under ``<site-packages>/cmeel.prefix/share/example-robot-data/robots``;
+:func:`erd_robots_dir` finds that folder, once.
+
+Every robot's joints and frames are renamed ``<robot>/<name>`` and appended
+with ``pin.appendModel`` into ONE Pinocchio model, so cooperating robots and
+mobile manipulators share one configuration vector q and one QP.
+
+The catalogue (``example-robot-data:<name>``)
+----------------------------------------------
+
+It is *discovered* from the installed package on first use (:func:`catalog`;
+``CATALOG`` is a read-only mapping that fills itself then), so every robot the
+package ships can be loaded, not only a hand-picked list. The folder holds
+``<family>_description/`` (or ``talos_data/``) folders with the URDFs in
+``urdf/`` or ``robots/`` and the SRDFs in ``srdf/``.
+
+Names, in this order of precedence:
+
+1. :data:`ALIASES`: the short names this project has always used (panda, ur5,
+   talos, ...). They keep exactly their old meaning (same URDF, SRDF,
+   reference configuration, end effector, base), whatever discovery finds:
+   task files depend on them.
+2. Every URDF is named by its file stem, lowercased, with characters other
+   than ``[a-z0-9_]`` turned into ``_`` (``anymal-kinova.urdf`` ->
+   ``anymal_kinova``, ``TwoDofs.urdf`` -> ``twodofs``). If several URDFs share
+   a stem, or the stem is an alias of another file, each of them is named
+   ``<family>_<stem>`` instead, ``<family>`` being the top folder without its
+   ``_description``/``_data`` suffix (``anymal_b_simple_anymal``,
+   ``ur_ur3``, ``tiago_tiago``). Names therefore depend only on the file tree.
+3. :data:`EXTRA_ALIASES`: friendly names for some discovered robots
+   (``allegro_hand`` -> ``allegro_right_hand``, ``g1``, ``anymal``, ``hyq``,
+   ...), used only when no URDF already claims the name.
+
+A name is also found after the same lowercasing (``TwoDofs`` finds ``twodofs``).
+
+What discovery guesses for a URDF (aliases are not guessed):
+
+* SRDF: in ``<family>/srdf/``, ``<stem>.srdf``; else the longest SRDF stem the
+  URDF stem starts with (``ur5_robot`` -> ``ur5``, ``talos_reduced`` ->
+  ``talos``); else the shortest SRDF stem that starts with the URDF stem
+  (``baxter`` -> ``baxter_manipulation``); else none.
+* reference: the first SRDF ``<group_state>`` among :data:`REFERENCE_PREFERENCE`
+  (half_sitting, default, standing, home, neutral), else none (the neutral
+  configuration; a task may still name any group state).
+* base ``free-flyer`` when the robot cannot stand still on a fixed base: an SRDF
+  group state gives 7 numbers to a joint the URDF does not have (Pinocchio's
+  ``root_joint`` convention for a floating base) and at least half of its other
+  joints are the URDF's (the SRDF is this robot's), the URDF has a
+  ``floating`` joint, at least two links are feet/legs (``foot``, ``sole``,
+  ``ankle``, ``knee``, ``shank``, ``calf`` as a name token: humanoids and
+  quadrupeds), it flies (``quadrotor``/``flying``/``drone``/``copter`` in its
+  name, or rotor/propeller links), or it has no joint at all; else ``fixed``.
+* end effector: the first tier of :data:`TOOL_TIERS` (tcp; tool; end effector /
+  eef / ee; gripper; hand / palm; wrist; tip) with a frame whose name has that
+  token and that at least one joint moves (fingers, sensors, cameras are
+  skipped except in the ``tip`` tier); inside a tier the left side first, then
+  links before joint frames, then the most distal frame (most joints moving
+  it), then the shortest name. No match: the most distal link (a foot of a
+  quadruped).
+
+URDFs that do not parse (e.g. ``ur3.urdf``, whose ``<robot>`` has no name) are
+left out of ``CATALOG`` (the GUI offers only robots that load) but kept in
+:func:`catalog_problems`; loading one raises :class:`RobotNotFound` naming the
+robot and the reason. Unknown names raise :class:`RobotNotFound` with the
+closest names (difflib).
+
+Model cache
+-----------
+
+:func:`build_system` keeps the last :data:`CACHE_SIZE` (16) models, keyed on
+what builds them (:func:`_cache_key`): each robot's name (the frame prefix),
+source, base, mount, base_pose, locked_joints, and for locked joints only
+their initial_q values and the reference (buildReducedModel bakes them in).
+Free joints' initial_q and the reference of an unlocked robot only shape q0,
+which is recomputed from the cached unreduced model on every call.
+"""
+
+from __future__ import annotations
+
+import difflib
+import functools
+import json
+import os
+import re
+import sys
+import threading
+import xml.etree.ElementTree as ET
+from collections import OrderedDict
+from collections.abc import Iterator, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from ..spec.errors import Issue, RobotNotFound, TaskError
+from .poses import pose_to_se3
+from ..spec.task import RobotSpec, check_project_path
+
+PROJECT_ROOT = Path(__file__).resolve().parents[2]
+
+
+@dataclass(frozen=True)
+class CatalogEntry:
+    urdf: str
+    """path relative to :func:`erd_robots_dir`"""
+    srdf: str | None = None
+    reference: str | None = None
+    """SRDF group state a robot starts in unless its spec names one"""
+    end_effector: str | None = None
+    """default tool frame (unprefixed frame name)"""
+    base: str = "fixed"
+    """the robot's natural base: 'fixed' or 'free-flyer'"""
+    description: str = ""
+
+
+ALIASES: dict[str, CatalogEntry] = {
+    "panda": CatalogEntry("panda_description/urdf/panda.urdf", "panda_description/srdf/panda.srdf",
+                          "default", "panda_hand_tcp", description="Franka Emika Panda, 7 DOF + gripper"),
+    "ur3": CatalogEntry("ur_description/urdf/ur3_robot.urdf", None, None, "tool0", description="Universal Robots UR3"),
+    "ur5": CatalogEntry("ur_description/urdf/ur5_robot.urdf", "ur_description/srdf/ur5.srdf", None, "tool0",
+                        description="Universal Robots UR5, 6 DOF"),
+    "ur10": CatalogEntry("ur_description/urdf/ur10_robot.urdf", None, None, "tool0", description="Universal Robots UR10"),
+    "xarm7": CatalogEntry("xarm_description/urdf/xarm7.urdf", "xarm_description/srdf/xarm7.srdf", None, "link_eef",
+                          description="UFactory xArm 7"),
+    "kinova": CatalogEntry("kinova_description/robots/kinova.urdf", "kinova_description/srdf/kinova.srdf", None,
+                           "j2s6s200_end_effector", description="Kinova Jaco 2, 6 DOF (continuous joints)"),
+    "z1": CatalogEntry("z1_description/urdf/z1.urdf", "z1_description/srdf/z1.srdf", None, "gripperMover",
+                       description="Unitree Z1"),
+    "talos_arm": CatalogEntry("talos_data/robots/talos_left_arm.urdf", None, None, "gripper_left_joint",
+                              description="PAL Talos left arm, 7 DOF"),
+    "talos": CatalogEntry("talos_data/robots/talos_reduced.urdf", "talos_data/srdf/talos.srdf", "half_sitting",
+                          "gripper_left_joint", base="free-flyer", description="PAL Talos humanoid (reduced)"),
+    "tiago": CatalogEntry("tiago_description/robots/tiago_no_hand.urdf", None, None, "arm_tool_link",
+                          description="PAL TIAGo"),
+    "baxter": CatalogEntry("baxter_description/urdf/baxter.urdf", None, None, "left_gripper", description="Rethink Baxter"),
+    "so101": CatalogEntry("so_arm_description/urdf/so101.urdf", None, None, "gripper_frame_link", description="SO-101 arm"),
+}
+"""The project's historical short names (a compatibility contract: shipped
+tasks say ``example-robot-data:panda``). There is no KUKA model in ERD."""
+
+EXTRA_ALIASES: dict[str, str] = {
+    "allegro_hand": "allegro_right_hand",
+    "g1": "g1_29dof_rev_1_0",
+    "g1_hand": "g1_29dof_with_hand_rev_1_0",
+    "anymal": "anymal_b_simple_anymal",
+    "anymal_b": "anymal_b_simple_anymal",
+    "anymal_c": "anymal_c_simple_anymal",
+    "hyq": "hyq_no_sensors",
+    "hector": "quadrotor_base",
+    "borinot": "borinot_flying_arm_2",
+    "hextilt": "hextilt_flying_arm_5",
+    "asr_twodof": "twodofs",
+    "alexander": "alexander_v1_lowerbodyonly",
+    "solo8": "solo",
+}
+"""friendly name -> discovered name (as example-robot-data's own loaders call
+them); skipped when the target is not installed or a URDF has the name"""
+
+REFERENCE_PREFERENCE = ("half_sitting", "default", "standing", "home", "neutral")
+"""SRDF group states a discovered robot starts in, best first"""
+
+TOOL_TIERS: tuple[tuple[str, ...], ...] = (
+    ("tcp",), ("tool",), ("effector", "eef", "ee"), ("gripper",), ("hand", "palm"), ("wrist",), ("tip",))
+"""name tokens of a default end-effector frame, best tier first"""
+
+_NOT_TOOL = frozenset({"finger", "knuckle", "thumb", "index", "middle", "ring", "little", "pinky", "camera",
+                       "accelerometer", "range", "led", "imu", "sensor", "motor", "rotor", "optical"})
+_LEG_TOKENS = frozenset({"foot", "feet", "sole", "ankle", "knee", "shank", "calf"})
+_FLY_TOKENS = frozenset({"quadrotor", "flying", "drone", "copter", "hexacopter", "multirotor"})
+_ROTOR_TOKENS = frozenset({"rotor", "propeller"})
+
+
+def _tokens(name: str) -> list[str]:
+    """'LeftGripperYawLink' -> [left, gripper, yaw, link]; 'tool0' -> [tool, 0]."""
+    return [t.lower() for t in re.findall(r"[A-Z]+(?![a-z])|[A-Z]?[a-z]+|\d+", name)]
+
+
+def _slug(name: str) -> str:
+    return re.sub(r"[^a-z0-9_]", "_", name.lower())
+
+
+@functools.cache
+def erd_robots_dir() -> Path:
+    """The ``robots`` folder of the installed example-robot-data."""
+    candidates = []
+    for entry in sys.path:
+        candidates.append(Path(entry) / "cmeel.prefix" / "share" / "example-robot-data" / "robots")
+    candidates.append(Path(sys.prefix) / "share" / "example-robot-data" / "robots")
+    env = os.environ.get("EXAMPLE_ROBOT_DATA_MODEL_DIR")
+    if env:
+        candidates.insert(0, Path(env))
+    for c in candidates:
+        if c.is_dir():
+            return c
+    raise RobotNotFound("example-robot-data is not installed (no cmeel.prefix/share/example-robot-data/robots)")
+
+
+# --------------------------------------------------------------------------- discovery
+
+
+def _group_states(srdf: Path) -> dict[str, dict[str, list[str]]]:
+    """SRDF group state -> joint -> value words (ElementTree: Pinocchio's
+    reader cannot list joints it does not know, e.g. a root_joint)."""
+    try:
+        root = ET.parse(srdf).getroot()
+    except (ET.ParseError, OSError):
+        return {}
+    out: dict[str, dict[str, list[str]]] = {}
+    for gs in root.iter("group_state"):
+        name = gs.get("name")
+        if name and name not in out:
+            out[name] = {j.get("name", ""): (j.get("value") or "").split() for j in gs.iter("joint")}
+    return out
+
+
+def _find_srdf(urdf: Path, root: Path) -> Path | None:
+    """The SRDF of a URDF, among ``<family>/srdf/*.srdf`` (module docstring)."""
+    folder = root / Path(urdf.relative_to(root)).parts[0] / "srdf"
+    if not folder.is_dir():
+        return None
+    srdfs = sorted(folder.glob("*.srdf"))
+    stem = urdf.stem
+    exact = [s for s in srdfs if s.stem == stem]
+    if exact:
+        return exact[0]
+    prefix = [s for s in srdfs if stem.startswith(s.stem)]
+    if prefix:
+        return max(prefix, key=lambda s: len(s.stem))
+    longer = [s for s in srdfs if s.stem.startswith(stem)]
+    if longer:
+        return min(longer, key=lambda s: len(s.stem))
+    return None
+
+
+def _depth(model: pin.Model, frame: pin.Frame) -> int:
+    """How many joints move the frame."""
+    return len(model.supports[frame.parentJoint]) - 1
+
+
+def _side(tokens: list[str]) -> int:
+    if "left" in tokens or "l" in tokens:
+        return 0
+    if "right" in tokens or "r" in tokens:
+        return 2
+    return 1
+
+
+def _guess_end_effector(model: pin.Model) -> str | None:
+    """Default tool frame (heuristic in the module docstring)."""
+    frames = [(i, f, _tokens(f.name)) for i, f in enumerate(model.frames) if f.name != "universe"]
+
+    def rank(item):
+        i, f, toks = item
+        return (_side(toks), f.type != pin.FrameType.BODY, -_depth(model, f), len(f.name), i)
+
+    for tier in TOOL_TIERS:
+        hits = [x for x in frames if any(t in x[2] for t in tier) and _depth(model, x[1]) > 0
+                and (tier == ("tip",) or not _NOT_TOOL.intersection(x[2]))]
+        if hits:
+            return min(hits, key=rank)[1].name
+    bodies = [x for x in frames if x[1].type == pin.FrameType.BODY]
+    bodies = [x for x in bodies if not _NOT_TOOL.intersection(x[2])] or bodies
+    if not bodies:
+        return None
+    # the most distal link: most joints, then most frames (a foot after its shank) above it
+    return min(bodies, key=lambda x: (-_depth(model, x[1]), -_frame_depth(model, x[0]), x[0]))[1].name
+
+
+def _frame_depth(model: pin.Model, i: int) -> int:
+    n = 0
+    while i > 0 and n < len(model.frames):
+        i = model.frames[i].parentFrame
+        n += 1
+    return n
+
+
+def _guess_base(model: pin.Model, urdf_xml: ET.Element, states: dict[str, dict[str, list[str]]],
+                name_tokens: set[str]) -> str:
+    """'free-flyer' or 'fixed' (heuristic in the module docstring)."""
+    urdf_names = {e.get("name") for e in urdf_xml.iter() if e.tag in ("joint", "link")}
+    for joints in states.values():
+        roots = [j for j, v in joints.items() if len(v) == 7 and j not in urdf_names]
+        others = [j for j in joints if j not in roots]
+        # a virtual root joint (x y z qx qy qz qw), in an SRDF written for this
+        # URDF (talos_left_arm shares the whole humanoid's SRDF: not its root)
+        if roots and sum(j in urdf_names for j in others) >= 0.5 * len(others):
+            return "free-flyer"
+    if any(j.get("type") == "floating" for j in urdf_xml.iter("joint")):
+        return "free-flyer"
+    bodies = [_tokens(f.name) for f in model.frames if f.type == pin.FrameType.BODY]
+    if sum(1 for t in bodies if _LEG_TOKENS.intersection(t)) >= 2:
+        return "free-flyer"
+    if name_tokens & _FLY_TOKENS or sum(1 for t in bodies if _ROTOR_TOKENS.intersection(t)) >= 2:
+        return "free-flyer"
+    if model.nv == 0:
+        return "free-flyer"  # a bare rigid body moves only as a whole
+    return "fixed"
+
+
+def _inspect(urdf: Path, root: Path) -> CatalogEntry:
+    """Catalogue entry of one URDF; raises ValueError/RuntimeError if it does not load."""
+    rel = urdf.relative_to(root).as_posix()
+    xml = ET.parse(urdf).getroot()
+    if xml.tag != "robot" or not xml.get("name"):
+        raise ValueError("not a valid URDF: its <robot> element has no name")
+    model = pin.buildModelFromUrdf(str(urdf))
+    srdf = _find_srdf(urdf, root)
+    states = _group_states(srdf) if srdf else {}
+    reference = next((r for r in REFERENCE_PREFERENCE if r in states), None)
+    family = re.sub(r"_(description|data)$", "", rel.split("/", 1)[0])
+    base = _guess_base(model, xml, states, set(_tokens(urdf.stem)) | set(_tokens(family)))
+    desc = f"{family}: {urdf.name}, {model.nv} DOF" + (", floating base" if base == "free-flyer" else "")
+    return CatalogEntry(rel, srdf.relative_to(root).as_posix() if srdf else None, reference,
+                        _guess_end_effector(model), base, desc)
+
+
+@dataclass(frozen=True)
+class _Discovery:
+    entries: dict[str, CatalogEntry]
+    problems: dict[str, str]
+    """name -> why its URDF does not load"""
+
+
+def _names(rels: list[str]) -> dict[str, str]:
+    """URDF relative path -> catalogue name (naming scheme of the module docstring)."""
+    taken = {name: e.urdf for name, e in ALIASES.items()}
+    out: dict[str, str] = {}
+    level0 = {rel: _slug(Path(rel).stem) for rel in rels}
+    counts: dict[str, int] = {}
+    for n in level0.values():
+        counts[n] = counts.get(n, 0) + 1
+    pending = []
+    for rel, n in level0.items():
+        if counts[n] == 1 and taken.get(n, rel) == rel:
+            out[rel] = n
+        else:
+            pending.append(rel)
+    used = set(taken) | set(out.values())
+    for rel in pending:
+        family = re.sub(r"_(description|data)$", "", rel.split("/", 1)[0])
+        n = _slug(f"{family}_{Path(rel).stem}")
+        if n in used:
+            n = _slug(rel.rsplit(".", 1)[0])
+        out[rel] = n
+        used.add(n)
+    return out
+
+
+@functools.cache
+def _discover() -> _Discovery:
+    """Every URDF of the installed example-robot-data, inspected once (~0.2 s:
+    Pinocchio parses each URDF to check it loads and to read its frames)."""
+    entries = dict(ALIASES)
+    problems: dict[str, str] = {}
+    try:
+        root = erd_robots_dir()
+    except RobotNotFound:
+        return _Discovery(entries, problems)  # resolve_source reports the missing package
+    rels = sorted(p.relative_to(root).as_posix() for p in root.rglob("*.urdf") if p.is_file())
+    for rel, name in _names(rels).items():
+        if name in entries:  # an alias of this very file
+            continue
+        try:
+            entries[name] = _inspect(root / rel, root)
+        except Exception as e:  # noqa: BLE001 - any parser failure: report it, do not stop discovery
+            problems[name] = f"{rel}: {e}".strip()
+    for alias, target in EXTRA_ALIASES.items():
+        if alias not in entries and alias not in problems and target in entries:
+            entries[alias] = entries[target]
+    return _Discovery(dict(sorted(entries.items())), problems)
+
+
+def catalog() -> dict[str, CatalogEntry]:
+    """Every robot of the installed example-robot-data that loads, by name,
+    aliases included (discovered on first call, then cached; do not mutate)."""
+    return _discover().entries
+
+
+def catalog_problems() -> dict[str, str]:
+    """Discovered robots whose URDF does not load: name -> reason."""
+    return dict(_discover().problems)
+
+
+class _LazyCatalog(Mapping[str, CatalogEntry]):
+    """``CATALOG``: a read-only view of :func:`catalog`, so that importing this
+    module does not scan the package (the scan happens on first access)."""
+
+    def __getitem__(self, key: str) -> CatalogEntry:
+        return catalog()[key]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(catalog())
+
+    def __len__(self) -> int:
+        return len(catalog())
+
+    def __contains__(self, key: object) -> bool:
+        return key in catalog()
+
+    def __repr__(self) -> str:
+        return f"CATALOG({len(self)} robots)"
+
+
+CATALOG: Mapping[str, CatalogEntry] = _LazyCatalog()
+"""Robots of example-robot-data by name (see the module docstring)."""
+
+
+def _lookup(key: str) -> CatalogEntry:
+    entries = catalog()
+    for k in (key, _slug(key)):
+        if k in entries:
+            return entries[k]
+    problems = _discover().problems
+    for k in (key, _slug(key)):
+        if k in problems:
+            why = problems[k]
+            try:  # the package's folder is outside the project: name files relative to it
+                why = why.replace(str(erd_robots_dir()) + os.sep, "").replace(str(erd_robots_dir()), "")
+            except RobotNotFound:
+                pass
+            raise RobotNotFound(f"example-robot-data robot '{k}' does not load: {why[:300]}")
+    close = difflib.get_close_matches(key, list(entries), n=5, cutoff=0.5) or \
+        difflib.get_close_matches(_slug(key), list(entries), n=5, cutoff=0.5)
+    if close:
+        hint = f"did you mean {', '.join(close)}?"
+    else:
+        names = sorted(entries)
+        hint = "known: " + ", ".join(names[:25]) + (f", ... ({len(names)} robots)" if len(names) > 25 else "")
+    raise RobotNotFound(f"unknown example-robot-data robot '{key}'; {hint}")
+
+
+def resolve_source(source: str) -> tuple[Path, Path | None, list[str], CatalogEntry | None]:
+    """(urdf, srdf or None, package_dirs, catalog entry) for a robot source."""
+    if source.startswith("example-robot-data:"):
+        key = source.split(":", 1)[1]
+        entry = _lookup(key)
+        root = erd_robots_dir()
+        srdf = root / entry.srdf if entry.srdf else None
+        # URDFs say package://example-robot-data/robots/...: the package dir is share/.
+        return root / entry.urdf, srdf, [str(root.parent.parent), str(root)], entry
+    path = project_file(source, "URDF")
+    return path, None, [str(path.parent), str((PROJECT_ROOT / "assets").resolve())], None
+
+
+def project_file(relative: str, what: str = "file") -> Path:
+    """The absolute path of a file a task names (a URDF, a mesh): under the
+    project's assets/, no absolute path, no '..', and not a symbolic link
+    out of assets/ either. Raises :class:`RobotNotFound` otherwise; its
+    message names the file as written, never a resolved path outside the
+    project."""
+    try:
+        check_project_path(relative)
+    except ValueError as e:
+        raise RobotNotFound(str(e)) from None
+    assets = (PROJECT_ROOT / "assets").resolve()
+    path = (PROJECT_ROOT / relative).resolve()
+    if not path.is_relative_to(assets):
+        raise RobotNotFound(f"{what} '{relative}' leads out of the project's assets/ folder (a symbolic link?)")
+    if not path.is_file():
+        raise RobotNotFound(f"{what} '{relative}' not found in the project's assets/ folder")
+    return path
+
+
+# --------------------------------------------------------------------------- building
+
+
+@dataclass
+class RobotSystem:
+    """All robots of a task in one Pinocchio model."""
+
+    model: pin.Model
+    q0: np.ndarray
+    robot_names: list[str]
+    urdfs: dict[str, tuple[Path, list[str]]]
+
+
+def _prefix(model: pin.Model, prefix: str) -> None:
+    """Rename joints and frames '<prefix>/<name>'. Some URDFs (z1) give a joint
+    and a link the same name; a later duplicate becomes '<name>~2' so that every
+    frame name is unique (appendModel and task files look frames up by name)."""
+    for i in range(1, model.njoints):
+        model.names[i] = f"{prefix}/{model.names[i]}"
+    names = [f.name for f in model.frames]
+    body = pin.FrameType.BODY
+    order = sorted(range(len(names)), key=lambda i: model.frames[i].type != body)  # links keep their name
+    seen: dict[str, int] = {}
+    for i in order:
+        f = model.frames[i]
+        if f.name == "universe":
+            continue
+        name = f"{prefix}/{f.name}"
+        seen[name] = seen.get(name, 0) + 1
+        f.name = name if seen[name] == 1 else f"{name}~{seen[name]}"
+        model.frames[i] = f
+
+
+@dataclass
+class _Robot:
+    """What one robot of a cached system needs to recompute its q0."""
+
+    full: pin.Model
+    """loaded URDF, unprefixed, not reduced (SRDF references loaded iff used)"""
+    reduced: pin.Model | None
+    """after locking joints (None: nothing locked)"""
+    srdf: Path | None
+    entry: CatalogEntry | None
+
+
+def _reference(spec: RobotSpec, entry: CatalogEntry | None) -> str | None:
+    return spec.reference if spec.reference is not None else (entry.reference if entry else None)
+
+
+def _uses_srdf(spec: RobotSpec, srdf: Path | None, entry: CatalogEntry | None) -> bool:
+    """Whether the SRDF's reference configurations are loaded into the model
+    (they travel into the appended model, so this is part of what builds it)."""
+    return bool(_reference(spec, entry)) and srdf is not None and srdf.is_file()
+
+
+PLANAR_BASE_VELOCITY = (1.0, 1.0, 1.5)
+"""[m/s, m/s, rad/s] velocity limits of a planar base's x, y and yaw"""
+
+
+def _load_one(spec: RobotSpec, path: str) -> tuple[_Robot, tuple[Path, list[str]]]:
+    """Load, check and reduce one robot (the expensive part, cached)."""
+    try:
+        urdf, srdf, package_dirs, entry = resolve_source(spec.source)
+    except RobotNotFound as e:
+        raise RobotNotFound([Issue(f"{path}.source", i.message) for i in e.issues]) from None
+    try:
+        if spec.base == "free-flyer":
+            model = pin.buildModelFromUrdf(str(urdf), pin.JointModelFreeFlyer())
+        elif spec.base == "planar":  # a mobile base: x, y and yaw in base_pose's x-y plane
+            model = pin.buildModelFromUrdf(str(urdf), pin.JointModelPlanar())
+            # URDFs give a root joint no limits: a mobile base's own, at a walking pace
+            v = np.asarray(PLANAR_BASE_VELOCITY)
+            if hasattr(model, "upperVelocityLimit"):  # Pinocchio 4: a lower and an upper bound
+                upper, lower = model.upperVelocityLimit.copy(), model.lowerVelocityLimit.copy()
+                upper[:3], lower[:3] = v, -v
+                model.upperVelocityLimit, model.lowerVelocityLimit = upper, lower
+            else:  # Pinocchio 3: one symmetric bound
+                vmax = model.velocityLimit.copy()
+                vmax[:3] = v
+                model.velocityLimit = vmax
+        else:
+            model = pin.buildModelFromUrdf(str(urdf))
+    except Exception as e:  # pinocchio raises plain RuntimeError/ValueError
+        why = str(e).replace(str(urdf), spec.source).replace(str(urdf.parent), "")[:300]
+        raise TaskError([Issue(f"{path}.source", f"cannot load URDF '{spec.source}': {why}")]) from None
+    if _uses_srdf(spec, srdf, entry):
+        pin.loadReferenceConfigurations(model, str(srdf), False)
+    robot = _Robot(model, None, srdf, entry)
+    q = _robot_q(spec, path, robot)  # checks reference and initial_q before locking, as always
+    lock_ids = []
+    for i, jname in enumerate(spec.locked_joints):
+        if not model.existJointName(jname) or model.getJointId(jname) == 0:  # 0: 'universe', not a joint
+            raise TaskError([Issue(f"{path}.locked_joints[{i}]", f"no joint '{jname}' in {spec.name}")])
+        if jname in spec.locked_joints[:i]:
+            raise TaskError([Issue(f"{path}.locked_joints[{i}]", f"'{jname}' is listed twice (also "
+                                                                  f"locked_joints[{spec.locked_joints.index(jname)}])")])
+        lock_ids.append(model.getJointId(jname))
+    if lock_ids:
+        robot.reduced = pin.buildReducedModel(model, lock_ids, q)
+    return robot, (urdf, package_dirs)
+
+
+def _robot_q(spec: RobotSpec, path: str, robot: _Robot) -> np.ndarray:
+    """Initial configuration of one robot: neutral or the SRDF reference, the
+    base pose for a free-flyer, then initial_q; reduced to the kept joints.
+    Cheap, so it runs on every build_system call (initial_q is not cached)."""
+    model, srdf = robot.full, robot.srdf
+    q = pin.neutral(model)
+    reference = _reference(spec, robot.entry)
+    if reference and srdf is not None and srdf.is_file():
+        if model.referenceConfigurations.__contains__(reference):
+            q = model.referenceConfigurations[reference].copy()
+        elif spec.reference is not None:
+            raise TaskError([Issue(f"{path}.reference", f"no reference configuration '{reference}' in {srdf.name}")])
+    elif spec.reference is not None:
+        raise TaskError([Issue(f"{path}.reference", "this robot has no SRDF with reference configurations")])
+    if spec.base == "free-flyer":
+        # base_pose places the robot's origin frame, as for a fixed base; the
+        # reference configuration's root pose (e.g. half_sitting's pelvis
+        # height) is relative to it.
+        root = pin.XYZQUATToSE3(q[:7])
+        q[:7] = pin.SE3ToXYZQUAT(pose_to_se3(spec.base_pose) * root)
+    for jname, value in spec.initial_q.items():
+        if not model.existJointName(jname) or model.getJointId(jname) == 0:  # 0: 'universe', not a joint
+            raise TaskError([Issue(f"{path}.initial_q.{jname}", f"no joint '{jname}' in {spec.name}")])
+        j = model.joints[model.getJointId(jname)]
+        if j.nq == 1:
+            q[j.idx_q] = value
+        elif j.nq == 2 and j.nv == 1:  # continuous joint: (cos, sin)
+            q[j.idx_q : j.idx_q + 2] = (np.cos(value), np.sin(value))
+        else:
+            raise TaskError([Issue(f"{path}.initial_q.{jname}", "only 1-DOF joints take a number")])
+    if robot.reduced is not None:
+        q = _reduce_q(q, model, robot.reduced)
+    return q
+
+
+def _reduce_q(q_full: np.ndarray, full: pin.Model, reduced: pin.Model) -> np.ndarray:
+    """The configuration of the kept joints (buildReducedModel keeps names)."""
+    out = pin.neutral(reduced)
+    for jid in range(1, reduced.njoints):
+        fj = full.joints[full.getJointId(reduced.names[jid])]
+        rj = reduced.joints[jid]
+        out[rj.idx_q : rj.idx_q + rj.nq] = q_full[fj.idx_q : fj.idx_q + fj.nq]
+    return out
+
+
+@dataclass
+class _CachedSystem:
+    model: pin.Model
+    urdfs: dict[str, tuple[Path, list[str]]]
+    robots: list[_Robot]
+
+
+CACHE_SIZE = 16
+"""systems kept by build_system (least recently used dropped first)"""
+
+_CACHE: OrderedDict[str, _CachedSystem] = OrderedDict()
+_CACHE_LOCK = threading.Lock()
+_STATS = {"builds": 0, "hits": 0}
+
+
+def _cache_key(robots: list[RobotSpec]) -> str:
+    """What builds the model, and nothing else: every spec field but
+    initial_q and reference, plus the initial_q values and the reference of
+    *locked* joints (buildReducedModel bakes them in) and whether the SRDF's
+    reference configurations are loaded (they travel into the model).
+    Free joints' initial_q and the reference of unlocked robots only shape q0,
+    which is recomputed on every call."""
+    parts = []
+    for spec in robots:
+        d = spec.model_dump(mode="json", exclude={"initial_q", "reference"})
+        locked = set(spec.locked_joints)
+        d["locked_initial_q"] = {j: v for j, v in sorted(spec.initial_q.items()) if j in locked}
+        d["locked_reference"] = spec.reference if locked else None
+        try:
+            _, srdf, _, entry = resolve_source(spec.source)
+            d["srdf_loaded"] = _uses_srdf(spec, srdf, entry)
+        except TaskError:
+            d["srdf_loaded"] = None  # the build below reports it
+        parts.append(d)
+    return json.dumps(parts, sort_keys=True)
+
+
+def _build(robots: list[RobotSpec]) -> _CachedSystem:
+    model = pin.Model()
+    loaded: list[_Robot] = []
+    urdfs: dict[str, tuple[Path, list[str]]] = {}
+    for i, spec in enumerate(robots):
+        robot, src = _load_one(spec, f"robots[{i}]")
+        # a copy: _prefix renames in place, and _robot_q needs the unprefixed names
+        m = pin.Model(robot.reduced if robot.reduced is not None else robot.full)
+        _prefix(m, spec.name)
+        urdfs[spec.name] = src
+        if spec.mount == "world":
+            parent = 0
+        else:
+            if not model.existFrame(spec.mount):
+                raise TaskError([Issue(f"robots[{i}].mount", f"no frame '{spec.mount}'")])
+            parent = model.getFrameId(spec.mount)
+        placement = pin.SE3.Identity() if spec.base == "free-flyer" else pose_to_se3(spec.base_pose)
+        try:
+            model = pin.appendModel(model, m, parent, placement)
+        except (ValueError, RuntimeError) as e:
+            raise TaskError([Issue(f"robots[{i}].source", f"cannot append '{spec.name}': {e}")]) from None
+        loaded.append(robot)
+    return _CachedSystem(model, urdfs, loaded)
+
+
+def build_system(robots: list[RobotSpec]) -> RobotSystem:
+    """One Pinocchio model for all robots. The model is cached (LRU, at most
+    :data:`CACHE_SIZE` systems) on what builds it (:func:`_cache_key`): the
+    GUI recompiles on every edit, loading a URDF costs up to ~1 s, and moving
+    an initial-position slider must not reload anything. q0 is recomputed
+    (and returned as a fresh array) on every call."""
+    key = _cache_key(robots)
+    with _CACHE_LOCK:
+        cached = _CACHE.get(key)
+        if cached is not None:
+            _CACHE.move_to_end(key)
+            _STATS["hits"] += 1
+    if cached is None:
+        cached = _build(robots)
+        with _CACHE_LOCK:
+            _STATS["builds"] += 1
+            _CACHE[key] = cached
+            while len(_CACHE) > CACHE_SIZE:
+                _CACHE.popitem(last=False)
+    qs = [_robot_q(spec, f"robots[{i}]", r) for i, (spec, r) in enumerate(zip(robots, cached.robots))]
+    q0 = np.concatenate(qs) if qs else np.zeros(0)
+    return RobotSystem(cached.model, q0, [r.name for r in robots], cached.urdfs)
+
+
+def cache_info() -> dict[str, int]:
+    """size, maxsize, builds (cache misses) and hits of build_system's cache."""
+    with _CACHE_LOCK:
+        return {"size": len(_CACHE), "maxsize": CACHE_SIZE, **_STATS}
+
+
+def clear_cache() -> None:
+    """Forget every cached system and zero the counters (tests; a URDF changed on disk)."""
+    with _CACHE_LOCK:
+        _CACHE.clear()
+        _STATS.update(builds=0, hits=0)
+
+
+def joint_limits(model: pin.Model) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Per velocity coordinate: (q lower, q upper, index into q, velocity limit).
+
+    Only 1-DOF joints (nq == nv == 1) have position limits; other coordinates
+    (free-flyer, continuous joints) get +-inf."""
+    nv = model.nv
+    lo = np.full(nv, -np.inf)
+    hi = np.full(nv, np.inf)
+    iq = np.full(nv, -1, dtype=int)
+    vmax = np.asarray(model.velocityLimit, dtype=float).copy()
+    for j in model.joints[1:]:
+        if j.nq == 1 and j.nv == 1:
+            lo[j.idx_v] = model.lowerPositionLimit[j.idx_q]
+            hi[j.idx_v] = model.upperPositionLimit[j.idx_q]
+            iq[j.idx_v] = j.idx_q
+    # URDFs without limits report huge or zero numbers: treat as unbounded.
+    vmax[~np.isfinite(vmax) | (vmax <= 0) | (vmax > 1e6)] = np.inf
+    bad = ~(np.isfinite(lo) & np.isfinite(hi)) | (lo >= hi) | (np.abs(lo) > 1e6) | (np.abs(hi) > 1e6)
+    lo[bad] = -np.inf
+    hi[bad] = np.inf
+    return lo, hi, iq, vmax

@@ -1,0 +1,313 @@
+"""Compile a :class:`TaskSpec` into flat arrays the control tick can use.
+
+Everything that does not change from tick to tick is resolved here: frame
+names to joint indices, feature offsets, row indices, profiles, weights,
+level structure. The hot loop then touches only numpy arrays.
+
+Features are attached to a joint of the model with a constant offset
+
+    oMf = oMi[joint] * (frame placement * object pose * feature pose)
+
+and each robot-attached feature becomes an OP frame ``feature:<name>`` of a
+copy of the (cached) robot model, so Pinocchio computes its placement and
+Jacobian. Recompiling after a GUI drag costs milliseconds.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import pinocchio as pin
+
+from .charts import Chart, get_chart
+from ..spec.errors import Issue, TaskError
+from .poses import pose_to_se3
+from .profiles import CompiledProfile, compile_profile
+from .robots import RobotSystem, build_system, joint_limits
+from ..spec.task import TaskSpec
+from ..spec.taskfile import check_references
+
+
+def mode_class(name: str):
+    from ..control.modes import get_mode  # late: the modes import this module's types
+
+    return get_mode(name)
+
+EQ, LE, GE, RANGE = 0, 1, 2, 3
+_RELATION = {"=": EQ, "<=": LE, ">=": GE, "range": RANGE}
+"""relations as small integers (compared in the law's batch set-up, never per tick)"""
+
+
+@dataclass
+class CompiledFeature:
+    name: str
+    joint: int
+    """parent joint index in the model; 0 (universe) for world-fixed features"""
+    R_off: np.ndarray
+    p_off: np.ndarray
+    frame_id: int | None = None
+    """an OP frame 'feature:<name>' in the compiled model (robot-attached features):
+    Pinocchio then gives its placement and Jacobian in one C++ call each"""
+    com_root: int | None = None
+    """on an object whose parent is '<robot>/@com': the feature follows the centre
+    of mass of the subtree of this joint (the robot's root joint), with world
+    axes: p = c(q) + p_off, R = R_off, J_v = J_com, J_w = 0"""
+
+
+@dataclass
+class CompiledConstraint:
+    name: str
+    f1: int
+    f2: int
+    chart: Chart
+    coords: list[str]
+    sel: np.ndarray
+    """indices into the chart's coordinates"""
+    rows: slice
+    """this constraint's rows in the task's flat row arrays"""
+    angular: np.ndarray
+    any_angular: bool
+    relation: int
+    kind: str
+    target: CompiledProfile | None
+    lower: CompiledProfile | None
+    upper: CompiledProfile | None
+    gain: float
+    gain_d: float
+    weight: np.ndarray
+    priority: int
+    max_rate: float
+    stiffness: np.ndarray | None = None
+    """k * sign per row for a force constraint (F = k sign z)"""
+    k_real: np.ndarray | None = None
+    offset: float = 0.0
+    force_slice: slice | None = None
+    """rows in the flat force arrays"""
+    opening: tuple[float, float, float] | None = None
+    """(x, y, radius) [m] of a hole in the real surface, in f1 (simulation.contacts.<name>.opening)"""
+
+
+@dataclass
+class Level:
+    priority: int
+    rows: np.ndarray
+    """flat row indices of this level's constraints"""
+    posture: bool
+
+
+@dataclass
+class CompiledTask:
+    spec: TaskSpec
+    system: RobotSystem
+    model: pin.Model
+    features: list[CompiledFeature]
+    feature_index: dict[str, int]
+    constraints: list[CompiledConstraint]
+    levels: list[Level]
+    n_rows: int
+    n_force: int
+    q0: np.ndarray
+    q_rest: np.ndarray
+    w_q: np.ndarray
+    """joint-space weights W_q (diagonal, per velocity coordinate)"""
+    q_lower: np.ndarray
+    q_upper: np.ndarray
+    q_index: np.ndarray
+    v_max: np.ndarray
+    dt: float
+    row_constraint: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
+
+    @property
+    def nv(self) -> int:
+        return self.model.nv
+
+    def constraint(self, name: str) -> CompiledConstraint:
+        for c in self.constraints:
+            if c.name == name:
+                return c
+        raise KeyError(name)
+
+
+def build_levels(constraints: list[CompiledConstraint], posture_priority: int | None) -> list[Level]:
+    """One level per distinct priority, in order; the posture joins the level
+    of its priority (None: a level of its own below every constraint)."""
+    prios = sorted({c.priority for c in constraints})
+    posture_prio = posture_priority
+    if posture_prio is None:
+        posture_prio = (prios[-1] + 1) if prios else 0
+    levels = []
+    for pr in sorted(set(prios) | {posture_prio}):
+        members = [c for c in constraints if c.priority == pr]
+        rows = np.concatenate([np.arange(c.rows.start, c.rows.stop) for c in members]) \
+            if members else np.zeros(0, dtype=int)
+        levels.append(Level(pr, rows, pr == posture_prio))
+    return levels
+
+
+def resolve_frame(model: pin.Model, ref: str) -> tuple[int, pin.SE3]:
+    """'world' or '<robot>/<frame>' -> (parent joint, frame placement in that joint)."""
+    if ref == "world":
+        return 0, pin.SE3.Identity()
+    if not model.existFrame(ref):
+        raise KeyError(ref)
+    f = model.frames[model.getFrameId(ref)]
+    return f.parentJoint, f.placement
+
+
+def com_root(model: pin.Model, ref: str) -> int | None:
+    """For '<robot>/@com': the robot's root joint, whose subtree's centre of
+    mass the frame follows (None: not a CoM reference; KeyError: no joint)."""
+    robot, _, frame = ref.partition("/")
+    if frame != "@com":
+        return None
+    roots = [j for j in range(1, model.njoints) if model.names[j].startswith(robot + "/")]
+    if not roots:
+        raise KeyError(ref)
+    return roots[0]
+
+
+def _vec(v, k: int) -> np.ndarray:
+    a = np.asarray(v, dtype=float)
+    return np.full(k, float(a)) if a.ndim == 0 else a.copy()
+
+
+def compile_features(spec: TaskSpec, model: pin.Model) -> tuple[list[CompiledFeature], dict[str, int]]:
+    objects = {o.name: (i, o) for i, o in enumerate(spec.objects)}
+    parents: dict[str, tuple[int, pin.SE3]] = {}
+    issues = []
+    com: dict[str, int] = {}
+    """object -> root joint of the robot whose centre of mass it follows"""
+    for i, o in enumerate(spec.objects):
+        if o.parent in parents:  # on an object listed before: they move together
+            joint, M_parent = parents[o.parent]
+            parents[o.name] = (joint, M_parent * pose_to_se3(o.pose))
+            if o.parent in com:
+                com[o.name] = com[o.parent]
+            continue
+        try:
+            root = com_root(model, o.parent)
+        except KeyError:
+            issues.append(Issue(f"objects[{i}].parent", f"robot '{o.parent.partition('/')[0]}' has no joint: no "
+                                                        f"centre of mass to follow"))
+            continue
+        if root is not None:
+            com[o.name] = root
+            parents[o.name] = (0, pose_to_se3(o.pose))
+            continue
+        try:
+            joint, placement = resolve_frame(model, o.parent)
+        except KeyError:
+            robot = o.parent.partition("/")[0]
+            sample = [f.name for f in model.frames if f.name.startswith(robot + "/")][-4:]
+            issues.append(Issue(f"objects[{i}].parent", f"no frame '{o.parent}' (e.g. {', '.join(sample)})"))
+            continue
+        parents[o.name] = (joint, placement * pose_to_se3(o.pose))
+    if issues:
+        raise TaskError(issues)
+    out, index = [], {}
+    for f in spec.features:
+        _, obj = objects[f.object]
+        joint, M_obj = parents[obj.name]
+        M = M_obj * pose_to_se3(f.pose)
+        index[f.name] = len(out)
+        out.append(CompiledFeature(f.name, joint, M.rotation.copy(), M.translation.copy(), com_root=com.get(obj.name)))
+    return out, index
+
+
+def compile_task(spec: TaskSpec) -> CompiledTask:
+    """Resolve every name and precompute every constant of the tick.
+
+    Raises :class:`TaskError` (with JSON paths) for anything that cannot run."""
+    issues = check_references(spec)
+    if issues:
+        raise TaskError(issues)
+    solver = spec.control.solver
+    if solver != "piqp":
+        import qpsolvers
+
+        if solver not in qpsolvers.available_solvers:
+            raise TaskError([Issue("control.solver", f"QP solver '{solver}' is not installed; "
+                                                     f"available: {', '.join(['piqp', *qpsolvers.available_solvers])}")])
+    system = build_system(spec.robots)
+    model = system.model
+    issues.extend(mode_class(spec.control.mode).check_system(spec))
+    if issues:
+        raise TaskError(issues)
+    features, feature_index = compile_features(spec, model)
+    if any(f.joint != 0 for f in features):
+        model = pin.Model(model)  # the cached robot model stays untouched
+        for f in features:
+            if f.joint != 0:
+                f.frame_id = model.addFrame(pin.Frame(f"feature:{f.name}", f.joint, 0, pin.SE3(f.R_off, f.p_off),
+                                                      pin.FrameType.OP_FRAME))
+    dt = spec.control.dt
+
+    issues.extend(mode_class(spec.control.mode).check_gains(spec))
+    constraints: list[CompiledConstraint] = []
+    row = 0
+    frow = 0
+    for i, c in enumerate(spec.constraints):
+        if not c.enabled:
+            continue
+        k = len(c.coords)
+        chart = get_chart(c.chart)
+        sel = np.array([chart.coords.index(x) for x in c.coords])
+        angular = np.array([x in chart.angular for x in c.coords])
+        cc = CompiledConstraint(
+            name=c.name, f1=feature_index[c.f1], f2=feature_index[c.f2], chart=chart, coords=list(c.coords),
+            sel=sel, rows=slice(row, row + k), angular=angular, any_angular=bool(angular.any()),
+            relation=_RELATION[c.relation], kind=c.kind,
+            target=compile_profile(c.target, k) if c.target else None,
+            lower=compile_profile(c.lower, k) if c.lower else None,
+            upper=compile_profile(c.upper, k) if c.upper else None,
+            gain=c.gain, gain_d=c.gain_d if c.gain_d is not None else 2.0 * math.sqrt(c.gain),
+            weight=_vec(c.weight, k), priority=c.priority,
+            max_rate=c.max_rate if c.max_rate is not None else math.inf,
+        )
+        if c.kind == "force":
+            ks = _vec(c.force.stiffness, k)
+            cc.stiffness = ks * c.force.sign
+            sim = spec.simulation.contacts.get(c.name)
+            cc.k_real = np.full(k, sim.stiffness) if sim and sim.stiffness else ks.copy()
+            cc.offset = sim.offset if sim else 0.0
+            if sim and sim.opening:
+                cc.opening = (float(sim.opening.center[0]), float(sim.opening.center[1]), float(sim.opening.radius))
+            cc.force_slice = slice(frow, frow + k)
+            frow += k
+        constraints.append(cc)
+        row += k
+    if issues:
+        raise TaskError(issues)
+
+    levels = build_levels(constraints, spec.posture.priority)
+
+    q_lower, q_upper, q_index, v_max = joint_limits(model)
+    v_max = v_max * spec.control.velocity_scale
+    q_rest = system.q0.copy()
+    w_q = np.ones(model.nv)
+    for key, table in (("rest", spec.posture.rest), ("joint_weights", spec.posture.joint_weights)):
+        for jname, value in table.items():
+            if not model.existJointName(jname):
+                issues.append(Issue(f"posture.{key}.{jname}", f"no joint '{jname}' in the model"))
+                continue
+            j = model.joints[model.getJointId(jname)]
+            if key == "rest":
+                if j.nq != 1:
+                    issues.append(Issue(f"posture.rest.{jname}", "only 1-DOF joints take a number"))
+                else:
+                    q_rest[j.idx_q] = value
+            else:
+                w_q[j.idx_v : j.idx_v + j.nv] = value
+    if issues:
+        raise TaskError(issues)
+    row_constraint = np.zeros(row, dtype=int)
+    for j, c in enumerate(constraints):
+        row_constraint[c.rows] = j
+    return CompiledTask(
+        spec=spec, system=system, model=model, features=features, feature_index=feature_index,
+        constraints=constraints, levels=levels, n_rows=row, n_force=frow, q0=system.q0.copy(), q_rest=q_rest,
+        w_q=w_q, q_lower=q_lower, q_upper=q_upper, q_index=q_index, v_max=v_max, dt=dt,
+        row_constraint=row_constraint,
+    )

@@ -1,0 +1,174 @@
+"""The controller stage: laws -> rows per priority level -> hierarchy.
+
+Per level p (priorities ascending, 0 first) it poses (paper V)
+
+    min_x  sum_i w_i (J_i x - rate_i)^2 + lambda |x|^2_{W_q}
+           [+ w_post |x - rate_post|^2_{W_q}   if the posture is in p]
+    s.t.   this level's inequalities  rate_lo <= J_i x <= rate_hi
+
+and hands the levels, the mode's variable bounds and hard rows to
+:func:`taskspec.solver.control.hierarchy.solve_raw`. Weights in task space resolve
+conflict, W_q in joint space resolves redundancy. The Levenberg-Marquardt
+term adds ``lm_damping * |weighted error of the level|^2`` to the level's
+Tikhonov term, so unreachable targets do not drive large velocities.
+
+The posture rate is the feedback of :mod:`.laws.feedback` on q towards the
+rest posture: ``K (q_rest - q)`` (first order), ``K_P (q_rest - q) - K_D qdot``
+(second order).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from ..compile.task import EQ, CompiledTask
+from .hierarchy import LevelProblem, solve_raw
+from .laws import Law, RowTargets, get_law
+from .laws.feedback import feedback
+from .modes import Mode, default_kd, get_mode
+from .qp import QPBackend
+from .status import Status
+
+
+def _rows_index(rows: list[int]):
+    if rows and rows == list(range(rows[0], rows[0] + len(rows))):
+        return slice(rows[0], rows[0] + len(rows))
+    return np.array(rows, dtype=int)
+
+
+class Controller:
+    """Builds the QP levels of a compiled task each tick and solves them."""
+
+    def __init__(self, task: CompiledTask, mode: Mode | None = None):
+        self.task = task
+        ctl = task.spec.control
+        self.mode = mode if mode is not None else get_mode(ctl.mode)(task)
+        self.order = self.mode.order
+        # the mode's optional hooks, looked up once (a call that does nothing still costs in the hot loop)
+        cls = type(self.mode)
+        self._hard_rows = self.mode.hard_rows if cls.hard_rows is not Mode.hard_rows else None
+        self._torque = self.mode.torque if cls.torque is not Mode.torque else None
+        self.backend = QPBackend(ctl.solver)
+        self.shortcut = ctl.shortcut
+        self.out = out = RowTargets(task.n_rows, task.n_force)
+        by_kind: dict[str, list] = {}
+        for c in task.constraints:
+            by_kind.setdefault(c.kind, []).append(c)
+        self.laws: list[Law] = [get_law(kind)(task, cs, out) for kind, cs in by_kind.items()]
+        n, nv = task.n_rows, task.nv
+        is_eq = np.zeros(n, dtype=bool)
+        weight = np.zeros(n)
+        for c in task.constraints:
+            is_eq[c.rows] = c.relation == EQ
+            weight[c.rows] = c.weight
+        post = task.spec.posture
+        damping_diag = ctl.damping * task.w_q + 1e-12
+        self.posture_diag = post.weight * task.w_q
+        self.posture_gain = post.gain
+        self.posture_gain_d = default_kd(post.gain, post.gain_d)
+        self.lm_damping = ctl.lm_damping
+        self._feedforward = any(e.feedforward and e.enabled for e in task.spec.estimators)
+        """-J_u chi_hat' from constant-velocity estimates (ctx.zdot_u, the estimators stage)"""
+        self._w_q = task.w_q
+        self._diag = np.diag_indices(nv)
+        # rows of the weighted joints, held for lower levels when the posture is not the last level
+        weighted = np.nonzero(self.posture_diag > 0)[0]
+        posture_last = not task.levels or task.levels[-1].posture
+        self._posture_rows = None if posture_last or not len(weighted) else np.eye(nv)[weighted]
+        self._ff_eq, self._ff_ineq = np.nonzero(is_eq)[0], np.nonzero(~is_eq)[0]
+        self._levels = []
+        for lv in task.levels:
+            rows = lv.rows
+            H0 = np.diag(damping_diag + (self.posture_diag if lv.posture else 0.0))
+            eq, ineq = rows[is_eq[rows]], rows[~is_eq[rows]]
+            # the weights also as a full (n_eq, nv) C-contiguous matrix, made once: W * Je is then the
+            # same products w_k * J_kj as w[:, None] * Je, without the broadcasting iterator (2x cheaper)
+            w = weight[eq].copy()
+            w_full = np.ascontiguousarray(np.broadcast_to(w[:, None], (len(eq), nv)))
+            # a level without equalities has the constant H0 as its H: its trace (the QP's finiteness check) once
+            trace = H0.trace() if not len(eq) else None
+            self._levels.append((_rows_index(list(eq)), len(eq), _rows_index(list(ineq)), len(ineq),
+                                 lv.posture, H0, w, w_full, trace))
+
+    def posture_rate(self, q: np.ndarray, qdot: np.ndarray) -> np.ndarray:
+        diff = pin.difference(self.task.model, q, self.task.q_rest)
+        if self.order == 1:
+            return self.posture_gain * diff
+        return feedback(2, diff, 0.0, 0.0, qdot, self.posture_gain, self.posture_gain_d)
+
+    def levels(self, ctx) -> list[LevelProblem]:
+        """The QP of every level at this tick (after the laws ran)."""
+        J = ctx.kin.J
+        out = self.out
+        posture_rate = None
+        problems = []
+        dot = np.dot  # the BLAS calls of `@` (bit-identical), with less call overhead
+        for eq_rows, n_eq, in_rows, n_in, with_posture, H0, w, w_full, trace in self._levels:
+            Je = None
+            if n_eq:
+                Je = J[eq_rows]
+                WJ = w_full * Je
+                H = dot(Je.T, WJ)
+                H += H0  # = H0 + Je^T W Je (IEEE addition commutes: the same numbers, one array less)
+                g = dot(WJ.T, out.rate[eq_rows])
+                np.negative(g, g)
+                if self.lm_damping:
+                    ez = out.err_z[eq_rows]
+                    # H's diagonal as a strided view of H (H[i, i] += ..., as H[diag_indices] += did)
+                    diag = H.reshape(-1)[:: len(H) + 1]
+                    diag += (self.lm_damping * float(dot(ez, w * ez))) * self._w_q
+            else:
+                H = H0  # never written to: the solvers copy what they factorise
+                g = None
+            if with_posture:
+                if posture_rate is None:
+                    posture_rate = self.posture_rate(ctx.q, ctx.qdot)
+                if g is None:
+                    g = -(self.posture_diag * posture_rate)
+                else:
+                    g -= self.posture_diag * posture_rate
+            elif g is None:
+                g = np.zeros(len(H))
+            hold = Je
+            if with_posture and self._posture_rows is not None:
+                # a posture above other levels is held like any other row (lexicographic order)
+                hold = self._posture_rows if Je is None else np.vstack((Je, self._posture_rows))
+            if n_in:
+                problems.append(LevelProblem(H, g, hold, J[in_rows], out.rate_lo[in_rows], out.rate_hi[in_rows],
+                                             trace))
+            else:
+                problems.append(LevelProblem(H, g, hold, trace=trace))
+        return problems
+
+    def step(self, ctx) -> None:
+        """Laws, levels, hierarchy: sets ctx.x, ctx.tau, ctx.status, ctx.flags.
+        Never raises: a failure commands the mode's safe stop with status error."""
+        try:
+            order = self.order
+            for law in self.laws:
+                law.evaluate(ctx, order)
+            if self._feedforward and ctx.zdot_u is not None:  # J_Z x = zdot_d + K_P e - J_u chi_hat'
+                zu, out, eq, ineq = ctx.zdot_u, self.out, self._ff_eq, self._ff_ineq
+                out.rate[eq] -= zu[eq]
+                out.rate_lo[ineq] -= zu[ineq]
+                out.rate_hi[ineq] -= zu[ineq]
+            lb, ub = self.mode.bounds(ctx.q, ctx.qdot)
+            hard = self._hard_rows(ctx.q, ctx.qdot) if self._hard_rows is not None else None
+            x, status, flags = solve_raw(self.levels(ctx), lb, ub, self.backend, hard, self.shortcut)
+            ctx.x = x
+            if self._torque is not None:
+                ctx.tau = self._torque(x)
+            ctx.status = status
+            ctx.flags |= flags
+        except Exception as e:  # the loop must survive anything: report, stand still
+            ctx.x, ctx.tau = self.mode.stop(ctx.q, ctx.qdot), None
+            ctx.status = int(Status.ERROR)
+            ctx.message = f"{type(e).__name__}: {e}"
+            if self._torque is not None:  # brake through the drives: tau = M qddot_stop + h, saturated
+                try:
+                    self._hard_rows(ctx.q, ctx.qdot)
+                    tau = self._torque(ctx.x)
+                    ctx.tau = tau if np.isfinite(tau).all() else None
+                except Exception:
+                    ctx.tau = None

@@ -1,0 +1,147 @@
+"""Feature frames and the constraint Jacobian J_Z (paper II, eqs. 3-6).
+
+Kinematics is evaluated once per tick with ``pin.computeJointJacobians``;
+every robot-attached feature is an OP frame of the compiled model, whose
+placement and LOCAL_WORLD_ALIGNED Jacobian (velocity of the frame's origin and
+angular velocity, world axes; zero columns outside the support of its joint,
+which is what makes features on intermediate links, paper II.D, work) come
+from one Pinocchio call each.
+
+The rows of every constraint are then filled by its chart
+(:mod:`taskspec.solver.compile.charts`), grouped by feature pair and chart so that
+constraints on the same (f1, f2) (e.g. a distance and two angles) share one
+evaluation.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from ..compile.charts import PairPlan
+from ..compile.task import CompiledTask
+
+
+class Kinematics:
+    """Per-tick kinematic quantities of every feature and constraint.
+
+    After :meth:`update`: ``R[i], p[i]`` world pose of feature i,
+    ``Jv[i], Jw[i]`` (3 x nv) linear velocity of its origin and angular
+    velocity (zero for world-fixed features); ``z`` (n_rows) constrained
+    coordinates; ``J`` (n_rows x nv) the stacked J_Z; ``singular`` True if
+    some row is at a singular point of its chart.
+
+    Robot-attached features cost two Pinocchio calls each
+    (``updateFramePlacement``, ``getFrameJacobian``) after one
+    ``computeJointJacobians``."""
+
+    def __init__(self, task: CompiledTask):
+        self.task = task
+        self.model = task.model
+        self.data = task.model.createData()
+        nv = task.model.nv
+        self.z = np.zeros(task.n_rows)
+        self.J = np.zeros((task.n_rows, nv))
+        self.singular = False
+        zero = np.zeros((3, nv))
+        self.R = [f.R_off.copy() for f in task.features]
+        self.p = [f.p_off.copy() for f in task.features]
+        self.Jv = [zero for _ in task.features]
+        self.Jw = [zero for _ in task.features]
+        self._robot = [(i, f.frame_id) for i, f in enumerate(task.features) if f.frame_id is not None]
+        self._com = [(i, f.com_root, f.p_off.copy()) for i, f in enumerate(task.features) if f.com_root is not None]
+        groups: dict[tuple[int, int, str], tuple[object, list[int], list[int]]] = {}
+        for c in task.constraints:
+            chart, coords, rows = groups.setdefault((c.f1, c.f2, c.chart.name), (c.chart, [], []))
+            coords.extend(int(s) for s in c.sel)
+            rows.extend(range(c.rows.start, c.rows.stop))
+        world = [f.frame_id is None and f.com_root is None for f in task.features]
+        self.plans: list[PairPlan] = [
+            chart.plan(f1, f2, coords, rows, world1=world[f1], world2=world[f2], R=self.R, p=self.p)
+            for (f1, f2, _), (chart, coords, rows) in groups.items()
+        ]
+        self._partial = self.plans
+        """the plans :meth:`update_partial` evaluates (see :meth:`defer`)"""
+
+    def update(self, q: np.ndarray) -> None:
+        """Every feature pose and Jacobian, then every chart's rows, at q."""
+        self._update(q, self.plans)
+
+    def update_partial(self, q: np.ndarray) -> None:
+        """:meth:`update`, without the rows of deferred plans (:meth:`defer`):
+        the estimators stage evaluates those once it has placed their features."""
+        self._update(q, self._partial)
+
+    def defer(self, features) -> None:
+        """Leave the plans on these features out of :meth:`update_partial`."""
+        fs = set(features)
+        self._partial = [pl for pl in self.plans if pl.f1 not in fs and pl.f2 not in fs]
+
+    def _update(self, q: np.ndarray, plans: list[PairPlan]) -> None:
+        model, data = self.model, self.data
+        pin.computeJointJacobians(model, data, q)
+        lwa = pin.LOCAL_WORLD_ALIGNED
+        R, p, Jv, Jw = self.R, self.p, self.Jv, self.Jw
+        placement, jacobian = pin.updateFramePlacement, pin.getFrameJacobian  # looked up once, not per feature
+        for i, fid in self._robot:
+            M = placement(model, data, fid)
+            R[i] = M.rotation
+            p[i] = M.translation
+            J6 = jacobian(model, data, fid, lwa)
+            Jv[i] = J6[:3]
+            Jw[i] = J6[3:]
+        for i, root, p_off in self._com:  # centre-of-mass features (after computeJointJacobians)
+            Jv[i] = pin.jacobianSubtreeCenterOfMass(model, data, root)
+            p[i] = data.com[root] + p_off
+        z, J = self.z, self.J
+        singular = False
+        for plan in plans:
+            if plan.evaluate(R, p, Jv, Jw, z, J):
+                singular = True
+        self.singular = singular
+
+    def move_feature(self, i: int, R: np.ndarray, p: np.ndarray) -> None:
+        """Place world-fixed feature i at (R, p) [world] from the next
+        :meth:`update` on (an object whose pose is being estimated)."""
+        if self.task.features[i].frame_id is not None:
+            raise ValueError(f"feature '{self.task.features[i].name}' is on a robot: move its frame in the model")
+        self.R[i] = np.array(R, dtype=float)
+        self.p[i] = np.array(p, dtype=float)
+        for plan in self.plans:
+            if plan.f1 == i or plan.f2 == i:
+                plan.refresh(self.R, self.p)
+
+    def place_features(self, poses: dict[int, tuple[np.ndarray, np.ndarray]]) -> bool:
+        """Place world-fixed features at new world poses (R, p) (on-line
+        estimation: model (+) estimate) and re-evaluate the rows of every pair
+        plan that uses one of them, with the Jacobians of the last
+        :meth:`update`. Returns True if a re-evaluated row is singular."""
+        R, p = self.R, self.p
+        moved = set()
+        for i, (Ri, pi) in poses.items():
+            if R[i] is not Ri or p[i] is not pi:  # the same arrays as last time: nothing moved
+                R[i], p[i] = Ri, pi
+                moved.add(i)
+        singular = False
+        for plan in self.plans:
+            if plan.f1 in poses or plan.f2 in poses:
+                if plan.f1 in moved or plan.f2 in moved:
+                    plan.refresh(R, p)
+                if plan.evaluate(R, p, self.Jv, self.Jw, self.z, self.J):
+                    singular = True
+        return singular
+
+    def relative_coordinates(self, c_index: int) -> np.ndarray:
+        """All coordinates of constraint ``c_index``'s chart (not only the
+        constrained ones), at the last :meth:`update`: for display and checks."""
+        c = self.task.constraints[c_index]
+        R1t = self.R[c.f1].T
+        return c.chart.values(R1t @ (self.p[c.f2] - self.p[c.f1]), R1t @ self.R[c.f2])
+
+
+def relative_coordinates(task: CompiledTask, kin: Kinematics, c_index: int) -> np.ndarray:
+    """All coordinates of one constraint's chart at the last update of ``kin``."""
+    return kin.relative_coordinates(c_index)
+
+
+__all__ = ["Kinematics", "relative_coordinates"]

@@ -1,0 +1,127 @@
+"""Force constraints through a stiffness (paper III, eqs. 11-12).
+
+A force constraint's rows have F = k sign z (the contact stiffness k sits
+in the environment, paper VI); the desired force rate becomes a desired
+rate of z through it:
+
+    first order   J_Z qdot  = (Fdot_d + K_PF (F_d - F_m)) / (k sign)                   [m/s]
+    second order  J_Z qddot = (Fddot_d + K_DF (Fdot_d - Fdot_m) + K_PF (F_d - F_m)) / (k sign)
+                              - Jdot_Z qdot,        Fdot_m = k sign J_Z qdot (remark (ii))
+
+(``max_rate`` clamps |zdot| in first order: a contact approach speed).
+Inequalities such as F <= F_max bound the rate the same way; dividing by
+k sign < 0 swaps the bounds. F_m comes from the force sensor stage.
+
+The equalities are evaluated for all their rows at once (targets that do
+not change are filled at set-up); inequalities one constraint at a time.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ...compile.task import EQ
+from . import EachTargets, Law, register_law
+from .feedback import feedback, relation_bounds, violation
+
+
+def _index(idx: list[int]):
+    """A slice for contiguous increasing indices (indexing gives views), else an index array."""
+    if idx and idx == list(range(idx[0], idx[0] + len(idx))):
+        return slice(idx[0], idx[0] + len(idx))
+    return np.array(idx, dtype=int)
+
+
+@register_law
+class ForceLaw(Law):
+    kind = "force"
+
+    def __init__(self, task, constraints, out):
+        super().__init__(task, constraints, out)
+        eq = [c for c in constraints if c.relation == EQ]
+        self.inequalities = [c for c in constraints if c.relation != EQ]
+        rows = [r for c in eq for r in range(c.rows.start, c.rows.stop)]
+        frows = [r for c in eq for r in range(c.force_slice.start, c.force_slice.stop)]
+        self._rows, self._frows = _index(rows), _index(frows)
+        self._has_eq = bool(eq)
+        m = task.n_force
+        # per force row: targets and their derivatives, filled once where constant
+        self._Fd, self._Fdot, self._Fddot = np.zeros(m), np.zeros(m), np.zeros(m)
+        self._varying = []
+        for c in eq:
+            if c.target.constant:
+                self._Fd[c.force_slice], self._Fdot[c.force_slice], self._Fddot[c.force_slice] = c.target.at(0.0)
+            else:
+                self._varying.append(c)
+        self._each = EachTargets([(c.target, c.force_slice, self._Fd, self._Fdot, self._Fddot)
+                                  for c in self._varying]) if self._varying else None
+        per_row = lambda attr: np.concatenate([np.broadcast_to(np.asarray(getattr(c, attr), dtype=float),  # noqa: E731
+                                                               (len(c.coords),)) for c in eq]) if eq else np.zeros(0)
+        self._ks = per_row("stiffness")
+        self._kp, self._kd = per_row("gain"), per_row("gain_d")
+        mr = per_row("max_rate")
+        self._clamp = (np.nonzero(np.isfinite(mr))[0], mr[np.isfinite(mr)]) if np.isfinite(mr).any() else None
+        # first order on contiguous rows (the usual case): views of the rows in the persistent arrays,
+        # made once, that every step writes into (as GeometricLaw._first_order_rows)
+        f, r = self._frows, self._rows
+        self._views = (out.F_d[f], out.z_d[r], out.err[r], out.err_z[r], out.rate[r], self._Fd[f], self._Fdot[f],
+                       np.zeros(len(rows))) if eq and isinstance(f, slice) and isinstance(r, slice) else None
+
+    def _first_order_rows(self, F_m: np.ndarray) -> None:
+        """The equality rows in first order, as the general branch of :meth:`evaluate` computes them
+        (the same operations on the same numbers), written straight into views of the rows."""
+        F_d, z_d, err, err_z, rate, Fd, Fdot, buf = self._views
+        ks = self._ks
+        Fm = F_m[self._frows]
+        F_d[...] = Fd
+        np.divide(Fd, ks, z_d)
+        np.subtract(Fm, Fd, err)  # e = F_m - F_d [N]
+        np.divide(err, ks, err_z)
+        np.subtract(Fd, Fm, buf)
+        feedback(1, buf, Fdot, None, None, self._kp, None, out=buf)  # Fdot_d + K_PF (F_d - F_m)
+        np.divide(buf, ks, rate)
+        if self._clamp is not None:
+            i, m = self._clamp
+            rate[i] = np.minimum(np.maximum(rate[i], -m), m)
+
+    def evaluate(self, ctx, order):
+        out, t, F_m = self.out, ctx.t, ctx.F_m
+        if self._has_eq:
+            if self._each is not None:
+                self._each.at(t)
+            if order == 1 and self._views is not None:
+                self._first_order_rows(F_m)
+            else:
+                r, f, ks = self._rows, self._frows, self._ks
+                Fd, Fm = self._Fd[f], F_m[f]
+                out.F_d[f] = Fd
+                out.z_d[r] = Fd / ks
+                e = Fm - Fd
+                out.err[r] = e
+                out.err_z[r] = e / ks
+                if order == 1:
+                    rate = feedback(1, Fd - Fm, self._Fdot[f], None, None, self._kp, None) / ks
+                    if self._clamp is not None:
+                        i, m = self._clamp
+                        rate[i] = np.minimum(np.maximum(rate[i], -m), m)
+                    out.rate[r] = rate
+                else:
+                    Fdot_m = ks * ctx.zdot[r]
+                    out.rate[r] = feedback(2, Fd - Fm, self._Fdot[f], self._Fddot[f], Fdot_m, self._kp,
+                                           self._kd) / ks - ctx.drift[r]
+        for c in self.inequalities:
+            r = c.rows
+            ks = c.stiffness
+            Fm = F_m[c.force_slice]
+            Fdot_m = None if order == 1 else ks * ctx.zdot[r]
+            lo, hi, Fb = relation_bounds(c, t, order, Fm, Fdot_m, c.gain, c.gain_d)
+            out.err[r] = violation(c, t, Fm)
+            out.F_d[c.force_slice] = Fb
+            out.z_d[r] = Fb / ks
+            a, b = lo / ks, hi / ks  # dividing by k sign < 0 swaps the bounds
+            if order == 1:
+                out.rate_lo[r] = np.maximum(np.minimum(a, b), -c.max_rate)
+                out.rate_hi[r] = np.minimum(np.maximum(a, b), c.max_rate)
+            else:
+                out.rate_lo[r] = np.minimum(a, b) - ctx.drift[r]
+                out.rate_hi[r] = np.maximum(a, b) - ctx.drift[r]

@@ -1,0 +1,113 @@
+"""What a viewer draws of sensing and estimation, computed by the core (the
+GUI never recomputes it): object poses in the modelled, estimated and real
+worlds, the 3-sigma ellipsoid of an estimated position, and the beams of
+distance sensors.
+
+The ellipsoid of uncertainty U on object j: its translation coordinates
+chi_t (a subset of x y z, in j's modelled axes R_A) have covariance
+P_t; in world axes the position of j's origin has covariance
+
+    Sigma = R_A S P_t S^T R_A^T     (S: 3 x k, the columns of the estimated axes)
+
+and the ellipsoid {x : (x - c)^T Sigma^+ (x - c) <= 9} has the
+eigenvectors of Sigma as axes and 3 sqrt(eigenvalues) as semi-axes [m]
+(0 along axes that are not estimated).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..spec.sensing import POSE_COORDS
+
+
+@dataclass
+class ObjectPose:
+    name: str
+    R: np.ndarray
+    p: np.ndarray
+    radius: float | None
+    """the shape's radius in this world (cylinders, spheres), else None"""
+
+
+@dataclass
+class Ellipsoid:
+    uncertainty: str
+    center: np.ndarray
+    """[m] world position of the object's estimated origin"""
+    axes: np.ndarray
+    """3 x 3, columns: the principal directions (world)"""
+    radii: np.ndarray
+    """[m] 3 sigma along each column of ``axes``"""
+
+
+def object_poses(sim, world: str = "estimate") -> dict[str, ObjectPose]:
+    """World pose of every object in ``world``: 'model', 'estimate' (what the
+    controller uses) or 'truth' (the simulated real world), at the
+    simulation's current configuration."""
+    if world not in ("model", "estimate", "truth"):
+        raise ValueError(f"world is 'model', 'estimate' or 'truth', not {world!r}")
+    system = sim.sensing
+    kin = sim.kin
+    names = [o.name for o in sim.task.spec.objects]
+    if system is None:
+        from ..sensing.scene import SceneGeometry
+
+        scene = SceneGeometry(sim.task)
+        return {n: ObjectPose(n, *scene.model_object_pose(j, kin.data), getattr(scene.objects[j].shape, "radius", None))
+                for j, n in enumerate(names)}
+    scene = system.scene
+    if world == "model":
+        view = None
+    elif world == "truth":
+        view = system.real_view(kin, sim.t)
+    else:
+        view = system.estimated_view(kin)
+    out = {}
+    for j, n in enumerate(names):
+        if view is None:
+            R, p = scene.model_object_pose(j, kin.data)
+            shape = scene.objects[j].shape
+        else:
+            R, p = view.object_pose(j)
+            shape = view.shape(j)
+        out[n] = ObjectPose(n, np.array(R), np.array(p), getattr(shape, "radius", None))
+    return out
+
+
+def estimate_ellipsoids(sim) -> list[Ellipsoid]:
+    """The 3-sigma ellipsoid of every estimated position (uncertainties with x, y or z)."""
+    system = sim.sensing
+    if system is None:
+        return []
+    out = []
+    for e in system.estimators:
+        P = e.P
+        g = e.geometry(e.x)
+        for u in e.uncertainties:
+            trans = [(k, POSE_COORDS.index(c)) for k, c in enumerate(u.coords) if c in ("x", "y", "z")]
+            if not trans:
+                continue
+            idx = [u.state_pos[k] for k, _ in trans]
+            S = np.zeros((3, len(trans)))
+            for i, (_, axis) in enumerate(trans):
+                S[axis, i] = 1.0
+            RA = g.disp.A[u.object][0]
+            Sigma = RA @ S @ P[np.ix_(idx, idx)] @ S.T @ RA.T
+            w, V = np.linalg.eigh(0.5 * (Sigma + Sigma.T))
+            out.append(Ellipsoid(u.name, np.array(g.disp.B[u.object][1]), V, 3.0 * np.sqrt(np.maximum(w, 0.0))))
+    return out
+
+
+def sensor_rays(sim) -> dict[str, tuple[np.ndarray, np.ndarray, bool]]:
+    """Per distance sensor: (origin, end, hit) of its real beam at the last
+    tick; end is the hit point, or max_range along the beam when nothing was hit."""
+    system = sim.sensing
+    if system is None:
+        return {}
+    return dict(system.record.rays)
+
+
+__all__ = ["Ellipsoid", "ObjectPose", "estimate_ellipsoids", "object_poses", "sensor_rays"]

@@ -1,0 +1,150 @@
+"""Task phases, transitions and monitors in the task file.
+
+A task with ``phases`` runs as a state machine: one phase is active at a
+time; it names which constraints are active and may override their targets,
+gains, weights and priorities. ``transitions`` move from one phase to
+another when a monitor fires. A phase may be ``final`` (the run ends there:
+success) or ``error`` (the run ends: failure, with its ``message``).
+
+    "phases": [
+      {"name": "approach", "initial": true, "constraints": ["contact", "upright"],
+       "overrides": {"contact": {"target": {"type": "constant", "value": 0.0}, "max_rate": 0.01}}},
+      {"name": "press", "constraints": ["contact", "upright"]},
+      {"name": "done", "final": true}
+    ],
+    "transitions": [
+      {"from": "approach", "to": "press", "when": {"type": "threshold", "signal": "contact/F", "above": 0.5}},
+      {"from": "press", "to": "done", "when": {"type": "error_below", "constraint": "contact",
+                                               "tolerance": 0.1, "dwell": 1.0}},
+      {"from": "*", "to": "fail", "when": {"type": "time", "after": 30.0}}
+    ]
+
+Monitors: ``time`` (seconds in the phase), ``error_below`` (every row of a
+constraint's error below a tolerance for ``dwell`` seconds), ``threshold``
+(a logged quantity, e.g. ``contact/F``, ``reach/z``, ``reach/error``, a
+sensor's latest reading ``S/laser/y`` or an estimate's standard deviations
+``U/seam_pose/sigma``, with an optional ``index``, above or below a value for
+``dwell`` seconds),
+``all`` / ``any`` (combinations). Profiles in a phase start at the phase's
+entry time. A target is continuous across a transition: a changed target
+starts from the previous desired value (or, for a constraint that becomes
+active, from where the robot is) and blends into the new profile over the
+phase's ``blend`` seconds, unless the override says ``"jump": true``.
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, Literal, Union
+
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+from .task import Name, Profile, Scalars
+
+
+class _Model(BaseModel):
+    model_config = ConfigDict(extra="forbid", validate_assignment=True, allow_inf_nan=False)
+
+
+class ConstraintOverride(_Model):
+    """What a phase changes of one constraint; omitted fields keep the constraint's own."""
+
+    target: Profile | None = None
+    lower: Profile | None = None
+    upper: Profile | None = None
+    gain: float | None = Field(None, ge=0)
+    gain_d: float | None = Field(None, ge=0)
+    weight: Scalars | None = None
+    priority: int | None = Field(None, ge=0)
+    max_rate: float | None = Field(None, gt=0)
+    jump: bool = Field(False, description="start the new target at once instead of blending from the previous one")
+
+
+class Phase(_Model):
+    name: Name
+    description: str = ""
+    initial: bool = False
+    constraints: list[str] | None = Field(
+        None, description="the constraints active in this phase (default: every enabled constraint)")
+    overrides: dict[str, ConstraintOverride] = Field(default_factory=dict)
+    blend: float = Field(0.5, ge=0, description="[s] changed targets blend from their previous value over this time")
+    final: bool = Field(False, description="the run ends successfully on entering this phase")
+    error: bool = Field(False, description="the run ends in failure on entering this phase")
+    message: str = Field("", description="why the run ended, for a final or error phase")
+
+    @model_validator(mode="after")
+    def _one_end(self):
+        if self.final and self.error:
+            raise ValueError("a phase is final or error, not both")
+        return self
+
+
+class TimeMonitor(_Model):
+    """Fires ``after`` seconds in the phase."""
+
+    type: Literal["time"]
+    after: float = Field(ge=0, description="[s]")
+
+
+class ErrorBelow(_Model):
+    """Fires when every row's |error| of ``constraint`` stayed below ``tolerance`` for ``dwell`` seconds."""
+
+    type: Literal["error_below"]
+    constraint: str
+    tolerance: Scalars = Field(description="[m, rad, N] per row or one for all")
+    dwell: float = Field(0.0, ge=0, description="[s]")
+
+
+class Threshold(_Model):
+    """Fires when a logged quantity (``<constraint>/z``, ``/z_d``, ``/error``,
+    ``/F``, ``/F_d``; ``S/<sensor>/y``; ``U/<uncertainty>/estimate``,
+    ``/sigma``, ``/rate``, ``/rate_sigma``) crosses a value and stays there
+    for ``dwell`` seconds; ``index`` picks a row (a coordinate, a reading) of
+    a multi-row signal (default: any row)."""
+
+    type: Literal["threshold"]
+    signal: str
+    index: int | None = Field(None, ge=0)
+    above: float | None = None
+    below: float | None = None
+    absolute: bool = Field(False, description="compare |signal|")
+    dwell: float = Field(0.0, ge=0, description="[s]")
+
+    @model_validator(mode="after")
+    def _one_side(self):
+        if (self.above is None) == (self.below is None):
+            raise ValueError("give exactly one of above and below")
+        return self
+
+
+class AllOf(_Model):
+    type: Literal["all"]
+    of: list[Monitor] = Field(min_length=1)
+
+
+class AnyOf(_Model):
+    type: Literal["any"]
+    of: list[Monitor] = Field(min_length=1)
+
+
+Monitor = Annotated[Union[TimeMonitor, ErrorBelow, Threshold, AllOf, AnyOf], Field(discriminator="type")]
+AllOf.model_rebuild()
+AnyOf.model_rebuild()
+
+
+class Transition(_Model):
+    model_config = ConfigDict(extra="forbid", validate_assignment=True, allow_inf_nan=False,
+                              serialize_by_alias=True, validate_by_name=True, validate_by_alias=True)
+
+    from_: str = Field(alias="from", description="a phase name, or '*' for any non-final phase")
+    to: str
+    when: Monitor
+    name: str = ""
+
+
+MONITOR_TAGS = frozenset({"time", "error_below", "threshold", "all", "any"})
+SIGNALS = ("z", "z_d", "error", "F", "F_d")
+"""quantities of a constraint C a threshold monitor reads: ``C/<quantity>``"""
+SENSOR_SIGNALS = ("y",)
+"""of a sensor S: ``S/<name>/y``, its latest sample (held until the next one; NaN: no return, never fires)"""
+UNCERTAINTY_SIGNALS = ("estimate", "sigma", "rate", "rate_sigma")
+"""of an uncertainty U: ``U/<name>/sigma`` (the filter's standard deviations), ... (rates: constant_velocity)"""

@@ -1,0 +1,513 @@
+"""The task model: one JSON document describing a constraint-based task.
+
+The vocabulary follows De Schutter et al. (2007): *object frames* are attached
+to the world or to a robot frame; *feature frames* are attached to objects;
+a *constraint* relates two features f1 and f2 and constrains coordinates of
+the pose of f2 relative to f1:
+
+    x, y, z              position of f2's origin expressed in f1 [m]
+    alpha, beta, gamma   ZYX Euler angles of R = R_f1^T R_f2, i.e.
+                         R = Rz(alpha) Ry(beta) Rx(gamma)            [rad]
+
+(the angles of the paper's eq. (6)). A geometric constraint asks
+``z = z_d(t)`` (or an inequality); a force constraint asks ``F = F_d(t)`` with
+``F = k * sign * z`` through the local contact stiffness k (eq. 11).
+
+Units everywhere: metres, radians, seconds, newtons.
+
+Validation happens in two steps, both reporting JSON paths such as
+``constraints[2].target.period``: pydantic checks each value, then
+:func:`check_references` checks names that refer to one another.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from typing import Annotated, Literal, Union
+
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+
+FORMAT_VERSION = 1
+
+COORDINATES = ("x", "y", "z", "alpha", "beta", "gamma")
+"""Coordinates of the default chart ('pose'): the pose of f2 relative to f1, in this order."""
+
+Vec3 = tuple[float, float, float]
+Scalars = Union[float, list[float]]
+"""A number for every constrained coordinate, or one number for all of them."""
+
+# Magnitude limits. Every number of a task file is finite (NaN and infinity
+# are not JSON); these bounds also keep finite but absurd values (1e300 m)
+# from overflowing inside the tick. They are far beyond any real task.
+MAX_VALUE = 1e6
+"""|number| of a pose (m, rad), a size, a contact offset, an initial or rest joint position, a target
+profile's values [m, rad, N]"""
+MAX_GAIN = 1e6
+"""gains, weights, damping, rate and acceleration bounds, sensor noise [1/s, 1/s^2, -]"""
+MAX_TIME = 1e9
+"""[s] times of profiles (about 30 years)"""
+MIN_DT = 1e-5
+"""[s] the shortest control period"""
+MIN_INTERVAL = 1e-6
+"""[s] the shortest ramp"""
+MAX_TICKS = 10_000_000
+"""default of control.max_ticks: the longest run (duration / dt) a file may ask for"""
+MIN_STIFFNESS, MAX_STIFFNESS = 1e-6, 1e9
+"""[N/m, N m/rad] contact stiffness (model and real)"""
+MAX_SEED = 2**63 - 1
+
+
+def _bounded(limit: float, low: float | None = None):
+    """A float in [-limit, limit] (or [low, limit])."""
+    return Annotated[float, Field(ge=-limit if low is None else low, le=limit)]
+
+
+Value = _bounded(MAX_VALUE)
+Time = _bounded(MAX_TIME)
+Size = Annotated[float, Field(gt=0, le=MAX_VALUE)]
+Colour = Annotated[float, Field(ge=0, le=1)]
+ProfileScalars = Union[Value, list[Value]]
+"""Scalars of a target profile: |value| <= MAX_VALUE."""
+
+_ROBOT_NAME = re.compile(r"[A-Za-z0-9_.\-]{1,128}")
+
+
+def _short(text: str, n: int = 60) -> str:
+    """A user's string in a message, cut to n characters."""
+    return text if len(text) <= n else text[: n - 3] + "..."
+
+
+def check_project_path(path: str) -> str:
+    """A file a task loads (a URDF, a mesh) is named by a relative path under
+    the project's ``assets/`` folder: no absolute path, no '..', no
+    backslash or control character. Raises ValueError saying why."""
+    if any(ord(ch) < 32 or ord(ch) == 127 for ch in path) or "\\" in path:
+        raise ValueError("a file path has no backslashes or control characters; use '/'")
+    if path.startswith(("/", "~")) or re.match(r"^[A-Za-z]:", path):
+        raise ValueError(f"'{_short(path)}' is an absolute path: name a file under assets/, relative to the project")
+    parts = path.split("/")
+    if ".." in parts:
+        raise ValueError(f"'{_short(path)}' leaves its folder ('..'): name a file under assets/, relative to the "
+                         "project")
+    if parts[0] != "assets" or len(parts) < 2 or not parts[-1]:
+        raise ValueError(f"'{_short(path)}' is not under assets/: task files load files from the project's assets/ "
+                         "folder only")
+    return path
+
+
+class _Model(BaseModel):
+    model_config = ConfigDict(extra="forbid", validate_assignment=True, allow_inf_nan=False)
+
+
+# --------------------------------------------------------------------------- poses
+
+
+class Pose(_Model):
+    """A rigid transform: translation ``xyz`` [m] and either roll-pitch-yaw
+    ``rpy`` [rad] (fixed axes X, then Y, then Z, as in URDF) or a unit
+    quaternion ``quat_xyzw``. Omitted rotation means identity."""
+
+    xyz: tuple[Value, Value, Value] = (0.0, 0.0, 0.0)
+    rpy: tuple[Value, Value, Value] | None = None
+    quat_xyzw: tuple[float, float, float, float] | None = None
+
+    @field_validator("xyz", "rpy", "quat_xyzw")
+    @classmethod
+    def _finite(cls, v):
+        if v is not None and not all(math.isfinite(x) for x in v):
+            raise ValueError("must be finite numbers")
+        return v
+
+    @model_validator(mode="after")
+    def _one_rotation(self):
+        if self.rpy is not None and self.quat_xyzw is not None:
+            raise ValueError("give either rpy or quat_xyzw, not both")
+        if self.quat_xyzw is not None:
+            n = math.sqrt(sum(x * x for x in self.quat_xyzw))
+            if abs(n - 1.0) > 1e-6:
+                raise ValueError(f"quat_xyzw must have unit norm (norm is {n:.6g})")
+        return self
+
+
+IDENTITY = Pose()
+
+
+# --------------------------------------------------------------------------- robots
+
+
+Name = Annotated[str, Field(min_length=1, max_length=128, pattern=r"^[A-Za-z0-9_.\-]+$")]
+"""Names of robots, objects, features and constraints: no '/' (it separates
+a robot from its frame, as in ``panda/panda_hand``)."""
+
+
+class RobotSpec(_Model):
+    """One robot. Several robots are appended into one Pinocchio model; their
+    joint and frame names are prefixed ``<name>/``."""
+
+    name: Name
+    source: str = Field(
+        description="'example-robot-data:<robot>' or a URDF path relative to the project (under assets/)"
+    )
+    base: Literal["fixed", "free-flyer", "planar"] = Field(
+        "fixed", description="'fixed'; 'free-flyer' (6 DOF root joint); 'planar' (a mobile base: x, y, yaw joints "
+                             "in the x-y plane of base_pose)")
+    mount: str = Field("world", description="'world' or '<robot>/<frame>' the base is fixed to")
+    base_pose: Pose = IDENTITY
+    reference: str | None = Field(
+        None, description="SRDF reference configuration to start from (e.g. 'half_sitting')"
+    )
+    initial_q: dict[str, Value] = Field(
+        default_factory=dict, description="joint name -> initial position [rad or m]"
+    )
+    locked_joints: list[str] = Field(
+        default_factory=list, description="joints removed from the model, held at their initial value"
+    )
+
+    @field_validator("source")
+    @classmethod
+    def _source(cls, v: str):
+        if v.startswith("example-robot-data:"):
+            name = v.split(":", 1)[1]
+            if not name:
+                raise ValueError("name the robot, e.g. 'example-robot-data:panda'")
+            if not _ROBOT_NAME.fullmatch(name):
+                raise ValueError(f"'{_short(name)}' is not a robot name (letters, digits, '_', '-', '.')")
+        elif not v.endswith(".urdf"):
+            raise ValueError(f"'{_short(v)}' is neither 'example-robot-data:<robot>' nor a .urdf path")
+        else:
+            check_project_path(v)
+        return v
+
+
+# --------------------------------------------------------------------------- objects
+
+
+class Box(_Model):
+    type: Literal["box"]
+    size: tuple[Size, Size, Size] = Field(description="edge lengths [m]")
+
+
+class Plane(_Model):
+    """A plane through the object origin, normal +z; ``size`` only for drawing."""
+
+    type: Literal["plane"]
+    size: tuple[Size, Size] = (0.4, 0.4)
+
+
+class Cylinder(_Model):
+    """Axis along the object's z."""
+
+    type: Literal["cylinder"]
+    radius: Size
+    length: Size
+
+
+class Sphere(_Model):
+    type: Literal["sphere"]
+    radius: Size
+
+
+class Mesh(_Model):
+    type: Literal["mesh"]
+    file: str = Field(description="path relative to the project, under assets/")
+    scale: Size = 1.0
+
+    @field_validator("file")
+    @classmethod
+    def _file(cls, v: str):
+        check_project_path(v)
+        return v
+
+
+Shape = Annotated[Union[Box, Plane, Cylinder, Sphere, Mesh], Field(discriminator="type")]
+
+
+from .sensing import EstimatorSpec, SensorSpec, TruthSpec, UncertaintySpec  # noqa: E402  (sensing models)
+from .sensing import rebuild as _rebuild_sensing  # noqa: E402
+
+_rebuild_sensing({"Pose": Pose, "Shape": Shape})
+
+
+class ObjectSpec(_Model):
+    """An object frame {obj}, fixed to the world, to a robot frame, or to an
+    object listed before it (then they move together: truth, estimates)."""
+
+    name: Name
+    parent: str = Field("world", description="'world', '<robot>/<frame>', or an object listed before")
+    pose: Pose = IDENTITY
+    shape: Shape | None = None
+    color: tuple[Colour, Colour, Colour] = (0.6, 0.6, 0.65)
+    truth: TruthSpec | None = Field(None, description="the simulated real pose and shape (spec_sensing)")
+
+
+# --------------------------------------------------------------------------- features
+
+
+class FeatureSpec(_Model):
+    """A feature frame {f}, fixed to an object: pose relative to {obj}."""
+
+    name: Name
+    object: str
+    pose: Pose = IDENTITY
+
+
+# --------------------------------------------------------------------------- target profiles
+
+
+class Constant(_Model):
+    """z_d(t) = value."""
+
+    type: Literal["constant"]
+    value: ProfileScalars
+
+
+class Ramp(_Model):
+    """Linear from ``start`` to ``end`` during [t0, t0 + duration], constant outside."""
+
+    type: Literal["ramp"]
+    start: ProfileScalars
+    end: ProfileScalars
+    t0: float = Field(0.0, ge=0, le=MAX_TIME)
+    duration: float = Field(ge=MIN_INTERVAL, le=MAX_TIME)
+
+
+class Sine(_Model):
+    """z_d(t) = offset + amplitude * sin(2 pi (t - t0) / period + phase) for
+    t0 <= t <= t1 (t1 defaults to forever), and the value at the nearest end
+    of that interval outside it."""
+
+    type: Literal["sine"]
+    offset: ProfileScalars = 0.0
+    amplitude: ProfileScalars
+    period: float = Field(gt=0, le=MAX_TIME, description="[s], at least 2 control.dt")
+    phase: ProfileScalars = 0.0
+    t0: float = Field(0.0, ge=0, le=MAX_TIME)
+    t1: float | None = Field(None, le=MAX_TIME)
+
+    @model_validator(mode="after")
+    def _interval(self):
+        if self.t1 is not None and self.t1 <= self.t0:
+            raise ValueError(f"t1 ({self.t1}) must be > t0 ({self.t0})")
+        return self
+
+
+class Waypoints(_Model):
+    """Piecewise-linear through (times[i], values[i]); constant before the
+    first and after the last. Equal consecutive times make a step."""
+
+    type: Literal["waypoints"]
+    times: list[Time] = Field(min_length=1)
+    values: list[ProfileScalars] = Field(min_length=1)
+
+    @model_validator(mode="after")
+    def _shape(self):
+        if len(self.times) != len(self.values):
+            raise ValueError(
+                f"times has {len(self.times)} entries but values has {len(self.values)}"
+            )
+        for i in range(1, len(self.times)):
+            if self.times[i] < self.times[i - 1]:
+                raise ValueError(f"times must not decrease (times[{i}] = {self.times[i]})")
+        return self
+
+
+Profile = Annotated[Union[Constant, Ramp, Sine, Waypoints], Field(discriminator="type")]
+
+
+# --------------------------------------------------------------------------- constraints
+
+
+class ForceSpec(_Model):
+    """Force through a local stiffness (paper III): F = k * sign * z, with the
+    contact at z = 0. ``sign = -1`` (default) means the surface normal is +z of
+    f1 and pushing (decreasing z) increases the force."""
+
+    stiffness: Scalars = Field(description="model stiffness k [N/m, or N m/rad for an angle]")
+    sign: Literal[-1, 1] = -1
+
+
+class ConstraintSpec(_Model):
+    """Constrains ``coords`` of the pose of f2 relative to f1.
+
+    Velocity-resolved control (eqs. 13-15) turns it into rows of
+    ``J_Z qdot = zdot_ff + K_P (z_d - z)``; a force constraint into
+    ``J_Z qdot = (Fdot_ff + K_PF (F_d - F_m)) / (k sign)``.
+    """
+
+    name: Name
+    f1: str
+    f2: str
+    chart: str = Field(
+        "pose", description="how the pose of f2 in f1 becomes coordinates: 'pose' (x y z alpha beta gamma), "
+                            "'distance' (point line plane), 'cylindrical' (r theta z), 'spherical' "
+                            "(r azimuth elevation), or any registered chart",
+    )
+    coords: list[str] = Field(min_length=1, description="coordinates of the chart that are constrained")
+    kind: str = Field("geometric", description="the law that turns it into QP rows: 'geometric', 'force', or any "
+                                               "registered law")
+    relation: Literal["=", "<=", ">=", "range"] = "="
+    target: Profile | None = Field(
+        None, description="z_d(t) [m, rad], or F_d(t) [N] for a force constraint"
+    )
+    lower: Profile | None = Field(None, description="lower bound for relation 'range'")
+    upper: Profile | None = Field(None, description="upper bound for relation 'range'")
+    gain: float = Field(10.0, ge=0, le=MAX_GAIN,
+                        description="K_P (or K_PF for force) [1/s; 1/s^2 in acceleration and torque modes]")
+    gain_d: float | None = Field(None, ge=0, le=MAX_GAIN,
+                                 description="K_D [1/s] (acceleration mode); default 2 sqrt(K_P)")
+    weight: Scalars = Field(1.0, description="task-space weight of each row (conflict resolution)")
+    priority: int = Field(0, ge=0, le=1_000_000, description="0 is the highest")
+    max_rate: float | None = Field(
+        None, gt=0, le=MAX_GAIN, description="clamp on |commanded zdot| [m/s or rad/s], e.g. a contact approach speed"
+    )
+    force: ForceSpec | None = None
+    measured_by: str | None = Field(None, description="a sensor giving z_m (distance, pose) or F_m (force) "
+                                                      "instead of the model")
+    enabled: bool = True
+
+    @field_validator("coords")
+    @classmethod
+    def _unique(cls, v):
+        if len(set(v)) != len(v):
+            raise ValueError(f"coordinates must be distinct, got {v}")
+        return v
+
+    @field_validator("weight")
+    @classmethod
+    def _weights(cls, v):
+        vals = v if isinstance(v, list) else [v]
+        if any(not (0 <= w <= MAX_GAIN) for w in vals):
+            raise ValueError(f"weights must be finite, >= 0 and <= {MAX_GAIN:g}, got {_short(str(v))}")
+        return v
+
+
+# --------------------------------------------------------------------------- posture, control
+
+
+class PostureSpec(_Model):
+    """Redundancy resolution in joint space (paper V): rows
+    ``W_q^(1/2) qdot = W_q^(1/2) K (q_rest - q)`` with weight ``weight``.
+
+    ``priority`` None puts them in a level of their own below every
+    constraint, so they never bias a constraint."""
+
+    weight: float = Field(1.0, ge=0, le=MAX_GAIN)
+    gain: float = Field(1.0, ge=0, le=MAX_GAIN, description="[1/s] (K_P, [1/s^2], in acceleration and torque modes)")
+    gain_d: float | None = Field(None, ge=0, le=MAX_GAIN,
+                                 description="K_D [1/s] (acceleration and torque modes); default 2 sqrt(K_P)")
+    rest: dict[str, Value] = Field(
+        default_factory=dict, description="'<robot>/<joint>' -> rest position; default: initial q"
+    )
+    joint_weights: dict[str, Annotated[float, Field(le=MAX_GAIN)]] = Field(
+        default_factory=dict, description="'<robot>/<joint>' -> W_q diagonal entry (default 1)"
+    )
+    priority: int | None = Field(None, ge=0, le=1_000_000)
+
+
+class ControlSpec(_Model):
+    """How the constraints become joint commands (paper IV).
+
+    ``velocity``: the QP's unknowns are joint velocities (eqs. 13-15), the
+    robot tracks them exactly. ``acceleration``: joint accelerations (eqs.
+    16-20), integrated twice. ``torque``: joint accelerations with torque
+    limits, turned into torques by inverse dynamics (tau = M qddot + h,
+    eq. 21) and simulated by forward dynamics (``pin.aba``)."""
+
+    mode: str = Field("velocity", description="'velocity', 'acceleration', 'torque', or any registered mode")
+    dt: float = Field(1e-3, ge=MIN_DT, le=0.1, description="control period [s]")
+    duration: float = Field(10.0, gt=0, le=MAX_TIME, description="[s]")
+    max_ticks: int = Field(
+        MAX_TICKS, ge=1, le=1_000_000_000,
+        description="the longest run, in ticks (duration / dt), this file may ask for; `taskspec run --max-ticks` "
+                    "overrides it",
+    )
+    solver: str = Field("piqp", description="any qpsolvers backend; 'piqp' is called directly")
+    damping: float = Field(1e-6, ge=0, le=MAX_GAIN, description="Tikhonov term per level, W_q weighted")
+    lm_damping: float = Field(
+        0.1, ge=0, le=MAX_GAIN,
+        description="Levenberg-Marquardt term [1/m^2, 1/rad^2]: each level adds lm_damping * |its weighted "
+                    "error|^2 to its Tikhonov term, so unreachable targets do not drive large velocities",
+    )
+    limit_gain: float = Field(
+        0.5, gt=0, le=1, description="fraction of the distance to a position limit allowed per tick"
+    )
+    velocity_scale: float = Field(1.0, gt=0, le=1, description="fraction of URDF velocity limits")
+    acceleration_limit: float = Field(
+        30.0, gt=0, le=MAX_GAIN, description="joint acceleration bound [rad/s^2, m/s^2] (acceleration and torque modes)"
+    )
+    torque_scale: float = Field(1.0, gt=0, le=1, description="fraction of URDF effort limits (torque mode)")
+    shortcut: bool = Field(
+        True,
+        description="solve a level in closed form when no bound or inequality is active (same optimum)",
+    )
+
+
+# --------------------------------------------------------------------------- simulation
+
+
+class Opening(_Model):
+    """A circular opening in a real contact surface (a hole in a plate): where
+    f2's origin, seen in f1's frame, lies within ``radius`` of ``center`` in
+    f1's x-y plane, there is no surface and F_true = 0. For a force row on the
+    pose chart's z (the surface is f1's x-y plane at ``offset``)."""
+
+    center: tuple[Value, Value] = Field((0.0, 0.0), description="x, y of the opening's axis in f1 [m]")
+    radius: Size = Field(description="[m] how far from the axis f2's origin may be and still fall in (hole less peg)")
+
+
+class ContactSim(_Model):
+    """The simulated environment of a force constraint (truth, not model):
+    F_true = k_real * max(0, sign * (z - offset)), zero over an ``opening``."""
+
+    stiffness: float | None = Field(None, ge=MIN_STIFFNESS, le=MAX_STIFFNESS, description="k_real [N/m]; default the model's")
+    offset: Value = Field(0.0, description="real surface position along the coordinate [m]")
+    opening: Opening | None = Field(None, description="a hole in the real surface (no contact over it)")
+
+
+class ForceSensorSim(_Model):
+    noise_std: float = Field(0.0, ge=0, le=MAX_GAIN, description="Gaussian noise [N]")
+    filter_time_constant: float = Field(0.0, ge=0, le=MAX_TIME, description="first-order filter [s]; 0 = none")
+    seed: int = Field(0, ge=0, le=MAX_SEED, description="of the noise generator (numpy needs >= 0)")
+
+
+class SimulationSpec(_Model):
+    contacts: dict[str, ContactSim] = Field(
+        default_factory=dict, description="force constraint name -> real environment"
+    )
+    force_sensor: ForceSensorSim = ForceSensorSim()
+
+
+# --------------------------------------------------------------------------- task
+
+
+from .phases import Phase, Transition  # noqa: E402  (they use the profile models above)
+
+
+class TaskSpec(_Model):
+    format: int
+    name: str = Field("task", max_length=200)
+    description: str = ""
+    robots: list[RobotSpec] = Field(default_factory=list)
+    objects: list[ObjectSpec] = Field(default_factory=list)
+    features: list[FeatureSpec] = Field(default_factory=list)
+    constraints: list[ConstraintSpec] = Field(default_factory=list)
+    posture: PostureSpec = PostureSpec()
+    control: ControlSpec = ControlSpec()
+    simulation: SimulationSpec = SimulationSpec()
+    phases: list[Phase] = Field(default_factory=list, description="task phases (see spec_phases); none: one phase")
+    transitions: list[Transition] = Field(default_factory=list)
+    sensors: list[SensorSpec] = Field(default_factory=list, description="force, distance, pose (spec_sensing)")
+    uncertainties: list[UncertaintySpec] = Field(default_factory=list, description="uncertainty coordinates chi_u")
+    estimators: list[EstimatorSpec] = Field(default_factory=list, description="EKFs over uncertainties")
+
+    @field_validator("format")
+    @classmethod
+    def _format(cls, v):
+        if v != FORMAT_VERSION:
+            raise ValueError(f"unsupported format {v}; this version reads format {FORMAT_VERSION}")
+        return v
+
+
+SHAPE_TAGS = frozenset({"box", "plane", "cylinder", "sphere", "mesh"})
+PROFILE_TAGS = frozenset({"constant", "ramp", "sine", "waypoints"})

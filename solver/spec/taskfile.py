@@ -1,0 +1,495 @@
+"""Reading, checking and writing task files (one parser, one writer).
+
+The writer is canonical: ``dumps(loads(dumps(spec))) == dumps(spec)``, and a
+file written by it reads back to an equal :class:`TaskSpec`. Defaults are not
+written, so files stay short and say only what the author chose.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from pydantic import ValidationError
+
+from ..compile.charts import CHARTS
+from .errors import Issue, SaveError, TaskError, unique_names
+from .task import FORMAT_VERSION, MAX_STIFFNESS, MIN_STIFFNESS, PROFILE_TAGS, SHAPE_TAGS, TaskSpec
+from .phases import MONITOR_TAGS
+
+from .sensing import SENSING_TAGS, check_sensing
+
+_TAGS = PROFILE_TAGS | SHAPE_TAGS | MONITOR_TAGS | SENSING_TAGS
+
+
+MAX_FILE_BYTES = 16 * 2**20
+"""a task file is at most 16 MiB"""
+MAX_DEPTH = 32
+"""a task file nests objects and arrays at most this deep (the shipped ones: 6)"""
+
+_BRANCH = re.compile(r"(constrained-)?(float|int|str|bool|none)|[a-z\-]*\[.*\]")
+"""a member of a plain union in a pydantic location (``float``, ``list[constrained-float]``): not a key of the file"""
+
+
+def _short(text: str, n: int = 60) -> str:
+    return text if len(text) <= n else text[: n - 3] + "..."
+
+
+_MISSING = object()
+
+
+def json_path(loc: tuple[Any, ...], data: Any = _MISSING) -> str:
+    """('constraints', 2, 'target', 'sine', 'period') -> 'constraints[2].target.period'.
+
+    Pydantic inserts the tag of a discriminated union (and the member of a
+    plain union, ``float`` or ``list[float]``) into the location; the file
+    has no such key, so it is dropped. Given the validated ``data``, a part
+    that is a key of the file there is kept even if it reads like a tag
+    (``simulation.force_sensor``). Very long keys are shortened."""
+    out = ""
+    node = data
+    for part in loc:
+        if isinstance(part, int):
+            out += f"[{part}]"
+            node = node[part] if isinstance(node, list) and 0 <= part < len(node) else _MISSING
+            continue
+        if isinstance(node, dict) and part in node:
+            node = node[part]
+        elif part in _TAGS or str(part).startswith(("function-", "union[", "tagged-union[")) \
+                or _BRANCH.fullmatch(str(part)):
+            continue
+        else:
+            node = _MISSING
+        out += ("." if out else "") + _short(str(part))
+    return out
+
+
+def _union_member(loc: tuple[Any, ...], data: Any = _MISSING) -> tuple[str, bool] | None:
+    """(JSON path of the union's value, whether the member is the list one) if loc goes through a plain union."""
+    for i, part in enumerate(loc):
+        if isinstance(part, str) and _BRANCH.fullmatch(part):
+            return json_path(loc[:i], data), part.startswith(("list[", "tuple["))
+    return None
+
+
+def _issues_from_validation(err: ValidationError, data: Any = _MISSING) -> list[Issue]:
+    errors = err.errors()
+    # A number-or-list field (Scalars) reports one error per union member;
+    # keep the member's that matches what the file holds: the list member's
+    # if the value is a list, else the number member's.
+    scalar_given = set()
+    for e in errors:
+        m = _union_member(tuple(e["loc"]), data)
+        if m is not None and m[1] and e["type"] == "list_type" and not isinstance(e.get("input"), list):
+            scalar_given.add(m[0])
+    issues = []
+    for e in errors:
+        loc = tuple(e["loc"])
+        m = _union_member(loc, data)
+        if m is not None and m[1] == (m[0] in scalar_given):
+            continue  # the other member's complaint
+        msg = e["msg"]
+        if msg.startswith("Value error, "):
+            msg = msg[len("Value error, ") :]
+        if "input" in e and e["type"] not in ("missing",) and not isinstance(e["input"], (dict, list)):
+            msg = f"{msg} (got {_short(repr(e['input']))})"
+        issue = Issue(json_path(loc, data), msg)
+        if issue not in issues:
+            issues.append(issue)
+    return issues
+
+
+def _count(v) -> int | None:
+    return len(v) if isinstance(v, list) else None
+
+
+def check_references(spec: TaskSpec) -> list[Issue]:
+    """Problems that pydantic cannot see: duplicate names, references to
+    robots, objects and features that do not exist, vector lengths that do
+    not match the constrained coordinates. Frames inside a robot are checked
+    when the task is compiled (that needs the robot model)."""
+    from ..control.laws import LAWS  # late: the laws and modes import compile, which imports this module
+    from ..control.modes import MODES
+
+    issues: list[Issue] = []
+
+    def unique(kind: str, items) -> dict[str, int]:
+        return unique_names(kind, items, issues)
+
+    robots = unique("robots", spec.robots)
+    objects = unique("objects", spec.objects)
+    features = unique("features", spec.features)
+    constraints = unique("constraints", spec.constraints)
+
+    def frame_ref(path: str, ref: str):
+        if ref == "world":
+            return
+        robot, sep, frame = ref.partition("/")
+        if not sep or not frame:
+            issues.append(Issue(path, f"'{ref}' is neither 'world' nor '<robot>/<frame>'"))
+        elif robot not in robots:
+            issues.append(Issue(path, f"'{ref}' names robot '{robot}', which is not in robots"))
+
+    for i, r in enumerate(spec.robots):
+        frame_ref(f"robots[{i}].mount", r.mount)
+        if r.mount != "world" and r.mount.partition("/")[0] in robots and robots[r.mount.partition("/")[0]] >= i:
+            issues.append(Issue(f"robots[{i}].mount", f"'{r.mount}' must name a robot listed before '{r.name}'"))
+        if r.base != "fixed" and r.mount != "world":
+            issues.append(Issue(f"robots[{i}].base", f"a {r.base} base is mounted on the world"))
+    for i, o in enumerate(spec.objects):
+        if o.parent not in objects:  # an object's parent may be another object (spec_sensing checks the order)
+            frame_ref(f"objects[{i}].parent", o.parent)
+    for i, f in enumerate(spec.features):
+        if f.object not in objects:
+            issues.append(Issue(f"features[{i}].object", f"'{f.object}' is not an object"))
+    for i, c in enumerate(spec.constraints):
+        p = f"constraints[{i}]"
+        for key in ("f1", "f2"):
+            ref = getattr(c, key)
+            if ref not in features:
+                issues.append(Issue(f"{p}.{key}", f"'{ref}' is not a feature"))
+        if c.f1 == c.f2:
+            issues.append(Issue(f"{p}.f2", "f1 and f2 must be different features"))
+        if c.kind not in LAWS:
+            issues.append(Issue(f"{p}.kind", f"unknown kind '{c.kind}'; known: {', '.join(sorted(LAWS))}"))
+        chart = CHARTS.get(c.chart)
+        if chart is None:
+            issues.append(Issue(f"{p}.chart", f"unknown chart '{c.chart}'; known: {', '.join(sorted(CHARTS))}"))
+        else:
+            for j, x in enumerate(c.coords):
+                if x not in chart.coords:
+                    issues.append(Issue(f"{p}.coords[{j}]", f"chart '{c.chart}' has no coordinate '{x}'; "
+                                                            f"its coordinates are {', '.join(chart.coords)}"))
+        k = len(c.coords)
+        if c.relation == "range":
+            for key in ("lower", "upper"):
+                if getattr(c, key) is None:
+                    issues.append(Issue(f"{p}.{key}", "relation 'range' needs lower and upper profiles"))
+            if c.target is not None:
+                issues.append(Issue(f"{p}.target", "relation 'range' takes lower and upper, not target"))
+        else:
+            if c.target is None:
+                issues.append(Issue(f"{p}.target", f"relation '{c.relation}' needs a target profile"))
+            for key in ("lower", "upper"):
+                if getattr(c, key) is not None:
+                    issues.append(Issue(f"{p}.{key}", f"only relation 'range' takes {key}"))
+        for key in ("target", "lower", "upper"):
+            prof = getattr(c, key)
+            if prof is None:
+                continue
+            for field in ("value", "start", "end", "offset", "amplitude", "phase"):
+                n = _count(getattr(prof, field, None))
+                if n is not None and n != k:
+                    issues.append(Issue(f"{p}.{key}.{field}", f"has {n} entries for {k} coordinates {c.coords}"))
+            if prof.type == "waypoints":
+                for j, v in enumerate(prof.values):
+                    n = _count(v)
+                    if n is not None and n != k:
+                        issues.append(Issue(f"{p}.{key}.values[{j}]", f"has {n} entries for {k} coordinates {c.coords}"))
+        n = _count(c.weight)
+        if n is not None and n != k:
+            issues.append(Issue(f"{p}.weight", f"has {n} entries for {k} coordinates {c.coords}"))
+        if c.kind == "force":
+            if c.force is None:
+                issues.append(Issue(f"{p}.force", "a force constraint needs force.stiffness"))
+            else:
+                n = _count(c.force.stiffness)
+                if n is not None and n != k:
+                    issues.append(Issue(f"{p}.force.stiffness", f"has {n} entries for {k} coordinates"))
+                ks = c.force.stiffness if isinstance(c.force.stiffness, list) else [c.force.stiffness]
+                if any(not (s > 0) for s in ks):
+                    issues.append(Issue(f"{p}.force.stiffness", f"must be > 0 (got {_short(str(c.force.stiffness))})"))
+                elif any(not (MIN_STIFFNESS <= s <= MAX_STIFFNESS) for s in ks):
+                    issues.append(Issue(f"{p}.force.stiffness", f"must be between {MIN_STIFFNESS:g} and "
+                                                                 f"{MAX_STIFFNESS:g} N/m (got "
+                                                                 f"{_short(str(c.force.stiffness))})"))
+        elif c.force is not None:
+            issues.append(Issue(f"{p}.force", "only a constraint of kind 'force' takes force settings"))
+    if spec.control.mode not in MODES:
+        issues.append(Issue("control.mode", f"unknown control mode '{spec.control.mode}'; "
+                                            f"known: {', '.join(sorted(MODES))}"))
+    from ..compile.robots import PROJECT_ROOT  # late, as above
+
+    for i, o in enumerate(spec.objects):  # a mesh the ray casts and the GUI load: it must be there
+        if o.shape is not None and o.shape.type == "mesh" and not (PROJECT_ROOT / o.shape.file).is_file():
+            issues.append(Issue(f"objects[{i}].shape.file", f"no file '{o.shape.file}' in the project"))
+    for name in spec.simulation.contacts:
+        if name not in constraints:
+            issues.append(Issue(f"simulation.contacts.{name}", f"'{name}' is not a constraint"))
+        elif spec.constraints[constraints[name]].kind != "force":
+            issues.append(Issue(f"simulation.contacts.{name}", f"'{name}' is not a force constraint"))
+        elif spec.simulation.contacts[name].opening is not None:
+            c = spec.constraints[constraints[name]]
+            if (c.chart or "pose") != "pose" or list(c.coords) != ["z"]:
+                issues.append(Issue(f"simulation.contacts.{name}.opening",
+                                    f"an opening is a hole in f1's x-y plane: it needs a force constraint on the "
+                                    f"pose chart's z alone (got {c.chart or 'pose'} {list(c.coords)})"))
+    from ..tick.phases import check_phases
+
+    issues.extend(check_phases(spec))
+    issues.extend(check_sensing(spec))
+    for key in ("rest", "joint_weights"):
+        for joint in getattr(spec.posture, key):
+            robot, sep, _ = joint.partition("/")
+            if not sep or robot not in robots:
+                issues.append(Issue(f"posture.{key}.{joint}", "expected '<robot>/<joint>' of a robot in robots"))
+    for joint, w in spec.posture.joint_weights.items():
+        if w < 0:
+            issues.append(Issue(f"posture.joint_weights.{joint}", f"must be >= 0 (got {w})"))
+    ctl = spec.control
+    ticks = round(ctl.duration / ctl.dt)
+    if ticks > ctl.max_ticks:
+        issues.append(Issue("control.duration", f"{ctl.duration:g} s at dt = {ctl.dt:g} s is {ticks:.4g} ticks, more "
+                                                f"than control.max_ticks ({ctl.max_ticks}): shorten the duration, or "
+                                                "raise control.max_ticks (or `taskspec run --max-ticks`)"))
+    return issues
+
+
+class _NotJSON:
+    """What the parser puts where the text holds something a task cannot
+    hold (NaN, Infinity, an integer of hundreds of digits); reported with its
+    JSON path before validation."""
+
+    __slots__ = ("why",)
+
+    def __init__(self, why: str):
+        self.why = why
+
+
+def _parse_int(text: str):
+    if len(text.lstrip("-")) > 20:
+        return _NotJSON(f"an integer of {len(text.lstrip('-'))} digits is out of range")
+    return int(text)
+
+
+def _parse_constant(name: str):
+    return _NotJSON(f"{name} is not a JSON number (numbers in a task are finite)")
+
+
+def _position(text: str, i: int) -> str:
+    line = text.count("\n", 0, i) + 1
+    col = i - (text.rfind("\n", 0, i) + 1) + 1
+    return f"line {line} column {col}"
+
+
+def _too_deep(text: str) -> Issue | None:
+    """Nesting deeper than MAX_DEPTH, found without recursion (the json
+    module would raise RecursionError on thousands of levels)."""
+    if text.count("[") + text.count("{") <= MAX_DEPTH:
+        return None
+    codes = np.frombuffer(text.encode("utf-32-le", "surrogatepass"), dtype=np.uint32)
+    idx = np.arange(len(codes))
+    # a quote opens or closes a string unless an odd number of backslashes precede it
+    backslash = codes == ord("\\")
+    last_other = np.maximum.accumulate(np.where(backslash, -1, idx))
+    run = idx - 1 - np.concatenate(([-1], last_other[:-1]))  # backslashes right before each character
+    quote = (codes == ord('"')) & (run % 2 == 0)
+    inside = (np.cumsum(quote) - quote) % 2 == 1  # in a string (its opening quote excluded, closing included)
+    step = np.zeros(len(codes), dtype=np.int32)
+    step[(codes == ord("[")) | (codes == ord("{"))] = 1
+    step[(codes == ord("]")) | (codes == ord("}"))] = -1
+    step[inside] = 0
+    depth = np.cumsum(step)
+    deep = np.flatnonzero(depth > MAX_DEPTH)
+    if not len(deep):
+        return None
+    return Issue("", f"nested {int(depth.max())} levels deep at {_position(text, int(deep[0]))} (a task nests at "
+                     f"most {MAX_DEPTH} levels)")
+
+
+def _check_tree(data: Any) -> list[Issue]:
+    """Values the parser marked (NaN, huge integers) and strings that are
+    not valid Unicode (lone surrogates from \\ud800 escapes), with their
+    JSON paths; iterative, so any depth is safe."""
+    issues: list[Issue] = []
+    stack: list[tuple[str, Any]] = [("", data)]
+    while stack and len(issues) < 20:
+        path, v = stack.pop()
+        if isinstance(v, dict):
+            for k, x in v.items():
+                k = k if isinstance(k, str) else str(k)
+                p = f"{path}.{_short(k)}" if path else _short(k)
+                if _bad_unicode(k):
+                    issues.append(Issue(path, f"the key {_short(ascii(k))} is not valid Unicode (a lone surrogate)"))
+                stack.append((p, x))
+        elif isinstance(v, list):
+            stack.extend((f"{path}[{i}]", x) for i, x in enumerate(v))
+        elif isinstance(v, _NotJSON):
+            issues.append(Issue(path, v.why))
+        elif isinstance(v, str) and _bad_unicode(v):
+            issues.append(Issue(path, f"{_short(ascii(v))} is not valid Unicode (a lone surrogate)"))
+    return sorted(issues, key=lambda i: i.path)
+
+
+def _bad_unicode(s: str) -> bool:
+    try:
+        s.encode("utf-8")
+    except UnicodeEncodeError:
+        return True
+    return False
+
+
+def parse_json(text: str, *, source: str | None = None) -> Any:
+    """The JSON value of a task file's text; raises :class:`TaskError` saying
+    where the text is not a task's JSON (syntax, nesting, NaN, huge integers)."""
+    deep = _too_deep(text)
+    if deep is not None:
+        raise TaskError([deep], source=source)
+    try:
+        data = json.loads(text, parse_int=_parse_int, parse_constant=_parse_constant)
+    except json.JSONDecodeError as e:
+        raise TaskError([Issue("", f"not valid JSON: {e.msg} at line {e.lineno} column {e.colno}")],
+                        source=source) from None
+    except (RecursionError, ValueError) as e:  # pragma: no cover - _too_deep and _parse_int come first
+        raise TaskError([Issue("", f"not a task's JSON: {_short(str(e), 120)}")], source=source) from None
+    issues = _check_tree(data)
+    if issues:
+        raise TaskError(issues, source=source)
+    return data
+
+
+def decode(data: bytes, *, source: str | None = None) -> str:
+    """UTF-8 text of a task file (a leading BOM is allowed); raises
+    :class:`TaskError` with the position of the first byte that is not UTF-8."""
+    try:
+        return data.decode("utf-8-sig")
+    except UnicodeDecodeError as e:
+        head = data[: e.start]
+        line = head.count(b"\n") + 1
+        col = e.start - (head.rfind(b"\n") + 1) + 1
+        raise TaskError([Issue("", f"not UTF-8 text: byte 0x{data[e.start]:02x} at line {line} column {col} "
+                                   f"(offset {e.start})")], source=source) from None
+
+
+def parse_task(data: dict | str | bytes, *, source: str | None = None, max_ticks: int | None = None) -> TaskSpec:
+    """Build and check a :class:`TaskSpec` from JSON text (str or UTF-8
+    bytes) or a dict. ``max_ticks`` overrides the file's control.max_ticks
+    (``taskspec run --max-ticks``).
+
+    Raises :class:`TaskError` listing every problem with its JSON path."""
+    if isinstance(data, bytes):
+        data = decode(data, source=source)
+    if isinstance(data, str):
+        data = parse_json(data, source=source)
+    elif isinstance(data, dict):
+        issues = _check_tree(data)
+        if issues:
+            raise TaskError(issues, source=source)
+    if not isinstance(data, dict):
+        raise TaskError([Issue("", f"a task is a JSON object, got {type(data).__name__}")], source=source)
+    if max_ticks is not None:
+        control = data.get("control", {})
+        if isinstance(control, dict):
+            data = {**data, "control": {**control, "max_ticks": max_ticks}}
+    try:
+        spec = TaskSpec.model_validate(data)
+    except ValidationError as e:
+        raise TaskError(_issues_from_validation(e, data), source=source) from None
+    except RecursionError:  # pragma: no cover - parse_json refuses deep nesting first
+        raise TaskError([Issue("", f"nested too deeply (a task nests at most {MAX_DEPTH} levels)")],
+                        source=source) from None
+    issues = check_references(spec)
+    if issues:
+        raise TaskError(issues, source=source)
+    return spec
+
+
+def load_task(path: str | os.PathLike, *, max_ticks: int | None = None) -> TaskSpec:
+    """Read, parse and check a task file (see :func:`parse_task`)."""
+    path = Path(path)
+    try:
+        with open(path, "rb") as f:
+            data = f.read(MAX_FILE_BYTES + 1)
+    except OSError as e:
+        raise TaskError([Issue("", f"cannot read: {e.strerror}")], source=str(path)) from None
+    except ValueError as e:  # an embedded NUL in the name
+        raise TaskError([Issue("", f"cannot read: {e}")], source=ascii(str(path))) from None
+    if len(data) > MAX_FILE_BYTES:
+        raise TaskError([Issue("", f"larger than {MAX_FILE_BYTES // 2**20} MiB: not a task file")], source=str(path))
+    return parse_task(data, source=str(path), max_ticks=max_ticks)
+
+
+def shipped_tasks(folder: str | os.PathLike | None = None) -> list[Path]:
+    """The files of the shipped task library: the names listed in
+    ``saved_tasks/MANIFEST`` (one a line, '#' comments), so that a user's own
+    file saved into saved_tasks/ is never taken for part of the library."""
+    folder = Path(folder) if folder is not None else Path(__file__).resolve().parents[2] / "saved_tasks"
+    names = []
+    for line in (folder / "MANIFEST").read_text(encoding="utf-8").splitlines():
+        line = line.split("#", 1)[0].strip()
+        if line:
+            names.append(line)
+    return [folder / n for n in names]
+
+
+def to_dict(spec: TaskSpec) -> dict:
+    d = spec.model_dump(mode="json", exclude_defaults=True)
+    d.pop("format", None)
+    return {"format": FORMAT_VERSION, **d}
+
+
+def dumps(spec: TaskSpec) -> str:
+    """The canonical JSON text of a task (2-space indent, trailing newline)."""
+    return json.dumps(to_dict(spec), indent=2, allow_nan=False) + "\n"
+
+
+FILE_MODE = 0o666
+"""saved task files get this, less the process umask (0644 under the usual 022)"""
+
+
+def process_umask() -> int:
+    """The umask, read without changing it (``os.umask`` sets it: a race with
+    other threads, e.g. the GUI's)."""
+    try:
+        for line in Path("/proc/self/status").read_text().splitlines():
+            if line.startswith("Umask:"):
+                return int(line.split()[1], 8)
+    except (OSError, ValueError, IndexError):
+        pass
+    return 0o022
+
+
+def save_task(spec: TaskSpec, path: str | os.PathLike) -> Path:
+    """Write atomically: a temporary file in the same folder, fsync, rename.
+    A crash or an error never leaves a half-written task behind. The file gets
+    the usual document permissions (0666 less the umask): mkstemp creates it
+    0600, and a task file is a document to share, not a secret. The mode is
+    set before the rename, so the file never exists under its name with 0600."""
+    path = Path(path)
+    text = dumps(spec)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+        try:
+            os.fchmod(fd, FILE_MODE & ~process_umask())
+            with os.fdopen(fd, "w", encoding="utf-8") as f:
+                f.write(text)
+                f.flush()
+                os.fsync(f.fileno())
+            os.replace(tmp, path)
+        except BaseException:
+            if os.path.exists(tmp):
+                os.unlink(tmp)
+            raise
+    except OSError as e:
+        raise SaveError(f"{path}: cannot write: {e.strerror}") from None
+    return path
+
+
+def safe_task_path(folder: str | os.PathLike, name: str) -> Path:
+    """Resolve a user-given file name inside ``folder``; refuse anything that
+    would leave it (``..``, absolute paths, symlinks out)."""
+    if not name or name.strip() != name:
+        raise SaveError(f"bad file name {name!r}")
+    if not name.endswith(".json"):
+        name += ".json"
+    folder = Path(folder).resolve()
+    candidate = (folder / name).resolve()
+    if Path(name).is_absolute() or candidate.parent != folder:
+        raise SaveError(f"'{name}' is outside the task folder {folder}")
+    return candidate
