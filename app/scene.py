@@ -502,7 +502,7 @@ def force_vector(c, rec: TickRecord, R) -> np.ndarray:
     force = np.zeros(3)
     if c.force_slice is None or c.chart.name != "pose":
         return force
-    for x, sel, Fj, sg in zip(c.coords, c.sel, rec.F[c.force_slice], np.sign(c.stiffness)):
+    for x, sel, Fj, sg in zip(c.coords, c.sel, rec.F[c.force_slice], c.sign):
         if x not in c.chart.angular:
             force += -sg * Fj * R[c.f1][:, int(sel)]
     return force

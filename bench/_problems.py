@@ -55,7 +55,8 @@ from taskspec.solver.compile.task import compile_task
 from taskspec.solver.tick.simulation import Simulation
 from taskspec.solver.control.status import Flag, Status
 from taskspec.solver.compile.robots import resolve_source
-from taskspec.solver.spec.task import COORDINATES, TaskSpec
+from taskspec.solver.spec.base import COORDINATES
+from taskspec.solver.spec.task import TaskSpec
 from taskspec.solver.spec.taskfile import parse_task
 
 

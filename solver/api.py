@@ -42,20 +42,24 @@ from .run.recorder import Recorder
 from .compile.robots import CATALOG, PROJECT_ROOT, build_system, erd_robots_dir, joint_limits, resolve_source
 from .run.runner import RunLog, run_task, simulate, summarize, write_outputs
 from .tick.simulation import Simulation, TickRecord, feature_poses
-from .spec.task import FORMAT_VERSION, ConstraintSpec, ControlSpec, Pose, RobotSpec, TaskSpec
+from .spec.base import FORMAT_VERSION
+from .spec.task import ConstraintSpec, ControlSpec, RobotSpec, TaskSpec
+from .spec.geometry import Pose
 from .control.status import FLAG_LABELS, Flag, Status
 from .spec.taskfile import (check_references, dumps, load_task, parse_task, process_umask, safe_task_path, save_task,
                        to_dict)
 from .spec.templates import (Parameter, check_values, instantiate, instantiate_file, is_template, load_template,
                         template_description, template_parameters)
-from .tick.phases import PhaseMachine, check_phases
+from .tick.phases import PhaseMachine
+from .spec.checks import check_phases
 from .spec.phases import SENSOR_SIGNALS, SIGNALS, UNCERTAINTY_SIGNALS, Phase, Transition
 from .estimation.status import EstimatorStatus
 from .run.display import Ellipsoid, ObjectPose, estimate_ellipsoids, object_poses, sensor_rays
 from .sensing.layout import SensingLayout, SensingRecord, has_sensing, sensing_layout
 from .run.report import nees_statistics
 from .spec.sensing import (DistanceSensorSpec, EstimatorSpec, ForceSensorSpec, PoseSensorSpec, TruthSpec,
-                           UncertaintySpec, check_sensing)
+                           UncertaintySpec)
+from .spec.checks import check_sensing
 
 __all__ = [
     "EstimatorStatus", "Ellipsoid", "ObjectPose", "estimate_ellipsoids", "object_poses", "sensor_rays",

@@ -275,7 +275,7 @@ def test_an_object_carried_by_an_object_compiles_to_the_same_features():
     import pinocchio as pin
 
     from taskspec.solver.compile.poses import pose_to_se3
-    from taskspec.solver.spec.task import Pose
+    from taskspec.solver.spec.geometry import Pose
 
     M = pose_to_se3(Pose(xyz=(0.3, 0.1, 0.2), rpy=(0.1, 0.2, 0.3))) * pose_to_se3(
         Pose(xyz=(0.05, 0.0, 0.1), rpy=(0.0, 0.5, 0.0))) * pin.SE3(np.eye(3), np.array([0.01, 0.02, 0.03]))
@@ -308,10 +308,16 @@ def test_the_real_world_moves_children_with_their_parent():
 
 @pytest.mark.parametrize("name", LEGACY)
 def test_tasks_without_sensing_keep_their_pipeline(name):
+    """A format-1 task senses through the one sensing system (its force rows through the implicit
+    force sensor), with nothing of sensing in its record or log."""
     spec = load_task(TASKS / name)
     assert not has_sensing(spec)
     sim = Simulation(spec)
-    assert sim.sensing is None and "estimators" not in sim.stages
+    assert "estimators" not in sim.stages
+    if sim.task.n_force:
+        assert sim.sensing.layout is None and [s.logged for s in sim.sensing.sensors] == [False]
+    else:
+        assert sim.sensing is None and "sensors" not in sim.stages
     assert sim.step().sensing is None
 
 

@@ -12,7 +12,7 @@ from conftest import task_dict
 
 from taskspec.solver.compile.task import compile_task
 from taskspec.solver.tick.pipeline import TickContext
-from taskspec.solver.sensing.legacy_force import ForceSensor
+from taskspec.solver.sensing.force import ForceSensorModel
 from taskspec.solver.run.runner import simulate
 from taskspec.solver.spec.taskfile import parse_task
 
@@ -118,41 +118,46 @@ def test_force_and_geometry_obey_priorities(force_first):
         assert F == pytest.approx(5.0, abs=1e-2)
 
 
+def _reading(sensor, F, n):
+    """The implicit force sensor's reading at tick n of the true force F [N]."""
+    return sensor.raw(n, None, TickContext(n, n * 1e-3, None, None, F_true=F))
+
+
 def test_sensor_noise_is_seeded_and_filtered():
+    """simulation.force_sensor (a task without sensors[]): the implicit force sensor's noise."""
     spec = table_task([press()], sensor={"noise_std": 0.5, "filter_time_constant": 0.0, "seed": 3})
     task = compile_task(spec)
-    a, b = ForceSensor(task), ForceSensor(task)
+    a, b = ForceSensorModel.implicit(task, 0), ForceSensorModel.implicit(task, 0)
     F = np.array([5.0])
-    ra = np.array([a.measure(F, n, None)[0] for n in range(5000)])
-    rb = np.array([b.measure(F, n, None)[0] for n in range(5000)])
+    ra = np.array([_reading(a, F, n)[0] for n in range(5000)])
+    rb = np.array([_reading(b, F, n)[0] for n in range(5000)])
     assert np.array_equal(ra, rb)
     assert np.std(ra) == pytest.approx(0.5, rel=0.05)
     assert np.mean(ra) == pytest.approx(5.0, abs=0.03)
     # the noise at tick n does not depend on which ticks were measured before
-    c = ForceSensor(task)
-    assert c.measure(F, 4321, None)[0] == ra[4321]
+    c = ForceSensorModel.implicit(task, 0)
+    assert _reading(c, F, 4321)[0] == ra[4321]
     other = compile_task(table_task([press()], sensor={"noise_std": 0.5, "seed": 4}))
-    assert ForceSensor(other).measure(F, 10, None)[0] != ra[10]
+    assert _reading(ForceSensorModel.implicit(other, 0), F, 10)[0] != ra[10]
 
 
 def test_first_order_filter_time_constant():
     tau, dt = 0.05, 0.001
     task = compile_task(table_task([press()], sensor={"filter_time_constant": tau}))
-    m = ForceSensor(task)
-    y = m.measure(np.array([0.0]), 0, None)
+    m = ForceSensorModel.implicit(task, 0)
+    _reading(m, np.array([0.0]), 0)
     out = []
     for n in range(1, 400):
-        y = m.measure(np.array([1.0]), n, y)
-        out.append(y[0])
+        out.append(_reading(m, np.array([1.0]), n)[0])
     # step response of y' = (u - y)/tau: 63 % after tau
     assert out[int(tau / dt) - 1] == pytest.approx(1 - np.exp(-1.0), abs=0.01)
 
 
-@pytest.mark.parametrize("with_truth", [False, True], ids=["environment", "real-world stage"])
+@pytest.mark.parametrize("with_truth", [False, True], ids=["model world", "real world"])
 def test_an_opening_in_the_contact_surface_removes_the_force_exactly_over_it(with_truth):
     """F_true = k max(0, -z) on the plate, 0 where the tip is within the opening's
-    radius of its centre (in f1's x-y plane): both environment paths (the plain
-    one, and the real-world stage of a task with sensing) give the same."""
+    radius of its centre (in f1's x-y plane): the environment stage gives the same
+    on the model's world (a format-1 task) and on a real world it builds (a truth)."""
     from taskspec.solver.api import Simulation
     d = task_dict(
         objects=[{"name": "plate", "pose": {"xyz": [0.45, 0.0, 0.3]}},
@@ -167,7 +172,7 @@ def test_an_opening_in_the_contact_surface_removes_the_force_exactly_over_it(wit
     task = compile_task(parse_task(d))
     sim = Simulation(task)
     stage = sim.stages["environment"]
-    assert (sim.sensing is not None) == with_truth
+    assert sim.sensing.world_needed == with_truth
     kin = sim.kin
     i1, i2 = task.constraints[0].f1, task.constraints[0].f2
     R1, p1 = kin.R[i1].copy(), kin.p[i1].copy()

@@ -434,7 +434,7 @@ def test_every_library_task_opens_as_a_template_and_runs(make_app):
 def test_every_field_of_the_task_model_has_a_widget(make_app):
     """The issue: 'every field of the task model can be edited here'. A new
     field in solver.spec without a widget fails this test."""
-    from taskspec.solver.spec import task as S
+    from taskspec.solver import model as S
 
     app = make_app()
     bound = {f.what for f in app.ui.binder.fields}

@@ -29,8 +29,8 @@ from taskspec.app.panels.sensing import BAND_FILL
 from taskspec.app.scene import object_chain, object_path
 from taskspec.app.scene_sensing import ESTIMATED_OPACITY, HIT_COLOR, MIN_RADIUS, MISS_COLOR, STEP
 from taskspec.solver import api
-from taskspec.solver.spec import task as S
-from taskspec.solver.spec import sensing as SS
+from taskspec.solver import model as S
+from taskspec.solver import model as SS
 
 ROOT = Path(__file__).resolve().parent.parent
 LIBRARY = ROOT / "saved_tasks"

@@ -32,7 +32,7 @@ from conftest import fd_jacobian, panda, random_configuration, task_dict
 from taskspec.solver.compile.task import compile_task
 from taskspec.solver.control.kinematics import Kinematics, relative_coordinates
 from taskspec.solver.compile.robots import CATALOG, resolve_source
-from taskspec.solver.spec.task import COORDINATES
+from taskspec.solver.spec.base import COORDINATES
 from taskspec.solver.spec.taskfile import parse_task
 
 FD_STEP = 1e-6

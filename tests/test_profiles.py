@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from taskspec.solver.compile.profiles import compile_profile
-from taskspec.solver.spec.task import Constant, Ramp, Sine, Waypoints
+from taskspec.solver.spec.profiles import Constant, Ramp, Sine, Waypoints
 
 PROFILES = [
     Constant(type="constant", value=[0.1, -0.2]),

@@ -326,7 +326,7 @@ def test_a_laser_on_the_centre_of_mass_reads_the_range_from_the_com_feature():
         i = [f.name for f in task.features].index("down")
         assert np.allclose(sim.kin.p[i], com, atol=1e-12)
         top = 0.1 + 0.01 + 0.01  # slab centre, half its thickness, the truth's offset
-        assert sim.stages["sensors"].held[0][0] == pytest.approx(com[2] - top, abs=1e-5)
+        assert sim.sensing.held[0][0] == pytest.approx(com[2] - top, abs=1e-5)
     d["sensors"][0]["max_range"] = 0.05  # the CoM is higher than that above the slab
     sim = Simulation(compile_task(parse_task(d)))
     sim.step()

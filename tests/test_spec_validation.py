@@ -18,7 +18,8 @@ from conftest import ROOT, task_dict
 from taskspec.cli import main
 from taskspec.solver.compile.task import compile_task
 from taskspec.solver.spec.errors import SaveError, TaskError
-from taskspec.solver.spec.task import COORDINATES, TaskSpec
+from taskspec.solver.spec.base import COORDINATES
+from taskspec.solver.spec.task import TaskSpec
 from taskspec.solver.spec.taskfile import dumps, load_task, parse_task, safe_task_path, save_task, shipped_tasks
 
 SAVED_TASKS = shipped_tasks()  # the MANIFEST: a user's own file in saved_tasks/ is not the library

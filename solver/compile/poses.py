@@ -23,7 +23,7 @@ import math
 import numpy as np
 import pinocchio as pin
 
-from ..spec.task import Pose
+from ..spec.geometry import Pose
 
 EULER_SINGULAR_COS = 1e-3
 """|cos(beta)| below which 1/cos(beta) in E^-1 is clamped and a singularity is reported."""

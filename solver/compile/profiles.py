@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 
-from ..spec.task import Constant, Ramp, Sine, Waypoints
+from ..spec.profiles import Constant, Ramp, Sine, Waypoints
 
 
 def _vec(v, k: int) -> np.ndarray:

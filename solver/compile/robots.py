@@ -98,7 +98,8 @@ import pinocchio as pin
 
 from ..spec.errors import Issue, RobotNotFound, TaskError
 from .poses import pose_to_se3
-from ..spec.task import RobotSpec, check_project_path
+from ..spec.task import RobotSpec
+from ..spec.assets import check_project_path
 
 PROJECT_ROOT = Path(__file__).resolve().parents[2]
 

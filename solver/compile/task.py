@@ -23,21 +23,17 @@ import pinocchio as pin
 
 from .charts import Chart, get_chart
 from ..spec.errors import Issue, TaskError
+from ..spec.registry import MODES
+from ..spec.relations import RELATIONS
+from .gains import default_kd
 from .poses import pose_to_se3
 from .profiles import CompiledProfile, compile_profile
 from .robots import RobotSystem, build_system, joint_limits
 from ..spec.task import TaskSpec
-from ..spec.taskfile import check_references
+from ..spec.checks import check_references
 
 
-def mode_class(name: str):
-    from ..control.modes import get_mode  # late: the modes import this module's types
 
-    return get_mode(name)
-
-EQ, LE, GE, RANGE = 0, 1, 2, 3
-_RELATION = {"=": EQ, "<=": LE, ">=": GE, "range": RANGE}
-"""relations as small integers (compared in the law's batch set-up, never per tick)"""
 
 
 @dataclass
@@ -79,14 +75,21 @@ class CompiledConstraint:
     weight: np.ndarray
     priority: int
     max_rate: float
-    stiffness: np.ndarray | None = None
-    """k * sign per row for a force constraint (F = k sign z)"""
+    k: np.ndarray | None = None
+    """[N/m, N m/rad] the model stiffness per row of a force constraint (> 0)"""
+    sign: np.ndarray | None = None
+    """+-1 per row: F = k sign z (sign -1, the default: pushing along -z of f1 increases the force)"""
     k_real: np.ndarray | None = None
     offset: float = 0.0
     force_slice: slice | None = None
     """rows in the flat force arrays"""
     opening: tuple[float, float, float] | None = None
     """(x, y, radius) [m] of a hole in the real surface, in f1 (simulation.contacts.<name>.opening)"""
+
+    @property
+    def ksign(self) -> np.ndarray:
+        """k sign per row of a force constraint: F = (k sign) z, the one place the sign meets the stiffness."""
+        return self.k * self.sign
 
 
 @dataclass
@@ -117,6 +120,8 @@ class CompiledTask:
     q_index: np.ndarray
     v_max: np.ndarray
     dt: float
+    mode: type
+    """the control mode's class (``control.mode`` resolved once, here): build one per run with ``task.mode(task)``"""
     row_constraint: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
 
     @property
@@ -232,7 +237,8 @@ def compile_task(spec: TaskSpec) -> CompiledTask:
                                                      f"available: {', '.join(['piqp', *qpsolvers.available_solvers])}")])
     system = build_system(spec.robots)
     model = system.model
-    issues.extend(mode_class(spec.control.mode).check_system(spec))
+    mode = MODES[spec.control.mode]  # check_references refused an unknown mode
+    issues.extend(mode.check_system(spec))
     if issues:
         raise TaskError(issues)
     features, feature_index = compile_features(spec, model)
@@ -244,7 +250,7 @@ def compile_task(spec: TaskSpec) -> CompiledTask:
                                                       pin.FrameType.OP_FRAME))
     dt = spec.control.dt
 
-    issues.extend(mode_class(spec.control.mode).check_gains(spec))
+    issues.extend(mode.check_gains(spec))
     constraints: list[CompiledConstraint] = []
     row = 0
     frow = 0
@@ -258,17 +264,17 @@ def compile_task(spec: TaskSpec) -> CompiledTask:
         cc = CompiledConstraint(
             name=c.name, f1=feature_index[c.f1], f2=feature_index[c.f2], chart=chart, coords=list(c.coords),
             sel=sel, rows=slice(row, row + k), angular=angular, any_angular=bool(angular.any()),
-            relation=_RELATION[c.relation], kind=c.kind,
+            relation=RELATIONS[c.relation], kind=c.kind,
             target=compile_profile(c.target, k) if c.target else None,
             lower=compile_profile(c.lower, k) if c.lower else None,
             upper=compile_profile(c.upper, k) if c.upper else None,
-            gain=c.gain, gain_d=c.gain_d if c.gain_d is not None else 2.0 * math.sqrt(c.gain),
+            gain=c.gain, gain_d=default_kd(c.gain, c.gain_d),
             weight=_vec(c.weight, k), priority=c.priority,
             max_rate=c.max_rate if c.max_rate is not None else math.inf,
         )
         if c.kind == "force":
             ks = _vec(c.force.stiffness, k)
-            cc.stiffness = ks * c.force.sign
+            cc.k, cc.sign = ks, np.full(k, float(c.force.sign))
             sim = spec.simulation.contacts.get(c.name)
             cc.k_real = np.full(k, sim.stiffness) if sim and sim.stiffness else ks.copy()
             cc.offset = sim.offset if sim else 0.0
@@ -309,5 +315,5 @@ def compile_task(spec: TaskSpec) -> CompiledTask:
         spec=spec, system=system, model=model, features=features, feature_index=feature_index,
         constraints=constraints, levels=levels, n_rows=row, n_force=frow, q0=system.q0.copy(), q_rest=q_rest,
         w_q=w_q, q_lower=q_lower, q_upper=q_upper, q_index=q_index, v_max=v_max, dt=dt,
-        row_constraint=row_constraint,
+        mode=mode, row_constraint=row_constraint,
     )

@@ -22,11 +22,13 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from ..compile.task import EQ, CompiledTask
+from ..compile.task import CompiledTask
+from ..spec.relations import EQ
 from .hierarchy import LevelProblem, solve_raw
 from .laws import Law, RowTargets, get_law
 from .laws.feedback import feedback
-from .modes import Mode, default_kd, get_mode
+from ..compile.gains import default_kd
+from .modes import Mode
 from .qp import QPBackend
 from .status import Status
 
@@ -43,7 +45,7 @@ class Controller:
     def __init__(self, task: CompiledTask, mode: Mode | None = None):
         self.task = task
         ctl = task.spec.control
-        self.mode = mode if mode is not None else get_mode(ctl.mode)(task)
+        self.mode = mode if mode is not None else task.mode(task)
         self.order = self.mode.order
         # the mode's optional hooks, looked up once (a call that does nothing still costs in the hot loop)
         cls = type(self.mode)

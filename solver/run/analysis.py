@@ -107,7 +107,10 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..compile.task import EQ, CompiledTask, Level
+from ..compile.task import CompiledTask, Level
+from ..spec.relations import EQ
+from ..spec.taskfile import load_task
+from ..tick.simulation import Simulation
 
 if TYPE_CHECKING:
     from ..control.kinematics import Kinematics
@@ -533,8 +536,6 @@ def analyze_simulation(sim: Simulation, **kw) -> SpecAnalysis:
     """:func:`analyze` of a running :class:`Simulation` at its last tick (its kinematics and the controller's
     targets of that tick). Before its first tick, a private copy takes one tick from the same state, so the
     targets are known (the simulation itself is not touched). Call it between steps."""
-    from ..tick.simulation import Simulation
-
     if sim.n == 0:
         other = Simulation(sim.task)
         other.reset(sim.q)
@@ -551,9 +552,6 @@ def analyze_at(spec_or_task: TaskSpec | CompiledTask | str | Path, t: float | No
     (default 0: the initial configuration) and :func:`analyze` it there, with the targets of the tick at t
     (t is rounded to a whole number of ticks). Raises :class:`TaskError` for an invalid task, ValueError
     for a negative or non-finite t."""
-    from ..tick.simulation import Simulation
-    from ..spec.taskfile import load_task
-
     t = 0.0 if t is None else float(t)
     if not math.isfinite(t) or t < 0.0:
         raise ValueError(f"t must be a finite time >= 0 (got {t})")

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..sensing.scene import SceneGeometry
 from ..spec.sensing import POSE_COORDS
 
 
@@ -52,9 +53,7 @@ def object_poses(sim, world: str = "estimate") -> dict[str, ObjectPose]:
     system = sim.sensing
     kin = sim.kin
     names = [o.name for o in sim.task.spec.objects]
-    if system is None:
-        from ..sensing.scene import SceneGeometry
-
+    if system is None or system.scene is None:  # no sensing: every world is the model
         scene = SceneGeometry(sim.task)
         return {n: ObjectPose(n, *scene.model_object_pose(j, kin.data), getattr(scene.objects[j].shape, "radius", None))
                 for j, n in enumerate(names)}
@@ -105,7 +104,7 @@ def sensor_rays(sim) -> dict[str, tuple[np.ndarray, np.ndarray, bool]]:
     """Per distance sensor: (origin, end, hit) of its real beam at the last
     tick; end is the hit point, or max_range along the beam when nothing was hit."""
     system = sim.sensing
-    if system is None:
+    if system is None or system.record is None:
         return {}
     return dict(system.record.rays)
 

@@ -15,7 +15,6 @@ from __future__ import annotations
 import numpy as np
 
 from ..compile.task import CompiledTask
-from ..control.modes import get_mode
 from .sensing_log import SensingLog
 from ..tick.simulation import TickRecord
 
@@ -33,7 +32,7 @@ class Recorder:
         self.t = np.zeros(T)
         self.q = np.zeros((T, nq))
         self.qdot = np.zeros((T, nv))
-        logs = get_mode(task.spec.control.mode).logs
+        logs = task.mode.logs
         self.qddot = np.zeros((T, nv)) if "qddot" in logs else None
         self.tau = np.zeros((T, nv)) if "tau" in logs else None
         self.z = np.zeros((T, nr))

@@ -80,10 +80,8 @@ def run_ticks(task: CompiledTask, duration: float | None = None) -> int:
 
 def log_bytes_per_tick(task: CompiledTask) -> int:
     """What one tick of the runner's log takes in memory (the Recorder preallocates every row)."""
-    from ..control.modes import get_mode
-
     nq, nv, nr, nf = task.model.nq, task.nv, task.n_rows, task.n_force
-    floats = 2 + nq + nv * (1 + len(get_mode(task.spec.control.mode).logs)) + 3 * nr + 3 * nf
+    floats = 2 + nq + nv * (1 + len(task.mode.logs)) + 3 * nr + 3 * nf
     return 8 * floats + 4
 
 

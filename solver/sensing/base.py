@@ -45,8 +45,12 @@ def per_reading(v, dim: int) -> np.ndarray:
 
 class SensorModel:
     kind: ClassVar[str]
+    needs_world: ClassVar[bool] = True
+    """it reads the scene (a ray, a pose): the real world is built for it each tick"""
     dim: int
     features: list[int]
+    logged: bool = True
+    """its readings go into the log (``S/<name>/y``); the implicit force sensor's do not"""
 
     def __init__(self, spec, index: int, task: CompiledTask):
         self.spec = spec
@@ -68,6 +72,10 @@ class SensorModel:
 
     def reset(self) -> None:
         self._pending.clear()
+
+    def adopt(self, old: SensorModel) -> None:
+        """Take over the state of the same sensor before an edit of the task (its filter; a
+        subclass with state of its own adds it). Pending samples are not carried over."""
 
     def read(self, world: View, ctx) -> np.ndarray:
         raise NotImplementedError

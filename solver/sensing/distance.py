@@ -23,6 +23,7 @@ import math
 
 import numpy as np
 
+from ..spec.sensing import object_root
 from .base import SensorModel
 from .frames import cross_columns
 from .raycast import cast_world
@@ -42,8 +43,6 @@ class DistanceSensorModel(SensorModel):
         if spec.targets:
             self.targets = [names[t] for t in spec.targets]
         else:
-            from ..spec.sensing import object_root
-
             self.targets = [i for i, o in enumerate(objects)
                             if o.shape is not None and i != own and object_root(task.spec, i) == "world"]
         self.min_range, self.max_range = spec.min_range, spec.max_range

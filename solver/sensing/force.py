@@ -22,11 +22,14 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..spec.sensing import ForceSensorSpec
 from .base import SensorModel
+from .noise import FormatOneNoise
 
 
 class ForceSensorModel(SensorModel):
     kind = "force"
+    needs_world = False  # it reads the contact forces, not the scene
 
     def __init__(self, spec, index, task):
         cs = [c for c in task.constraints if c.force_slice is not None]
@@ -37,7 +40,7 @@ class ForceSensorModel(SensorModel):
         self.plans = []
         for c in cs:
             s = c.force_slice
-            self.ks[s] = c.stiffness
+            self.ks[s] = c.ksign
             rows = list(range(s.start, s.stop))
             self.plans.append(c.chart.plan(c.f1, c.f2, [int(k) for k in c.sel], rows, world1=False, world2=False,
                                            R=[], p=[]))
@@ -45,15 +48,32 @@ class ForceSensorModel(SensorModel):
         self.alpha = Ts / (spec.filter_time_constant + Ts)
         self._filtered: np.ndarray | None = None
 
+    @classmethod
+    def implicit(cls, task, index: int) -> ForceSensorModel:
+        """The force sensor of a task whose ``sensors`` has none (every format-1
+        force task): the noise and filter of ``simulation.force_sensor``, a
+        sample every tick, no delay, not logged (the log it always had)."""
+        fs = task.spec.simulation.force_sensor
+        spec = ForceSensorSpec.model_construct(name="simulation.force_sensor", kind="force", sigma=fs.noise_std,
+                                               rate=None, delay=0, seed=fs.seed,
+                                               filter_time_constant=fs.filter_time_constant)
+        sensor = cls(spec, index, task)
+        sensor.noise = FormatOneNoise(fs.seed, fs.noise_std, task.n_force)
+        sensor.logged = False
+        return sensor
+
     def reset(self):
         super().reset()
         self._filtered = None
+
+    def adopt(self, old):
+        self._filtered = old._filtered
 
     def read(self, world, ctx):
         return np.asarray(ctx.F_true, dtype=float)
 
     def raw(self, n, world, ctx):
-        y = self.read(world, ctx) + self.noise.at(n)
+        y = ctx.F_true + self.noise.at(n)  # read() + noise, without the call (F_true is a float array)
         if self._filtered is not None and self.alpha < 1.0:
             y = self._filtered + self.alpha * (y - self._filtered)
         self._filtered = y

@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..spec.sensing import sensor_labels
 from ..spec.task import TaskSpec
 
 
@@ -54,15 +55,6 @@ class SensingLayout:
 
     def sensor(self, name: str) -> Item:
         return next(s for s in self.sensors if s.name == name)
-
-
-def sensor_labels(spec: TaskSpec, s) -> list[str]:
-    if s.kind == "force":
-        return [f"{c.name}.{x}" if len(c.coords) > 1 else c.name
-                for c in spec.constraints if c.kind == "force" and c.enabled for x in c.coords]
-    if s.kind == "distance":
-        return ["range"]
-    return list(s.coords)
 
 
 def has_sensing(spec: TaskSpec) -> bool:

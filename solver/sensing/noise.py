@@ -34,4 +34,28 @@ class SeededNoise:
         return self._noise[n % BLOCK]
 
 
-__all__ = ["BLOCK", "SeededNoise"]
+
+class FormatOneNoise:
+    """The noise stream of ``simulation.force_sensor`` (the implicit force
+    sensor of a task without ``sensors``), kept as it always was so every
+    format-1 log stays the same: blocks from
+    ``default_rng([seed, n // BLOCK])`` (no sensor name in the key), and no
+    noise at all (the scalar 0.0) when its standard deviation is 0."""
+
+    def __init__(self, seed: int, sigma: float, n: int):
+        self.seed, self.sigma, self.n = seed, float(sigma), n
+        self._block = -1
+        self._noise: np.ndarray | None = None
+
+    def at(self, n: int) -> np.ndarray | float:
+        if self.sigma == 0.0 or self.n == 0:
+            return 0.0
+        b = n // BLOCK
+        if b != self._block:
+            rng = np.random.default_rng([self.seed, b])
+            self._noise = rng.standard_normal((BLOCK, self.n)) * self.sigma
+            self._block = b
+        return self._noise[n % BLOCK]
+
+
+__all__ = ["BLOCK", "FormatOneNoise", "SeededNoise"]

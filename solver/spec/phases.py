@@ -36,13 +36,10 @@ from __future__ import annotations
 
 from typing import Annotated, Literal, Union
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import ConfigDict, Field, model_validator
 
-from .task import Name, Profile, Scalars
-
-
-class _Model(BaseModel):
-    model_config = ConfigDict(extra="forbid", validate_assignment=True, allow_inf_nan=False)
+from .base import Name, Scalars, _Model
+from .profiles import Profile
 
 
 class ConstraintOverride(_Model):

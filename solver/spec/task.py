@@ -22,123 +22,23 @@ Validation happens in two steps, both reporting JSON paths such as
 
 from __future__ import annotations
 
-import math
 import re
-from typing import Annotated, Literal, Union
+from typing import Annotated, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic import Field, field_validator
 
-FORMAT_VERSION = 1
-
-COORDINATES = ("x", "y", "z", "alpha", "beta", "gamma")
-"""Coordinates of the default chart ('pose'): the pose of f2 relative to f1, in this order."""
-
-Vec3 = tuple[float, float, float]
-Scalars = Union[float, list[float]]
-"""A number for every constrained coordinate, or one number for all of them."""
-
-# Magnitude limits. Every number of a task file is finite (NaN and infinity
-# are not JSON); these bounds also keep finite but absurd values (1e300 m)
-# from overflowing inside the tick. They are far beyond any real task.
-MAX_VALUE = 1e6
-"""|number| of a pose (m, rad), a size, a contact offset, an initial or rest joint position, a target
-profile's values [m, rad, N]"""
-MAX_GAIN = 1e6
-"""gains, weights, damping, rate and acceleration bounds, sensor noise [1/s, 1/s^2, -]"""
-MAX_TIME = 1e9
-"""[s] times of profiles (about 30 years)"""
-MIN_DT = 1e-5
-"""[s] the shortest control period"""
-MIN_INTERVAL = 1e-6
-"""[s] the shortest ramp"""
-MAX_TICKS = 10_000_000
-"""default of control.max_ticks: the longest run (duration / dt) a file may ask for"""
-MIN_STIFFNESS, MAX_STIFFNESS = 1e-6, 1e9
-"""[N/m, N m/rad] contact stiffness (model and real)"""
-MAX_SEED = 2**63 - 1
-
-
-def _bounded(limit: float, low: float | None = None):
-    """A float in [-limit, limit] (or [low, limit])."""
-    return Annotated[float, Field(ge=-limit if low is None else low, le=limit)]
-
-
-Value = _bounded(MAX_VALUE)
-Time = _bounded(MAX_TIME)
-Size = Annotated[float, Field(gt=0, le=MAX_VALUE)]
-Colour = Annotated[float, Field(ge=0, le=1)]
-ProfileScalars = Union[Value, list[Value]]
-"""Scalars of a target profile: |value| <= MAX_VALUE."""
+from .assets import check_project_path
+from .base import (COORDINATES, FORMAT_VERSION, MAX_GAIN, MAX_SEED, MAX_STIFFNESS, MAX_TICKS, MAX_TIME, MIN_DT,
+                   MIN_STIFFNESS, Colour, Name, Scalars, Size, Value, _Model, short as _short)
+from .geometry import IDENTITY, Pose, Shape
+from .phases import Phase, Transition
+from .profiles import Profile
+from .sensing import EstimatorSpec, SensorSpec, TruthSpec, UncertaintySpec
 
 _ROBOT_NAME = re.compile(r"[A-Za-z0-9_.\-]{1,128}")
 
-
-def _short(text: str, n: int = 60) -> str:
-    """A user's string in a message, cut to n characters."""
-    return text if len(text) <= n else text[: n - 3] + "..."
-
-
-def check_project_path(path: str) -> str:
-    """A file a task loads (a URDF, a mesh) is named by a relative path under
-    the project's ``assets/`` folder: no absolute path, no '..', no
-    backslash or control character. Raises ValueError saying why."""
-    if any(ord(ch) < 32 or ord(ch) == 127 for ch in path) or "\\" in path:
-        raise ValueError("a file path has no backslashes or control characters; use '/'")
-    if path.startswith(("/", "~")) or re.match(r"^[A-Za-z]:", path):
-        raise ValueError(f"'{_short(path)}' is an absolute path: name a file under assets/, relative to the project")
-    parts = path.split("/")
-    if ".." in parts:
-        raise ValueError(f"'{_short(path)}' leaves its folder ('..'): name a file under assets/, relative to the "
-                         "project")
-    if parts[0] != "assets" or len(parts) < 2 or not parts[-1]:
-        raise ValueError(f"'{_short(path)}' is not under assets/: task files load files from the project's assets/ "
-                         "folder only")
-    return path
-
-
-class _Model(BaseModel):
-    model_config = ConfigDict(extra="forbid", validate_assignment=True, allow_inf_nan=False)
-
-
-# --------------------------------------------------------------------------- poses
-
-
-class Pose(_Model):
-    """A rigid transform: translation ``xyz`` [m] and either roll-pitch-yaw
-    ``rpy`` [rad] (fixed axes X, then Y, then Z, as in URDF) or a unit
-    quaternion ``quat_xyzw``. Omitted rotation means identity."""
-
-    xyz: tuple[Value, Value, Value] = (0.0, 0.0, 0.0)
-    rpy: tuple[Value, Value, Value] | None = None
-    quat_xyzw: tuple[float, float, float, float] | None = None
-
-    @field_validator("xyz", "rpy", "quat_xyzw")
-    @classmethod
-    def _finite(cls, v):
-        if v is not None and not all(math.isfinite(x) for x in v):
-            raise ValueError("must be finite numbers")
-        return v
-
-    @model_validator(mode="after")
-    def _one_rotation(self):
-        if self.rpy is not None and self.quat_xyzw is not None:
-            raise ValueError("give either rpy or quat_xyzw, not both")
-        if self.quat_xyzw is not None:
-            n = math.sqrt(sum(x * x for x in self.quat_xyzw))
-            if abs(n - 1.0) > 1e-6:
-                raise ValueError(f"quat_xyzw must have unit norm (norm is {n:.6g})")
-        return self
-
-
-IDENTITY = Pose()
-
-
 # --------------------------------------------------------------------------- robots
 
-
-Name = Annotated[str, Field(min_length=1, max_length=128, pattern=r"^[A-Za-z0-9_.\-]+$")]
-"""Names of robots, objects, features and constraints: no '/' (it separates
-a robot from its frame, as in ``panda/panda_hand``)."""
 
 
 class RobotSpec(_Model):
@@ -180,54 +80,6 @@ class RobotSpec(_Model):
         return v
 
 
-# --------------------------------------------------------------------------- objects
-
-
-class Box(_Model):
-    type: Literal["box"]
-    size: tuple[Size, Size, Size] = Field(description="edge lengths [m]")
-
-
-class Plane(_Model):
-    """A plane through the object origin, normal +z; ``size`` only for drawing."""
-
-    type: Literal["plane"]
-    size: tuple[Size, Size] = (0.4, 0.4)
-
-
-class Cylinder(_Model):
-    """Axis along the object's z."""
-
-    type: Literal["cylinder"]
-    radius: Size
-    length: Size
-
-
-class Sphere(_Model):
-    type: Literal["sphere"]
-    radius: Size
-
-
-class Mesh(_Model):
-    type: Literal["mesh"]
-    file: str = Field(description="path relative to the project, under assets/")
-    scale: Size = 1.0
-
-    @field_validator("file")
-    @classmethod
-    def _file(cls, v: str):
-        check_project_path(v)
-        return v
-
-
-Shape = Annotated[Union[Box, Plane, Cylinder, Sphere, Mesh], Field(discriminator="type")]
-
-
-from .sensing import EstimatorSpec, SensorSpec, TruthSpec, UncertaintySpec  # noqa: E402  (sensing models)
-from .sensing import rebuild as _rebuild_sensing  # noqa: E402
-
-_rebuild_sensing({"Pose": Pose, "Shape": Shape})
-
 
 class ObjectSpec(_Model):
     """An object frame {obj}, fixed to the world, to a robot frame, or to an
@@ -250,69 +102,6 @@ class FeatureSpec(_Model):
     name: Name
     object: str
     pose: Pose = IDENTITY
-
-
-# --------------------------------------------------------------------------- target profiles
-
-
-class Constant(_Model):
-    """z_d(t) = value."""
-
-    type: Literal["constant"]
-    value: ProfileScalars
-
-
-class Ramp(_Model):
-    """Linear from ``start`` to ``end`` during [t0, t0 + duration], constant outside."""
-
-    type: Literal["ramp"]
-    start: ProfileScalars
-    end: ProfileScalars
-    t0: float = Field(0.0, ge=0, le=MAX_TIME)
-    duration: float = Field(ge=MIN_INTERVAL, le=MAX_TIME)
-
-
-class Sine(_Model):
-    """z_d(t) = offset + amplitude * sin(2 pi (t - t0) / period + phase) for
-    t0 <= t <= t1 (t1 defaults to forever), and the value at the nearest end
-    of that interval outside it."""
-
-    type: Literal["sine"]
-    offset: ProfileScalars = 0.0
-    amplitude: ProfileScalars
-    period: float = Field(gt=0, le=MAX_TIME, description="[s], at least 2 control.dt")
-    phase: ProfileScalars = 0.0
-    t0: float = Field(0.0, ge=0, le=MAX_TIME)
-    t1: float | None = Field(None, le=MAX_TIME)
-
-    @model_validator(mode="after")
-    def _interval(self):
-        if self.t1 is not None and self.t1 <= self.t0:
-            raise ValueError(f"t1 ({self.t1}) must be > t0 ({self.t0})")
-        return self
-
-
-class Waypoints(_Model):
-    """Piecewise-linear through (times[i], values[i]); constant before the
-    first and after the last. Equal consecutive times make a step."""
-
-    type: Literal["waypoints"]
-    times: list[Time] = Field(min_length=1)
-    values: list[ProfileScalars] = Field(min_length=1)
-
-    @model_validator(mode="after")
-    def _shape(self):
-        if len(self.times) != len(self.values):
-            raise ValueError(
-                f"times has {len(self.times)} entries but values has {len(self.values)}"
-            )
-        for i in range(1, len(self.times)):
-            if self.times[i] < self.times[i - 1]:
-                raise ValueError(f"times must not decrease (times[{i}] = {self.times[i]})")
-        return self
-
-
-Profile = Annotated[Union[Constant, Ramp, Sine, Waypoints], Field(discriminator="type")]
 
 
 # --------------------------------------------------------------------------- constraints
@@ -481,8 +270,6 @@ class SimulationSpec(_Model):
 # --------------------------------------------------------------------------- task
 
 
-from .phases import Phase, Transition  # noqa: E402  (they use the profile models above)
-
 
 class TaskSpec(_Model):
     format: int
@@ -509,5 +296,3 @@ class TaskSpec(_Model):
         return v
 
 
-SHAPE_TAGS = frozenset({"box", "plane", "cylinder", "sphere", "mesh"})
-PROFILE_TAGS = frozenset({"constant", "ramp", "sine", "waypoints"})

@@ -10,74 +10,29 @@ sense          q, qdot                                     kin (feature poses, z
 environment    kin, t                                      real (the simulated truth), F_true (contacts)
 sensors        real, F_true, n                             F_m, samples, z_m (seeded noise, rate, delay)
 estimators     samples, kin                                placed features (z, J_Z), zdot_u (feedforward)
-phases         t, errors, forces                           phase (task phases; none yet)
+phases         t, errors, forces, readings, estimates      phase (a pending transition applied)
 controller     kin, zdot, drift, F_m, t                    x, tau, status, flags, message
 integrate      q, qdot, x, tau                             q_next, qdot_next, qdot_log, qddot
 record         everything above                            the TickRecord, every attached recorder
 =============  ==========================================  ===========================================
 
 A stage with nothing to do is not in the list (a task without force rows
-has no environment and sensors stage), so it costs nothing. A task with
-sensing (truth, sensors, uncertainties, estimators, measured_by) gets the
-stages of :mod:`taskspec.solver.tick.sensing_stages` instead. The tick is a
-pure function of (compiled task, state, t): no wall clock and no unseeded
-randomness enter it.
+or sensing has no environment and sensors stage; one without estimators no
+estimators stage), so it costs nothing. Environment, sensors and
+estimators are :mod:`.sensing_stages`, over the task's one
+:class:`~.sensing_system.SensingSystem`. The tick is a pure function of
+(compiled task, state, t): no wall clock and no unseeded randomness enter it.
 """
 
 from __future__ import annotations
 
-import numpy as np
-
 from ..compile.task import CompiledTask
 from ..control.controller import Controller
-from ..sensing.contact import Environment
 from ..control.kinematics import Kinematics
 from ..control.modes import Mode
-from ..sensing.legacy_force import ForceSensor
-
-_EMPTY = np.zeros(0)
-
-
-class TickContext:
-    """What the stages of one tick read and write (see the module docstring).
-    A plain slotted class: one is made per tick."""
-
-    __slots__ = ("n", "t", "q", "qdot", "kin", "zdot", "drift", "F_true", "F_m", "estimates", "phase", "x", "tau",
-                 "status", "flags", "message", "q_next", "qdot_next", "qdot_log", "qddot", "real", "samples", "z_m",
-                 "zdot_u")
-
-    def __init__(self, n: int, t: float, q: np.ndarray, qdot: np.ndarray, F_true: np.ndarray = _EMPTY,
-                 F_m: np.ndarray = _EMPTY):
-        self.n, self.t, self.q, self.qdot = n, t, q, qdot
-        self.kin: Kinematics | None = None
-        self.zdot: np.ndarray | None = None
-        """J_Z qdot per row (second order)"""
-        self.drift: np.ndarray | None = None
-        """Jdot_Z qdot per row (second order)"""
-        self.F_true, self.F_m = F_true, F_m
-        self.estimates: dict = {}
-        self.phase = 0
-        self.x: np.ndarray = _EMPTY
-        """the command: joint velocities (first order) or accelerations (second order)"""
-        self.tau: np.ndarray | None = None
-        self.status = 0
-        self.flags = 0
-        self.message = ""
-        self.q_next = self.qdot_next = self.qdot_log = _EMPTY
-        self.qddot: np.ndarray | None = None
-        self.real = self.samples = self.z_m = self.zdot_u = None
-        """sensing: the real world (a View), the samples delivered this tick, z_m per row
-        (measured_by; NaN: no reading), the feedforward J_u chi_hat' per row"""
-
-
-class Stage:
-    name = "stage"
-
-    def reset(self) -> None:
-        """Back to the state at t = 0."""
-
-    def step(self, ctx: TickContext) -> None:
-        raise NotImplementedError
+from .context import Stage, TickContext
+from .sensing_stages import sensing_stages
+from .sensing_system import SensingSystem
 
 
 class SenseStage(Stage):
@@ -102,43 +57,6 @@ class SenseStage(Stage):
             mode.sense(kin, ctx.q, ctx.qdot)
             ctx.zdot, ctx.drift = mode.zdot, mode.drift
         ctx.flags = 2 if kin.singular else 0  # Flag.SINGULAR
-
-
-class EnvironmentStage(Stage):
-    name = "environment"
-
-    def __init__(self, env: Environment):
-        self.env = env
-
-    def step(self, ctx):
-        ctx.F_true = self.env.true_force(ctx.kin.z, ctx.kin.R, ctx.kin.p)
-
-
-class SensorsStage(Stage):
-    """The force sensor; its previous reading is part of the simulation's state."""
-
-    name = "sensors"
-
-    def __init__(self, sensor: ForceSensor):
-        self.sensor = sensor
-        self.last: np.ndarray | None = None
-
-    def reset(self):
-        self.last = None
-
-    def step(self, ctx):
-        self.last = ctx.F_m = self.sensor.measure(ctx.F_true, ctx.n, self.last)
-
-
-class EstimatorsStage(Stage):
-    """On-line estimation of uncertain geometry (reads sensor readings, writes
-    ctx.estimates and moves uncertain features). No estimator yet: never in
-    the pipeline."""
-
-    name = "estimators"
-
-    def step(self, ctx):
-        pass
 
 
 class PhasesStage(Stage):
@@ -186,27 +104,20 @@ class IntegrateStage(Stage):
         ctx.q_next, ctx.qdot_next, ctx.qdot_log, ctx.qddot = self.mode.integrate(ctx.q, ctx.qdot, ctx.x, ctx.tau)
 
 
-def build_stages(task: CompiledTask, kin: Kinematics, mode: Mode, controller: Controller,
-                 phases=None) -> dict[str, Stage]:
+def build_stages(task: CompiledTask, kin: Kinematics, mode: Mode, controller: Controller | None,
+                 phases=None, sensing: SensingSystem | None = None) -> dict[str, Stage]:
     """The stages this task needs, in tick order (record is the simulation's own).
-    With ``phases`` (a :class:`taskspec.solver.tick.phases.PhaseMachine`) the phases
-    stage applies transitions and the controller stage runs the active phase's plan."""
+    ``sensing`` (the task's :class:`~.sensing_system.SensingSystem`, None when it
+    senses nothing) adds environment, sensors and estimators; ``phases`` (a
+    :class:`~.phases.PhaseMachine`) the phases stage, whose active plan the
+    controller stage runs."""
     stages: dict[str, Stage] = {"sense": SenseStage(kin, mode)}
-    from ..sensing.layout import has_sensing
-
-    if has_sensing(task.spec):
-        from .sensing_stages import sensing_stages
-
-        stages.update(sensing_stages(task, kin, mode.order))
+    if sensing is not None:
+        stages.update(sensing_stages(sensing, kin, mode.order))
         if "estimators" in stages and mode.order == 1:  # it places the estimated features, then evaluates their rows
-            kin.defer(stages["estimators"].system.estimated_features)
+            kin.defer(sensing.estimated_features)
             stages["sense"].update = kin.update_partial
-    elif task.n_force:
-        stages["environment"] = EnvironmentStage(Environment(task))
-        stages["sensors"] = SensorsStage(ForceSensor(task))
     if phases is not None:
-        if "sensors" in stages and hasattr(stages["sensors"], "system"):  # monitors on readings and estimates
-            phases.attach_sensing(stages["sensors"].system, stages["sensors"])
         stages["phases"] = PhasesStage(phases)
         stages["controller"] = PhasedControllerStage(phases)
     else:
@@ -217,5 +128,5 @@ def build_stages(task: CompiledTask, kin: Kinematics, mode: Mode, controller: Co
 
 STAGE_ORDER = ("sense", "environment", "sensors", "estimators", "phases", "controller", "integrate", "record")
 
-__all__ = ["STAGE_ORDER", "ControllerStage", "EnvironmentStage", "EstimatorsStage", "IntegrateStage", "PhasesStage",
-           "SenseStage", "SensorsStage", "Stage", "TickContext", "build_stages"]
+__all__ = ["STAGE_ORDER", "ControllerStage", "IntegrateStage", "PhasedControllerStage", "PhasesStage", "SenseStage",
+           "Stage", "TickContext", "build_stages"]

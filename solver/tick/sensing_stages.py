@@ -1,5 +1,7 @@
-"""The environment, sensors and estimators stages of a task with sensing
-(:mod:`taskspec.solver.tick.pipeline` runs them in this order, after sense):
+"""The environment, sensors and estimators stages of every task that senses
+something (force rows, or sensing): :mod:`.pipeline` runs them in this order,
+after sense. A format-1 force task has the same stages, with its implicit
+force sensor and the model's world as the real one.
 
 - **environment**: the real world at t (:mod:`taskspec.solver.sensing.truth`):
   every constraint's real coordinates z_true (logged when some object has a
@@ -23,101 +25,98 @@ import math
 
 import numpy as np
 
-from .pipeline import Stage
+from .context import Stage
 from .sensing_system import SensingSystem
 
 
-class RealWorldStage(Stage):
+class EnvironmentStage(Stage):
+    """The real world at t and its contact forces F_true (every task with force rows or sensing)."""
+
     name = "environment"
 
     def __init__(self, system: SensingSystem):
         self.system = system
-        self.view = None
+        self._forces = not system.contacts.empty
 
     def step(self, ctx):
         s = self.system
         kin = ctx.kin
-        self.view = view = s.real_view(kin, ctx.t)
+        if not s.world_needed:  # the real world is the model's: F_true from the controller's own z
+            if self._forces:
+                ctx.F_true = s.contacts.force(kin.z, kin.R, kin.p)
+            return
+        s.view = view = s.real_view(kin, ctx.t)
         ctx.real = view
         z = kin.z
         if s.true_plans is not None:  # the real world differs from the controller's (truth, or estimates)
             z = s.z_real
             s.true_plans.evaluate(view.R, view.p, z)
-        if len(s.force_rows):
-            pen = s.sign * (z[s.force_rows] - s.offset)
-            ctx.F_true = s.k_real * np.maximum(pen, 0.0)
-            if s.openings.items:  # holes in the real surfaces, at the real poses
-                s.openings.apply(ctx.F_true, view.R, view.p)
+        if self._forces:
+            ctx.F_true = s.contacts.force(z, view.R, view.p)
 
 
-class SensorSuiteStage(Stage):
+class SensorsStage(Stage):
+    """Every sensor samples the real world at its rate, with its noise and delay; the force
+    sensor's held reading is F_m, the measured_by sensors' readings are z_m."""
+
     name = "sensors"
 
-    def __init__(self, system: SensingSystem, environment: RealWorldStage):
+    def __init__(self, system: SensingSystem):
         self.system = system
-        self.environment = environment
-        self.held: dict[int, np.ndarray] = {}
-        self.last: np.ndarray | None = None
-        """the force reading F_m the force law sees (held between samples)"""
-        n = system.task.n_force
-        self._zero_F = np.zeros(n)
-        self.readings = np.full(len(system.measured), math.nan)
+        fs = system.force_sensor
+        if system.sensors == [fs] and not fs.logged and fs.period == 1 and not fs.delay and not system.measured:
+            self._force = fs
+            self.step = self._force_only  # a format-1 force task: its one sensor, every tick, nothing logged
 
     def reset(self):
-        for s in self.system.sensors:
-            s.reset()
-        self.held = {}
-        self.last = None
-        self.readings = np.full(len(self.system.measured), math.nan)
+        self.system.reset_readings()
+
+    def _force_only(self, ctx):
+        """:meth:`step` for a task whose only sensor is the implicit force sensor (same readings, no queue)."""
+        fs = self._force
+        self.system.held[fs.index] = self.system.F_m = ctx.F_m = fs.raw(ctx.n, None, ctx)
 
     def step(self, ctx):
         sysm = self.system
-        rec = sysm.record
-        lay = sysm.layout
-        view = self.environment.view
+        view = sysm.view
+        held = sysm.held
         samples = {}
-        rec.y[:] = math.nan
-        for s, item in zip(sysm.sensors, lay.sensors):
+        rec = sysm.record
+        if rec is not None:
+            rec.y[:] = math.nan
+            for s, item in sysm.logged_sensors:
+                if s.kind == "force":
+                    rec.y_true[item.slice] = ctx.F_true
+                elif s.kind == "distance":
+                    t, _, _, _, x = s.cast(view)
+                    hit = s.in_range(t)
+                    rec.y_true[item.slice] = t if hit else math.nan
+                    rec.rays[s.name] = (view.p[s.feature], x, hit)
+                else:
+                    rec.y_true[item.slice] = s.read(view, ctx)
+        for s in sysm.sensors:
             sample = s.tick(ctx.n, view, ctx)
-            if s.kind == "force":
-                rec.y_true[item.slice] = ctx.F_true
-            elif s.kind == "distance":
-                t, _, _, _, x = s.cast(view)
-                hit = s.in_range(t)
-                rec.y_true[item.slice] = t if hit else math.nan
-                rec.rays[s.name] = (view.p[s.feature], x, hit)
-            else:
-                rec.y_true[item.slice] = s.read(view, ctx)
             if sample is not None:
                 samples[s.index] = sample
-                rec.y[item.slice] = sample.y
-                self.held[s.index] = sample.y
+                held[s.index] = sample.y
+                if s.logged:
+                    rec.y[sysm.layout.sensors[s.index].slice] = sample.y
         ctx.samples = samples
         fs = sysm.force_sensor
         if fs is not None:
-            held = self.held.get(fs.index)
-            self.last = held if held is not None else self._zero_F
-            ctx.F_m = self.last
-        elif sysm.legacy_force is not None:
-            self.last = ctx.F_m = sysm.legacy_force.measure(ctx.F_true, ctx.n, self.last)
+            F = held.get(fs.index)
+            sysm.F_m = ctx.F_m = F if F is not None else sysm._zero_F
         if sysm.measured:
-            self.readings = np.array([self.held[s.index][k] if s.index in self.held else math.nan
+            sysm.readings = np.array([held[s.index][k] if s.index in held else math.nan
                                       for _, s, k in sysm.measured])
-            self.assemble_z_m(ctx)
-
-    def assemble_z_m(self, ctx) -> None:
-        """z_m: the model's z with the measured_by rows' held readings (NaN: none)."""
-        zm = ctx.kin.z.copy()
-        zm[self.system.measured_rows] = self.readings
-        ctx.z_m = zm
+            sysm.assemble_z_m(ctx)
 
 
 class EstimatorsStage(Stage):
     name = "estimators"
 
-    def __init__(self, system: SensingSystem, kin, order: int, sensors: SensorSuiteStage):
+    def __init__(self, system: SensingSystem, kin, order: int):
         self.system = system
-        self.sensors = sensors
         self.kin = kin
         self.order = order
         self.feedforward = [e for e in system.estimators if e.feedforward and e.enabled]
@@ -163,7 +162,7 @@ class EstimatorsStage(Stage):
         if self._place():
             ctx.flags |= 2  # Flag.SINGULAR
         if ctx.z_m is not None:  # the placement changed the model rows
-            self.sensors.assemble_z_m(ctx)
+            sysm.assemble_z_m(ctx)
         if self.feedforward:
             zu = self._zdot_u
             zu[:] = 0.0
@@ -200,15 +199,12 @@ class EstimatorsStage(Stage):
                 rec.chi_truth[item.slice] = sysm.truth_coordinates(j, coords, t)
 
 
-def sensing_stages(task, kin, order: int) -> dict:
-    """environment, sensors (and estimators) of a task with sensing, in tick order."""
-    system = SensingSystem(task)
-    env = RealWorldStage(system)
-    sensors = SensorSuiteStage(system, env)
-    stages = {"environment": env, "sensors": sensors}
+def sensing_stages(system: SensingSystem, kin, order: int) -> dict:
+    """environment, sensors (and estimators) of a task's sensing system, in tick order."""
+    stages = {"environment": EnvironmentStage(system), "sensors": SensorsStage(system)}
     if system.estimators:
-        stages["estimators"] = EstimatorsStage(system, kin, order, sensors)
+        stages["estimators"] = EstimatorsStage(system, kin, order)
     return stages
 
 
-__all__ = ["EstimatorsStage", "RealWorldStage", "SensorSuiteStage", "sensing_stages"]
+__all__ = ["EnvironmentStage", "EstimatorsStage", "SensorsStage", "sensing_stages"]

@@ -8,20 +8,21 @@ pipeline it always had (:mod:`taskspec.solver.tick.pipeline`).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from ..compile.task import CompiledTask
-from ..sensing.contact import Openings
+from ..sensing.contact import Contacts
 from ..compile.poses import euler_zyx
 from ..estimation.estimator import Estimator
-from ..sensing.legacy_force import ForceSensor
 from ..sensing.truth import Truth
 from ..sensing.base import SensorModel
 from ..sensing.distance import DistanceSensorModel
 from ..sensing.force import ForceSensorModel
 from ..sensing.layout import SensingRecord, sensing_layout
 from ..sensing.pose import PoseSensorModel
-from ..sensing.scene import SceneGeometry
+from ..sensing.scene import Displaced, SceneGeometry
 from ..sensing.view import View
 from ..spec.sensing import POSE_COORDS
 
@@ -66,28 +67,48 @@ class TruePlans:
 
 
 class SensingSystem:
+    """Everything a tick senses with, built once per compiled task: the
+    contacts (F_true), the sensors (the task's ``sensors``, and the implicit
+    force sensor of a task with force rows but none in ``sensors``), and for
+    a task with sensing (truth, sensors, uncertainties, estimators,
+    ``measured_by``) the scene, the truth, the estimators and the record that
+    the log and viewers read. Its state (held readings, the last force
+    reading, the sensors' queues and filters, the estimators) is reset by
+    :meth:`reset`."""
+
     def __init__(self, task: CompiledTask):
         spec = task.spec
         self.task = task
+        self.contacts = Contacts(task)
         self.layout = sensing_layout(spec)
-        self.record = SensingRecord(self.layout, task.n_rows)
-        self.scene = SceneGeometry(task)
-        self.truth = Truth(task, self.scene)
+        """the log's sensing keys; None: the task file has no sensing (nothing of it is logged)"""
+        self.record = SensingRecord(self.layout, task.n_rows) if self.layout is not None else None
+        self.scene = SceneGeometry(task) if self.layout is not None else None
+        self.truth = Truth(task, self.scene) if self.scene is not None else None
         self.sensors: list[SensorModel] = [SENSOR_MODELS[s.kind](s, i, task) for i, s in enumerate(spec.sensors)]
         self.by_name = {s.name: s for s in self.sensors}
+        self.logged_sensors = list(zip(self.sensors, self.layout.sensors)) if self.layout is not None else []
         self.force_sensor = next((s for s in self.sensors if s.kind == "force"), None)
-        self.legacy_force = ForceSensor(task) if (task.n_force and self.force_sensor is None) else None
-        self.model_shapes = [so.shape for so in self.scene.objects]
+        if task.n_force and self.force_sensor is None:
+            self.force_sensor = ForceSensorModel.implicit(task, len(self.sensors))
+            self.sensors.append(self.force_sensor)
+        self.model_shapes = [so.shape for so in self.scene.objects] if self.scene is not None else []
         self.estimators = [Estimator(e, i, task, self.scene, self.truth, [self.by_name[n] for n in e.sensors])
                            for i, e in enumerate(spec.estimators)]
         # the world-fixed features the estimators move (their model pose is the compiled one)
         self.estimated_features = sorted({f for e in self.estimators for f in e.features})
+        moved = self.truth is not None and not self.truth.empty
         # the real world's coordinates, when it differs from what the controller sees
-        self.true_plans = TruePlans(task) if (not self.truth.empty or self.estimated_features) else None
-        self.z_real = self.record.z_true if self.record.z_true is not None else np.zeros(task.n_rows)
+        self.true_plans = TruePlans(task) if (moved or self.estimated_features) else None
+        self.world_needed = moved or bool(self.estimated_features) or any(s.needs_world for s in self.sensors)
+        """the real world is built each tick (a truth, an estimate, or a sensor that looks at the scene);
+        else it is the model's, and F_true comes straight from the controller's z"""
+        self.z_real = self.record.z_true if (self.record is not None and self.record.z_true is not None) \
+            else np.zeros(task.n_rows)
         estimated = {u.name for e in self.estimators for u in e.uncertainties}
         self.unestimated = [(item, self.scene.index[u.object], list(u.coords))
-                            for item, u in zip(self.layout.uncertainties, spec.uncertainties) if u.name not in estimated]
+                            for item, u in zip(self.layout.uncertainties, spec.uncertainties) if u.name not in estimated] \
+            if self.layout is not None else []
         self.model_R = [f.R_off for f in task.features]
         self.model_p = [f.p_off for f in task.features]
         # measured_by: rows whose z_m is a sensor's reading
@@ -100,18 +121,28 @@ class SensingSystem:
             for r, coord in zip(range(c.rows.start, c.rows.stop), c.coords):
                 self.measured.append((r, s, 0 if s.kind == "distance" else s.coords.index(coord)))
         self.measured_rows = np.array([r for r, _, _ in self.measured], dtype=int)
-        # the environment (contacts): F_true = k_real max(0, sign (z_real - offset))
-        m = task.n_force
-        self.k_real, self.sign, self.offset = np.zeros(m), np.zeros(m), np.zeros(m)
-        self.force_rows = np.zeros(m, dtype=int)
-        for c in task.constraints:
-            if c.force_slice is None:
-                continue
-            s = c.force_slice
-            self.k_real[s], self.sign[s], self.offset[s] = c.k_real, np.sign(c.stiffness), c.offset
-            self.force_rows[s] = np.arange(c.rows.start, c.rows.stop)
-        self.openings = Openings(task)
-        self._fill_priors()
+        self._zero_F = np.zeros(task.n_force)
+        if self.record is not None:
+            self._fill_priors()
+        self.reset_readings()
+
+    def reset_readings(self) -> None:
+        """The sensors back at t = 0: no sample yet, no force reading."""
+        for s in self.sensors:
+            s.reset()
+        self.held: dict[int, np.ndarray] = {}
+        """sensor index -> its latest delivered sample (held until the next one)"""
+        self.F_m: np.ndarray | None = None
+        """the force reading the force law sees (None before the first tick)"""
+        self.readings = np.full(len(self.measured), math.nan)
+        self.view = None
+        """the real world of this tick (None where it is the model's)"""
+
+    def assemble_z_m(self, ctx) -> None:
+        """z_m: the model's z with the measured_by rows' held readings (NaN: none)."""
+        zm = ctx.kin.z.copy()
+        zm[self.measured_rows] = self.readings
+        ctx.z_m = zm
 
     # ------------------------------------------------------------------ record
 
@@ -142,9 +173,25 @@ class SensingSystem:
         return out
 
     def adopt(self, old: SensingSystem) -> bool:
-        """Keep the estimates of ``old`` (a GUI edit of the same task): every
-        estimator with the same name, uncertainties and state size takes over
-        its state. True if one did."""
+        """Keep what ``old`` (the system before a GUI edit of the same task) had
+        sensed: every sensor with the same name, kind and size keeps its held
+        sample and its filter (the force reading F_m with it), every estimator
+        with the same name, uncertainties and state size its estimate.
+        True if an estimator did (its features must then be placed again)."""
+        old_sensors = {(s.name, s.kind, s.dim): s for s in old.sensors}
+        for s in self.sensors:
+            o = old_sensors.get((s.name, s.kind, s.dim))
+            if o is not None:
+                s.adopt(o)
+                if o.index in old.held:
+                    self.held[s.index] = old.held[o.index]
+        if self.force_sensor is not None and old.F_m is not None and len(old.F_m) == len(self._zero_F):
+            self.F_m = old.F_m
+        return self._adopt_estimates(old)
+
+    def _adopt_estimates(self, old: SensingSystem) -> bool:
+        if not self.estimators:
+            return False
         spec_old = {u.name: u for u in old.task.spec.uncertainties}
         by_name = {e.name: e for e in old.estimators}
         kept = False
@@ -194,8 +241,6 @@ class SensingSystem:
 
 def _merged(estimators):
     """One Displaced with every estimator's objects (for drawing and rays)."""
-    from ..sensing.scene import Displaced
-
     out = Displaced({}, {}, {}, {})
     for e in estimators:
         d = e.geometry(e.x).disp
@@ -207,7 +252,8 @@ def _merged(estimators):
 
 
 def build_sensing(task: CompiledTask) -> SensingSystem | None:
-    return SensingSystem(task) if sensing_layout(task.spec) is not None else None
+    """The task's sensing system, or None when it senses nothing (no force rows, no sensing)."""
+    return SensingSystem(task) if (task.n_force or sensing_layout(task.spec) is not None) else None
 
 
 __all__ = ["SENSOR_MODELS", "SensingSystem", "TruePlans", "build_sensing"]

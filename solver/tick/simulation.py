@@ -22,9 +22,9 @@ import numpy as np
 from ..compile.task import CompiledTask, compile_task
 from ..control.controller import Controller
 from ..control.kinematics import Kinematics
-from ..control.modes import get_mode
 from .phases import PhaseMachine
-from .pipeline import SensorsStage, TickContext, build_stages
+from .pipeline import TickContext, build_stages
+from .sensing_system import build_sensing
 from ..spec.task import TaskSpec
 from ..sensing.layout import SensingRecord
 from ..control.status import Flag, Status
@@ -81,19 +81,22 @@ class Simulation:
         self.reset()
 
     def _build(self, task: CompiledTask) -> None:
-        self.task = task
-        self.mode = get_mode(task.spec.control.mode)(task)
-        self.kin = Kinematics(task)
-        self.phases = PhaseMachine(task, self.mode) if task.spec.phases else None
-        self._controller = None if self.phases else Controller(task, self.mode)
-        self.stages = build_stages(task, self.kin, self.mode, self._controller, self.phases)
-        self._timed = [s.step for k, s in self.stages.items() if k != "integrate"]
-        self._integrate = self.stages["integrate"]
-        self._sensors = self.stages.get("sensors")
-        self._none = np.zeros(task.n_force)
-        self.sensing = getattr(self.stages.get("environment"), "system", None)
-        """the task's SensingSystem (truth, sensors, estimators), or None"""
-        self._sensing_rec = self.sensing.record if self.sensing is not None else None
+        self.__dict__.update(self._parts(task))
+
+    @staticmethod
+    def _parts(task: CompiledTask) -> dict:
+        """Everything the simulation of ``task`` is made of, built without touching the simulation."""
+        mode = task.mode(task)
+        kin = Kinematics(task)
+        sensing = build_sensing(task)
+        phases = PhaseMachine(task, mode, sensing) if task.spec.phases else None
+        controller = None if phases else Controller(task, mode)
+        stages = build_stages(task, kin, mode, controller, phases, sensing)
+        return {"task": task, "mode": mode, "kin": kin, "sensing": sensing, "phases": phases,
+                "_controller": controller, "stages": stages,
+                "_timed": [s.step for k, s in stages.items() if k != "integrate"],
+                "_integrate": stages["integrate"], "_none": np.zeros(task.n_force),
+                "_sensing_rec": sensing.record if sensing is not None else None}
 
     @property
     def t(self) -> float:
@@ -101,8 +104,8 @@ class Simulation:
 
     @property
     def F_m(self) -> np.ndarray | None:
-        """The force sensor's last reading (None before the first tick)."""
-        return getattr(self._sensors, "last", None)
+        """The force sensor's last reading [N] per force row (None before the first tick, or without force rows)."""
+        return self.sensing.F_m if self.sensing is not None else None
 
     def reset(self, q: np.ndarray | None = None) -> None:
         self.n = 0
@@ -118,24 +121,16 @@ class Simulation:
         before anything is replaced: a failure leaves the simulation as it was."""
         if isinstance(task, TaskSpec):
             task = compile_task(task)
-        old = (self.task, self.mode, self.kin, self.phases, self._controller, self.stages, self._timed,
-               self._integrate, self._sensors, self._none)
+        parts = self._parts(task)
         same_robots = task.model.nq == self.task.model.nq and task.spec.robots == self.task.spec.robots
-        t, q, qdot, F_m = self.t, self.q, self.qdot, self.F_m
+        t, q, qdot = self.t, self.q, self.qdot
         old_sensing = self.sensing
-        try:
-            self._build(task)
-        except Exception:
-            (self.task, self.mode, self.kin, self.phases, self._controller, self.stages, self._timed,
-             self._integrate, self._sensors, self._none) = old
-            raise
+        self.__dict__.update(parts)
         self.reset(q if same_robots else None)
         if same_robots:
             self.n = int(round(t / task.dt))  # the same time, also when dt changed
             if self.mode.order == 2:
                 self.qdot = qdot.copy()
-            if F_m is not None and len(F_m) == task.n_force and isinstance(self._sensors, SensorsStage):
-                self._sensors.last = F_m
             if old_sensing is not None and self.sensing is not None and self.sensing.adopt(old_sensing):
                 self.stages["estimators"].place()  # the kept estimates, not the prior
                 self.kin.update(self.q)

@@ -27,7 +27,7 @@ import math
 
 import numpy as np
 
-from . import register_chart, safe_radius
+from .base import register_chart, safe_radius
 from .distance import PositionChart
 
 

@@ -33,7 +33,7 @@ import math
 
 import numpy as np
 
-from . import Chart, PairPlan, register_chart, safe_radius, skew
+from .base import Chart, PairPlan, register_chart, safe_radius, skew
 
 
 class PositionPlan(PairPlan):

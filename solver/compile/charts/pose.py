@@ -24,7 +24,7 @@ import math
 import numpy as np
 
 from ..poses import EULER_SINGULAR_COS, euler_zyx
-from . import Chart, PairPlan, register_chart, skew
+from .base import Chart, PairPlan, register_chart, skew
 
 
 def _index(idx: list[int], full: int | None):

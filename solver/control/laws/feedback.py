@@ -18,7 +18,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ...compile.task import GE, LE, CompiledConstraint
+from ...compile.task import CompiledConstraint
+from ...spec.relations import GE, LE
 from ...compile.poses import wrap_angle
 
 

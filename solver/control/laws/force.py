@@ -20,8 +20,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ...compile.task import EQ
-from . import EachTargets, Law, register_law
+from ...spec.relations import EQ
+from .base import EachTargets, Law, register_law
 from .feedback import feedback, relation_bounds, violation
 
 
@@ -40,6 +40,7 @@ class ForceLaw(Law):
         super().__init__(task, constraints, out)
         eq = [c for c in constraints if c.relation == EQ]
         self.inequalities = [c for c in constraints if c.relation != EQ]
+        self._ineq_ks = [c.ksign for c in self.inequalities]
         rows = [r for c in eq for r in range(c.rows.start, c.rows.stop)]
         frows = [r for c in eq for r in range(c.force_slice.start, c.force_slice.stop)]
         self._rows, self._frows = _index(rows), _index(frows)
@@ -57,7 +58,7 @@ class ForceLaw(Law):
                                   for c in self._varying]) if self._varying else None
         per_row = lambda attr: np.concatenate([np.broadcast_to(np.asarray(getattr(c, attr), dtype=float),  # noqa: E731
                                                                (len(c.coords),)) for c in eq]) if eq else np.zeros(0)
-        self._ks = per_row("stiffness")
+        self._ks = per_row("ksign")  # k sign per row: F = k sign z
         self._kp, self._kd = per_row("gain"), per_row("gain_d")
         mr = per_row("max_rate")
         self._clamp = (np.nonzero(np.isfinite(mr))[0], mr[np.isfinite(mr)]) if np.isfinite(mr).any() else None
@@ -109,9 +110,8 @@ class ForceLaw(Law):
                     Fdot_m = ks * ctx.zdot[r]
                     out.rate[r] = feedback(2, Fd - Fm, self._Fdot[f], self._Fddot[f], Fdot_m, self._kp,
                                            self._kd) / ks - ctx.drift[r]
-        for c in self.inequalities:
+        for c, ks in zip(self.inequalities, self._ineq_ks):
             r = c.rows
-            ks = c.stiffness
             Fm = F_m[c.force_slice]
             Fdot_m = None if order == 1 else ks * ctx.zdot[r]
             lo, hi, Fb = relation_bounds(c, t, order, Fm, Fdot_m, c.gain, c.gain_d)

@@ -20,9 +20,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from ...compile.task import EQ
+from ...spec.relations import EQ
 from ...compile.profiles import _Sine
-from . import EachTargets, Law, SineTargets, register_law
+from .base import EachTargets, Law, SineTargets, register_law
 from .feedback import feedback, relation_bounds, violation
 
 

@@ -19,8 +19,9 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
+from ..kinematics import Kinematics
 from ..limits import JointLimits
-from . import Mode, gain_settings, register_mode, second_order_issue
+from .base import Mode, gain_settings, register_mode, second_order_issue
 
 
 @register_mode
@@ -34,8 +35,6 @@ class AccelerationMode(Mode):
 
     def __init__(self, task):
         super().__init__(task)
-        from ..kinematics import Kinematics  # late: kinematics imports compile, which imports the modes
-
         self.limits = JointLimits(task)
         self._kin_fd = (Kinematics(task), Kinematics(task))
         self.zdot = np.zeros(task.n_rows)

@@ -15,7 +15,7 @@ import pinocchio as pin
 
 from ...spec.errors import Issue
 from ..hierarchy import HardRows
-from . import register_mode
+from .base import register_mode
 from .acceleration import AccelerationMode
 
 

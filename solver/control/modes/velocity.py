@@ -12,7 +12,7 @@ from __future__ import annotations
 import pinocchio as pin
 
 from ..limits import JointLimits
-from . import Mode, first_order_issue, gain_settings, register_mode
+from .base import Mode, first_order_issue, gain_settings, register_mode
 
 
 @register_mode
