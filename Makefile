@@ -5,7 +5,7 @@ VENV   ?= .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.taskspec-installed
 
-.PHONY: install test demo gui bench clean
+.PHONY: install test test-fast demo gui bench clean
 
 install: $(STAMP)
 
@@ -17,6 +17,10 @@ $(STAMP): pyproject.toml
 
 test: $(STAMP)
 	$(PY) -m pytest -q
+
+# Everything but the browser tests and the slow tier (long simulations, soaks, the wheel install).
+test-fast: $(STAMP)
+	$(PY) -m pytest -q -m "not browser and not slow"
 
 demo: $(STAMP)
 	$(VENV)/bin/taskspec run saved_tasks/seam_following.json --out out/seam_following

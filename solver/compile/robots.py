@@ -97,11 +97,12 @@ import numpy as np
 import pinocchio as pin
 
 from ..spec.errors import Issue, RobotNotFound, TaskError
+from ..spec.assets import ASSETS, PACKAGE_ROOT, asset_file
 from .poses import pose_to_se3
 from ..spec.task import RobotSpec
-from ..spec.assets import check_project_path
 
-PROJECT_ROOT = Path(__file__).resolve().parents[2]
+PROJECT_ROOT = PACKAGE_ROOT
+"""the folder holding assets/ and saved_tasks/ (the checkout, or the installed package)"""
 
 
 @dataclass(frozen=True)
@@ -444,26 +445,16 @@ def resolve_source(source: str) -> tuple[Path, Path | None, list[str], CatalogEn
         # URDFs say package://example-robot-data/robots/...: the package dir is share/.
         return root / entry.urdf, srdf, [str(root.parent.parent), str(root)], entry
     path = project_file(source, "URDF")
-    return path, None, [str(path.parent), str((PROJECT_ROOT / "assets").resolve())], None
+    return path, None, [str(path.parent), str(ASSETS.resolve())], None
 
 
 def project_file(relative: str, what: str = "file") -> Path:
-    """The absolute path of a file a task names (a URDF, a mesh): under the
-    project's assets/, no absolute path, no '..', and not a symbolic link
-    out of assets/ either. Raises :class:`RobotNotFound` otherwise; its
-    message names the file as written, never a resolved path outside the
-    project."""
+    """The absolute path of a file a task names (a URDF, a mesh) under assets/
+    (:func:`~taskspec.solver.spec.assets.asset_file`); :class:`RobotNotFound` says why not."""
     try:
-        check_project_path(relative)
+        return asset_file(relative, what)
     except ValueError as e:
         raise RobotNotFound(str(e)) from None
-    assets = (PROJECT_ROOT / "assets").resolve()
-    path = (PROJECT_ROOT / relative).resolve()
-    if not path.is_relative_to(assets):
-        raise RobotNotFound(f"{what} '{relative}' leads out of the project's assets/ folder (a symbolic link?)")
-    if not path.is_file():
-        raise RobotNotFound(f"{what} '{relative}' not found in the project's assets/ folder")
-    return path
 
 
 # --------------------------------------------------------------------------- building

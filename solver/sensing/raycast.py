@@ -20,6 +20,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..spec.assets import asset_file
+
 Hit = tuple[float, np.ndarray, float]
 MISS: Hit = (math.inf, np.zeros(3), 0.0)
 _EPS = 1e-12
@@ -165,8 +167,8 @@ class MeshShape(RayShape):
         return float(t[k]), self.normals[k].copy(), 0.0
 
 
-def compile_shape(shape, root) -> RayShape | None:
-    """The ray-castable form of a spec shape (None: no shape)."""
+def compile_shape(shape) -> RayShape | None:
+    """The ray-castable form of a spec shape (None: no shape); a mesh from its file under assets/."""
     if shape is None:
         return None
     if shape.type == "box":
@@ -178,7 +180,7 @@ def compile_shape(shape, root) -> RayShape | None:
     if shape.type == "sphere":
         return SphereShape(shape.radius)
     if shape.type == "mesh":
-        return MeshShape.load(root / shape.file, shape.scale)
+        return MeshShape.load(asset_file(shape.file, "mesh"), shape.scale)
     raise ValueError(f"unknown shape type {shape.type!r}")
 
 

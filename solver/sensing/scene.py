@@ -28,7 +28,6 @@ import pinocchio as pin
 
 from ..compile.task import CompiledTask, com_root, resolve_frame
 from ..compile.poses import pose_to_se3
-from ..compile.robots import PROJECT_ROOT
 from .frames import delta
 from .raycast import RayShape, compile_shape
 
@@ -82,16 +81,16 @@ class SceneGeometry:
             if o.parent in index:
                 parent = self.objects[index[o.parent]]
                 so = SceneObject(o.name, i, parent.index, parent.joint, parent.anchor, M.rotation.copy(),
-                                 M.translation.copy(), compile_shape(o.shape, PROJECT_ROOT), parent.world,
+                                 M.translation.copy(), compile_shape(o.shape), parent.world,
                                  com_root=parent.com_root)
                 parent.children.append(i)
             elif (root := com_root(model, o.parent)) is not None:
                 so = SceneObject(o.name, i, None, 0, pin.SE3.Identity(), M.rotation.copy(), M.translation.copy(),
-                                 compile_shape(o.shape, PROJECT_ROOT), False, com_root=root)
+                                 compile_shape(o.shape), False, com_root=root)
             else:
                 joint, anchor = resolve_frame(model, o.parent)
                 so = SceneObject(o.name, i, None, joint, anchor, M.rotation.copy(), M.translation.copy(),
-                                 compile_shape(o.shape, PROJECT_ROOT), o.parent == "world")
+                                 compile_shape(o.shape), o.parent == "world")
             self.objects.append(so)
         self.feature_object = [index[f.object] for f in spec.features]
         self.feature_local = []

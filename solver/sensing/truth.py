@@ -29,7 +29,6 @@ import zlib
 import numpy as np
 
 from ..compile.task import CompiledTask
-from ..compile.robots import PROJECT_ROOT
 from .frames import matrix_rpy
 from .raycast import RayShape, compile_shape
 from .scene import Displaced, SceneGeometry
@@ -134,7 +133,7 @@ class Truth:
         self.shapes: list[RayShape | None] = []
         for i, o in enumerate(spec.objects):
             real = o.truth.shape if o.truth is not None and o.truth.shape is not None else None
-            self.shapes.append(compile_shape(real, PROJECT_ROOT) if real is not None else scene.objects[i].shape)
+            self.shapes.append(compile_shape(real) if real is not None else scene.objects[i].shape)
         self.objects, self.features = scene.below(self.by_object)
         self.moving = any(tr.moving for tr in self.by_object.values())
         self.on_robot = any(not scene.objects[j].world for j in self.objects)

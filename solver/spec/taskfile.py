@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 from pydantic import ValidationError
 
+from .assets import SAVED_TASKS
 from .checks import check_references
 from .errors import Issue, SaveError, TaskError
 from .base import FORMAT_VERSION
@@ -275,7 +276,7 @@ def shipped_tasks(folder: str | os.PathLike | None = None) -> list[Path]:
     """The files of the shipped task library: the names listed in
     ``saved_tasks/MANIFEST`` (one a line, '#' comments), so that a user's own
     file saved into saved_tasks/ is never taken for part of the library."""
-    folder = Path(folder) if folder is not None else Path(__file__).resolve().parents[2] / "saved_tasks"
+    folder = Path(folder) if folder is not None else SAVED_TASKS
     names = []
     for line in (folder / "MANIFEST").read_text(encoding="utf-8").splitlines():
         line = line.split("#", 1)[0].strip()

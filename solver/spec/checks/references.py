@@ -11,7 +11,7 @@ a built-in one.
 
 from __future__ import annotations
 
-from ..assets import PACKAGE_ROOT
+from ..assets import asset_file
 from ..base import MAX_STIFFNESS, MIN_STIFFNESS, short as _short
 from ..errors import Issue, unique_names
 from ..registry import CHARTS, LAWS, MODES
@@ -126,9 +126,13 @@ def check_references(spec: TaskSpec) -> list[Issue]:
     if spec.control.mode not in MODES:
         issues.append(Issue("control.mode", f"unknown control mode '{spec.control.mode}'; "
                                             f"known: {', '.join(sorted(MODES))}"))
-    for i, o in enumerate(spec.objects):  # a mesh the ray casts and the GUI load: it must be there
-        if o.shape is not None and o.shape.type == "mesh" and not (PACKAGE_ROOT / o.shape.file).is_file():
-            issues.append(Issue(f"objects[{i}].shape.file", f"no file '{o.shape.file}' in the project"))
+    for i, o in enumerate(spec.objects):  # a mesh the ray casts and the GUI load: it must be there, under assets/
+        for path, shape in ((f"objects[{i}].shape", o.shape), (f"objects[{i}].truth.shape", o.truth and o.truth.shape)):
+            if shape is not None and shape.type == "mesh":
+                try:
+                    asset_file(shape.file, "mesh")
+                except ValueError as e:
+                    issues.append(Issue(f"{path}.file", str(e)))
     for name in spec.simulation.contacts:
         if name not in constraints:
             issues.append(Issue(f"simulation.contacts.{name}", f"'{name}' is not a constraint"))
