@@ -30,7 +30,8 @@ from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Any
 
-from taskspec.solver.api import Pose, TaskSpec
+from taskspec.solver import TaskSpec
+from taskspec.solver.model import Pose
 
 from .convert import format_scalars, parse_scalars, rpy_degrees
 from .state import AppState

@@ -13,7 +13,8 @@ import math
 import numpy as np
 import pinocchio as pin
 
-from taskspec.solver.api import Pose, pose_to_se3
+from taskspec.solver.inspect import pose_to_se3
+from taskspec.solver.model import Pose
 
 DIGITS = 9
 """Gizmo poses are rounded to 1e-9 (m, rad): far below any physical meaning,

@@ -15,7 +15,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from taskspec.solver.api import Flag, Simulation, Status, analyze, binding_limits, singular_constraints
+from taskspec.solver import Flag, Simulation, Status, analyze
+from taskspec.solver.inspect import binding_limits, singular_constraints
 
 RATE = 2.0
 """[Hz] at most this many diagnoses (and analyses) a second"""
@@ -75,21 +76,11 @@ def stalled_rows(hist, task, *, window: float = STALL_WINDOW) -> list[Stall]:
     return out
 
 
-def _controller(sim):
-    phases = getattr(sim, "phases", None)
-    return phases.controller if phases is not None else sim.controller
-
-
 def run_analysis(sim: Simulation):
     """The core's analysis of ``sim`` at its last tick (with that tick's
     targets); before the first tick, of one tick of a private copy from the
     same state."""
-    if sim.n == 0:
-        other = Simulation(sim.task)
-        other.reset(sim.q)
-        other.step()
-        sim = other
-    return analyze(sim.task, sim.kin, out=_controller(sim).out, t=max(0, sim.n - 1) * sim.task.dt)
+    return analyze(sim)
 
 
 @dataclass

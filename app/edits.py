@@ -11,7 +11,7 @@ is refused and the message says what still refers to it.
 
 from __future__ import annotations
 
-from taskspec.solver.api import CHARTS, DEFAULT_CHART
+from taskspec.solver.inspect import DEFAULT_CHART, kinds
 
 
 def unique_name(existing, base: str) -> str:
@@ -137,7 +137,7 @@ def _resize(v, keep: list[int | None], fill):
 
 def chart_coords(c: dict) -> tuple[str, ...]:
     """The coordinates the constraint's chart offers, in the chart's order."""
-    return CHARTS[c.get("chart") or DEFAULT_CHART].coords
+    return kinds("chart")[c.get("chart") or DEFAULT_CHART].coords
 
 
 def _per_coordinate(c: dict, change) -> None:
@@ -177,7 +177,7 @@ def set_chart(c: dict, chart: str) -> None:
     if (c.get("chart") or DEFAULT_CHART) == chart:
         return
     c["chart"] = chart
-    c["coords"] = [CHARTS[chart].coords[0]]
+    c["coords"] = [kinds("chart")[chart].coords[0]]
     _per_coordinate(c, lambda v, _fill: v[0] if isinstance(v, list) and v else v)
 
 

@@ -29,7 +29,7 @@ import numpy as np
 import pinocchio as pin
 import trimesh
 
-from taskspec.solver.api import CompiledTask
+from taskspec.solver.inspect import CompiledTask
 
 
 @dataclass(frozen=True)

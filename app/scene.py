@@ -49,7 +49,8 @@ from collections.abc import Callable
 import numpy as np
 import trimesh
 
-from taskspec.solver.api import PROJECT_ROOT, AnchorPlacer, CompiledTask, TaskSpec, TickRecord, frame_placements
+from taskspec.solver import TaskSpec, TickRecord
+from taskspec.solver.inspect import AnchorPlacer, CompiledTask, asset_file, frame_placements
 
 from .convert import gizmo_pose, pose_wxyz_xyz, se3_wxyz
 from .geometry import GeometryPiece, robot_geometry
@@ -327,7 +328,7 @@ class SharedScene:
             return self.scene.add_icosphere(name, radius=s.radius, color=color)
         if s.type == "mesh":
             try:
-                mesh = trimesh.load(PROJECT_ROOT / s.file)
+                mesh = trimesh.load(asset_file(s.file, "mesh"))
                 return self.scene.add_mesh_trimesh(
                     name, mesh if isinstance(mesh, trimesh.Trimesh) else mesh.to_mesh(), scale=s.scale)
             except Exception as e:  # a missing mesh is drawn as nothing, and said

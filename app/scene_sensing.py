@@ -37,7 +37,8 @@ import numpy as np
 import pinocchio as pin
 import trimesh
 
-from taskspec.solver.api import PROJECT_ROOT, TaskSpec, estimate_ellipsoids, object_poses, sensor_rays
+from taskspec.solver import TaskSpec
+from taskspec.solver.inspect import asset_file, estimate_ellipsoids, object_poses, sensor_rays
 
 from .wire import set_position, set_wxyz
 
@@ -210,7 +211,7 @@ class SensingScene:
             return sc.add_icosphere(name, radius=s.radius, **kw)
         if s.type == "mesh":
             try:
-                mesh = trimesh.load(PROJECT_ROOT / s.file)
+                mesh = trimesh.load(asset_file(s.file, "mesh"))
                 mesh = mesh if isinstance(mesh, trimesh.Trimesh) else mesh.to_mesh()
                 return sc.add_mesh_simple(name, np.asarray(mesh.vertices), np.asarray(mesh.faces),
                                           scale=s.scale, **kw)

@@ -34,7 +34,8 @@ from pathlib import Path
 
 import viser
 
-from taskspec.solver.api import PROJECT_ROOT, load_task
+from taskspec.solver import load_task
+from taskspec.solver.inspect import SAVED_TASKS
 
 from .diagnostics import Diagnostics
 from .scene import SharedScene, framing
@@ -53,7 +54,7 @@ FRAME_GAP = (0.5, 1.15)
 the last frame; the view thread draws one when there was none for FRAME_GAP[1] periods"""
 WATCHDOG = 0.1
 """[s] how often the view thread looks for frames while the simulation plays (and draws them)"""
-TEMPLATES = PROJECT_ROOT / "saved_tasks"
+TEMPLATES = SAVED_TASKS
 
 
 def default_task() -> Path | None:

@@ -32,9 +32,9 @@ from pathlib import Path
 
 from pydantic import ValidationError
 
-from taskspec.solver.api import (FORMAT_VERSION, CompiledTask, Flag, Recorder, SaveError, Simulation, TaskError,
-                                  TaskSpec, TickRecord, compile_task, load_task, parse_task, safe_task_path, save_task)
-from taskspec.solver.api import instantiate_file, jump_to_phase, phase_snapshot, resume_phase
+from taskspec.solver import (FORMAT_VERSION, Flag, SaveError, Simulation, TaskError, TaskSpec, TickRecord, instantiate,
+                             load_task, parse_task, save_task)
+from taskspec.solver.inspect import CompiledTask, Recorder, compile_task, safe_task_path
 
 EMPTY_TEMPLATE = "(empty)"
 HISTORY_SAMPLES = 1500
@@ -252,7 +252,7 @@ class AppState:
         """A new, unnamed task: a parametric template instantiated with ``values`` (checked by the
         core: a bad value is said with its parameter and nothing changes)."""
         try:
-            spec = instantiate_file(safe_task_path(self.templates / "templates", template), values)
+            spec = instantiate(safe_task_path(self.templates / "templates", template), values)
             given = ", ".join(f"{k} = {v}" for k, v in values.items()) or "its defaults"
             self._install(spec, None, f"new task from template {template} ({given})", origin)
         except (TaskError, SaveError) as e:
@@ -358,18 +358,19 @@ class AppState:
         old_task = self.task
         robots_changed = spec.robots != self.spec.robots
         mode_changed = spec.control.mode != self.spec.control.mode
-        phase = phase_snapshot(self.sim)  # set_task starts the phases again: an edit keeps the phase it is in
+        phases = self.sim.phases  # set_task starts the phases again: an edit keeps the phase it is in
+        phase = phases.snapshot() if phases is not None else None
         try:
             self.sim.set_task(task)
         except Exception as e:  # e.g. a QP solver that is not installed
             self.sim.set_task(old_task)
-            resume_phase(self.sim, phase)
+            _resume(self.sim, phase)
             return self._refuse(what, describe_error(e), origin)
         dt_changed = spec.control.dt != self.spec.control.dt
         if dt_changed:  # t = n dt: keeping n would make time jump
             self.sim.reset()
         elif not robots_changed:  # time went on: so does the phase (else it starts again with time)
-            resume_phase(self.sim, phase)
+            _resume(self.sim, phase)
         if spec.control.duration != self.spec.control.duration:
             self.duration_armed = self.sim.t < spec.control.duration
         self.spec, self.task = spec, task
@@ -446,7 +447,7 @@ class AppState:
         'user jump'); a final or error phase ends the run. Not a task edit (nothing to undo)."""
         with self.lock:
             try:
-                event = jump_to_phase(self.sim, name)
+                event = self.sim.jump_to_phase(name)
             except ValueError as e:
                 self.say(str(e), error=True, origin=origin)
                 return False
@@ -501,3 +502,9 @@ class AppState:
             self.duration_armed = False
             return True
         return False
+
+
+def _resume(sim: Simulation, snapshot: dict | None) -> None:
+    """The phase a running simulation was in, back after an edit (when the phase is still there)."""
+    if sim.phases is not None:
+        sim.phases.resume(snapshot)

@@ -52,7 +52,7 @@ def freeze(cases: Path) -> None:
     for n in names:
         (cases / f"task_{n}").write_text((ROOT / "saved_tasks" / n).read_text())
     for t in sorted((ROOT / "saved_tasks" / "templates").glob("*.json")):
-        (cases / f"template_{t.name}").write_text(api.dumps(api.instantiate_file(t)))
+        (cases / f"template_{t.name}").write_text(api.dumps(api.instantiate(t)))
     import _problems as P
 
     for sc in P.SCENARIOS:

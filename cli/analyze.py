@@ -1,5 +1,5 @@
 """``taskspec analyze FILE [--at T] [--json OUT]``: the specification analysis
-of :mod:`taskspec.solver.run.analysis`, headless.
+(:func:`taskspec.solver.analyze`), headless.
 
 Prints one line per priority level (rows, rank, redundant and conflicting
 rows by name), each followed by what it means, then the free DOF; ``--json``
@@ -16,6 +16,9 @@ import argparse
 import json
 import sys
 from pathlib import Path
+
+from taskspec.solver import TaskError, analyze, load_task
+from taskspec.solver.inspect import compile_task
 
 EXIT_OK, EXIT_BAD_INPUT = 0, 2
 
@@ -46,15 +49,11 @@ def _bad(message: str) -> int:
 
 def cmd_analyze(args) -> int:
     from taskspec.cli.main import _print_issues  # late: cli.main registers this module
-    from taskspec.solver.run.analysis import RTOL, analyze_at
-    from taskspec.solver.compile.task import compile_task
-    from taskspec.solver.spec.errors import TaskError
-    from taskspec.solver.spec.taskfile import load_task
 
     if args.at is not None and not (args.at >= 0.0 and args.at < float("inf")):
         return _bad(f"--at must be a time >= 0 (got {args.at})")
-    rtol = RTOL if args.rtol is None else args.rtol
-    if not (0.0 < rtol < 1.0):
+    kw = {} if args.rtol is None else {"rtol": args.rtol}
+    if args.rtol is not None and not (0.0 < args.rtol < 1.0):
         return _bad(f"--rtol must be in (0, 1) (got {args.rtol})")
     try:
         spec = load_task(args.file)
@@ -64,7 +63,7 @@ def cmd_analyze(args) -> int:
             e.source = args.file
         _print_issues(e)
         return EXIT_BAD_INPUT
-    a = analyze_at(task, args.at, rtol=rtol)
+    a = analyze(task, args.at, **kw)
     print(f"{spec.name} at t = {a.t:.3f} s: nv {a.nv}, {len(a.levels)} level{'s' if len(a.levels) != 1 else ''}"
           f"{' (a chart is at a singular point)' if a.chart_singular else ''}")
     for line, meaning in zip(a.lines(), a.meanings()):

@@ -18,7 +18,8 @@ import sys
 import tempfile
 from pathlib import Path
 
-from taskspec.solver.spec.errors import TaskError, TaskspecError
+from taskspec.solver import TaskError, TaskSpec, TaskspecError, instantiate, load_task, simulate, validate
+from taskspec.solver.inspect import check_run_length, compile_task, write_outputs
 
 EXIT_OK, EXIT_INTERNAL, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
 
@@ -33,14 +34,11 @@ def _print_issues(err: TaskError) -> None:
 
 def _load(path: str, params: list[str] | None, **kw):
     """A task file, or a template instantiated with ``-p name=value`` (its defaults otherwise)."""
-    from taskspec.solver.spec.taskfile import load_task
-    from taskspec.solver.spec.templates import instantiate_file
-
-    from .templates import parse_param_args
+    from .templates import parse_param_args  # late: cli.templates imports this module
 
     values = parse_param_args(params or [])
     if values or _is_template_file(path):
-        return instantiate_file(path, values)
+        return instantiate(path, values)
     return load_task(path, **kw)
 
 
@@ -54,19 +52,13 @@ def _is_template_file(path: str) -> bool:
 
 
 def cmd_validate(args) -> int:
-    from taskspec.solver.compile.task import compile_task
-    from taskspec.solver.spec.taskfile import load_task
-
     status = EXIT_OK
     for f in args.files:
         try:
             spec = _load(f, args.params)
-            if not args.no_compile:
-                try:
-                    compile_task(spec)
-                except TaskError as e:
-                    e.source = f
-                    raise
+            issues = validate(spec, compile=not args.no_compile)
+            if issues:
+                raise TaskError(issues, source=f)
         except TaskError as e:
             if e.source is None:
                 e.source = f
@@ -79,8 +71,6 @@ def cmd_validate(args) -> int:
 
 
 def cmd_schema(args) -> int:
-    from taskspec.solver.spec.task import TaskSpec
-
     print(json.dumps(TaskSpec.model_json_schema(), indent=2))
     return EXIT_OK
 
@@ -99,10 +89,6 @@ def _prepare_out(out: Path) -> str | None:
 
 
 def cmd_run(args) -> int:
-    from taskspec.solver.compile.task import compile_task
-    from taskspec.solver.run.runner import check_run_length, simulate, write_outputs
-    from taskspec.solver.spec.taskfile import load_task
-
     try:
         spec = _load(args.file, args.params, max_ticks=args.max_ticks)
         task = compile_task(spec)

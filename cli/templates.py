@@ -15,7 +15,9 @@ import sys
 import textwrap
 from typing import Any
 
-from taskspec.solver.spec.errors import Issue, TaskError, TaskspecError
+from taskspec.solver import (Issue, TaskError, TaskspecError, dumps, instantiate, load_template, save_task,
+                             template_parameters)
+from taskspec.solver.inspect import check_values, is_template, template_description
 
 EXIT_OK, EXIT_BAD_INPUT = 0, 2
 
@@ -60,7 +62,6 @@ def _table(rows: list[list[str]]) -> list[str]:
 def format_parameter_list(data: dict, source: str | None = None) -> str:
     """What ``--list`` prints: the task's description with the defaults, and
     every parameter with its type, default, limits and description."""
-    from taskspec.solver.spec.templates import is_template, template_description, template_parameters
 
     params = template_parameters(data)
     name = data.get("name", "task")
@@ -88,7 +89,6 @@ def format_parameter_list(data: dict, source: str | None = None) -> str:
 
 def format_values(data: dict, given: dict[str, Any]) -> str:
     """The parameters used, one a line: ``force = 15 N  (-p)`` or ``(default)``."""
-    from taskspec.solver.spec.templates import check_values, template_parameters
 
     params = template_parameters(data)
     if not params:
@@ -102,8 +102,6 @@ def format_values(data: dict, given: dict[str, Any]) -> str:
 
 
 def cmd_instantiate(args) -> int:
-    from taskspec.solver.spec.taskfile import dumps, save_task
-    from taskspec.solver.spec.templates import instantiate, load_template
 
     try:
         data = load_template(args.template)

@@ -21,7 +21,8 @@ from pathlib import Path
 
 import numpy as np
 
-from taskspec.solver import api
+import taskspec.solver as api
+from taskspec.solver.inspect import write_outputs
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -48,7 +49,7 @@ print(f"real-time factor: {log.realtime_factor:.1f}")
 
 with tempfile.TemporaryDirectory(prefix="taskspec_") as tmp:
     out = args.out if args.out is not None else Path(tmp)
-    summary = api.write_outputs(log, out)
+    summary = write_outputs(log, out)
     kept = "" if args.out is not None else " (a temporary folder: pass --out to keep them)"
     print(f"wrote {', '.join(summary['files'])} to {out}{kept}")
 

@@ -37,8 +37,8 @@ import math
 import numpy as np
 import pinocchio as pin
 
-from taskspec.solver import api
-from taskspec.solver.compile.charts import safe_radius
+import taskspec.solver as api
+from taskspec.solver.inspect import Kinematics, compile_task, wrap_angle
 
 
 @api.register_chart
@@ -53,7 +53,7 @@ class TiltChart(api.Chart):
 
     def local(self, d, R):
         ux, uy, uz = R[:, 2]
-        s, singular = safe_radius(math.hypot(ux, uy))
+        s, singular = api.safe_radius(math.hypot(ux, uy))
         z = np.array([math.atan2(math.hypot(ux, uy), uz), math.atan2(uy, ux)])
         Dw = np.array([[-uy / s, ux / s, 0.0], [-ux * uz / s**2, -uy * uz / s**2, 1.0]])
         return z, np.zeros((2, 3)), Dw, singular
@@ -92,15 +92,15 @@ def task_spec(azimuth0: float = 0.0) -> api.TaskSpec:
 
 def main() -> None:
     # The azimuth ramp starts where the beam leans at q0.
-    task = api.compile_task(task_spec())
-    kin = api.Kinematics(task)
+    task = compile_task(task_spec())
+    kin = Kinematics(task)
     kin.update(task.q0)
     tilt0, azimuth0 = (kin.z[task.constraint(c).rows.start] for c in ("beam_tilt", "beam_azimuth"))
     print(f"at q0: tilt = {math.degrees(tilt0):.2f} deg, azimuth = {math.degrees(azimuth0):.2f} deg")
-    task = api.compile_task(task_spec(azimuth0=float(azimuth0)))
+    task = compile_task(task_spec(azimuth0=float(azimuth0)))
 
     # J_Z of every row against central finite differences of z, at seeded random configurations.
-    kin = api.Kinematics(task)
+    kin = Kinematics(task)
     model, h = task.model, 1e-6
     angular = np.concatenate([c.angular for c in task.constraints])
     rng = np.random.default_rng(0)
@@ -118,7 +118,7 @@ def main() -> None:
             zp = kin.z.copy()
             kin.update(pin.integrate(model, q, -e))
             dz = zp - kin.z
-            dz[angular] = api.wrap_angle(dz[angular])
+            dz[angular] = wrap_angle(dz[angular])
             J_fd[:, i] = dz / (2 * h)
         fd_error = max(fd_error, float(np.abs(J - J_fd).max()))
     print(f"J_Z vs central finite differences: max abs error {fd_error:.2e}")

@@ -27,7 +27,8 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from taskspec.solver import api
+import taskspec.solver as api
+from taskspec.solver.inspect import compile_task, feature_poses
 
 
 @api.register_law
@@ -83,8 +84,8 @@ def task_spec(mode: str, start: pin.SE3 | None = None, relation: str = "=") -> a
 
 def main() -> None:
     # The start frame is the hand's pose at q0: every held coordinate starts at 0.
-    probe = api.compile_task(task_spec("velocity"))
-    R, p = api.feature_poses(probe, probe.q0)[probe.feature_index["tcp"]]
+    probe = compile_task(task_spec("velocity"))
+    R, p = feature_poses(probe, probe.q0)[probe.feature_index["tcp"]]
     start = pin.SE3(R, p)
     print(f"hand at q0: {np.round(p, 4)} m; sliding along its x axis {np.round(R[:, 0], 3)}")
 

@@ -24,11 +24,19 @@ file) is part of :class:`TaskSpec` from then on.
 
 from __future__ import annotations
 
+from .sensing.distance import DistanceSensorSpec
+from .sensing.force import ForceSensorSpec
+from .sensing.pose import PoseSensorSpec
 from .spec.geometry import Box, Cylinder, Mesh, Plane, Pose, Shape, Sphere
-from .spec.phases import AllOf, AnyOf, ConstraintOverride, ErrorBelow, Monitor, Phase, Threshold, TimeMonitor, Transition
+from .spec.phases import ConstraintOverride, MonitorSpec, Phase, Transition
 from .spec.profiles import Constant, Profile, Ramp, Sine, Waypoints
-from .spec.sensing import (ConstantVelocityMotion, DistanceSensorSpec, EstimatorSpec, ForceSensorSpec, Motion,
-                           PoseSensorSpec, SensorSpec, SineMotion, TruthSpec, UncertaintySpec)
+from .spec.sensing import (ConstantVelocityMotion, EstimatorSpec, Motion, SensorSpec, SineMotion, TruthSpec,
+                           UncertaintySpec)
+from .tick.phases.monitors.all_of import AllOf
+from .tick.phases.monitors.any_of import AnyOf
+from .tick.phases.monitors.error_below import ErrorBelow
+from .tick.phases.monitors.threshold import Threshold
+from .tick.phases.monitors.time import TimeMonitor
 from .spec.task import (ConstraintSpec, ContactSim, ControlSpec, FeatureSpec, ForceSensorSim, ForceSpec, ObjectSpec,
                         Opening, PostureSpec, RobotSpec, SimulationSpec, TaskSpec)
 
@@ -41,7 +49,7 @@ __all__ = [
     # target profiles
     "Profile", "Constant", "Ramp", "Sine", "Waypoints",
     # phases and monitors
-    "Phase", "ConstraintOverride", "Transition", "Monitor", "TimeMonitor", "ErrorBelow", "Threshold", "AllOf", "AnyOf",
+    "Phase", "ConstraintOverride", "Transition", "MonitorSpec", "TimeMonitor", "ErrorBelow", "Threshold", "AllOf", "AnyOf",
     # sensing and estimation
     "SensorSpec", "ForceSensorSpec", "DistanceSensorSpec", "PoseSensorSpec", "TruthSpec", "Motion",
     "ConstantVelocityMotion", "SineMotion", "UncertaintySpec", "EstimatorSpec",

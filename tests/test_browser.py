@@ -337,7 +337,7 @@ def test_authoring_a_task_in_the_page_then_running_it_headless(gui):
     ui.click("Save As")
     saved = st.folder / "authored.json"
     wait_for(saved.is_file, 10, f"{saved} to be written")
-    from taskspec.solver.api import process_umask
+    from taskspec.solver.spec.taskfile import process_umask
 
     assert saved.stat().st_mode & 0o777 == 0o666 & ~process_umask()  # 0644 under the usual umask, not 0600
 
@@ -382,7 +382,7 @@ def _x_handle(ui: Page, obj: str = "plane_a"):
     tab reports, snapped to the nearest red pixel among the pixels the gizmo
     draws (View: gizmos off and on). Also returns the picture."""
     from taskspec.app.scene import project
-    from taskspec.solver.api import pose_to_se3
+    from taskspec.solver.inspect import pose_to_se3
 
     mask, img = _gizmo_pixels(ui)
     red = mask & _red(img)

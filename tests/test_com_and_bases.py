@@ -11,6 +11,7 @@ import pytest
 
 from conftest import fd_jacobian, panda, random_configuration
 from taskspec.solver import api
+from taskspec.solver.inspect import Kinematics, compile_task, euler_zyx, feature_poses
 
 FD_STEP, FD_TOL = 1e-6, 1e-6
 
@@ -32,11 +33,11 @@ def test_com_feature_position_and_jacobian(scene):
         "constraints": [{"name": "balance", "f1": "g", "f2": "com", "coords": ["x", "y", "z"],
                          "target": {"type": "constant", "value": 0.0}}],
     })
-    task = api.compile_task(spec)
-    kin = api.Kinematics(task)
+    task = compile_task(spec)
+    kin = Kinematics(task)
     rng = np.random.default_rng(3)
     # the robot alone, loaded independently: its centre of mass
-    alone = api.compile_task(api.parse_task({"format": 1, "robots": [robots[-1]]}))
+    alone = compile_task(api.parse_task({"format": 1, "robots": [robots[-1]]}))
     for _ in range(4):
         q = random_configuration(task.model, rng)
         kin.update(q)
@@ -58,13 +59,13 @@ def test_com_held_while_a_hand_reaches():
                {"name": "hand", "parent": "talos/gripper_left_base_link"}]
     features = [{"name": "g", "object": "ground"}, {"name": "com", "object": "c"}, {"name": "ls", "object": "lsole"},
                 {"name": "rs", "object": "rsole"}, {"name": "h", "object": "hand"}]
-    probe = api.compile_task(api.parse_task({"format": 1, "robots": robots, "objects": objects, "features": features}))
-    poses = api.feature_poses(probe, probe.q0)
+    probe = compile_task(api.parse_task({"format": 1, "robots": robots, "objects": objects, "features": features}))
+    poses = feature_poses(probe, probe.q0)
     idx = {f.name: i for i, f in enumerate(probe.features)}
     def hold(name, f):
         R, p = poses[idx[f]]
         return {"name": name, "f1": "g", "f2": f, "coords": ["x", "y", "z", "alpha", "beta", "gamma"],
-                "target": {"type": "constant", "value": [*p, *api.euler_zyx(R)]}}
+                "target": {"type": "constant", "value": [*p, *euler_zyx(R)]}}
     c0 = poses[idx["com"]][1]
     hand = poses[idx["h"]][1]
     spec = api.parse_task({
@@ -90,17 +91,17 @@ def test_planar_base_jacobian_and_reach_beyond_the_arm():
     robot = {"name": "tiago", "source": "example-robot-data:tiago", "base": "planar"}
     objects = [{"name": "ground"}, {"name": "tool", "parent": "tiago/arm_tool_link"}]
     features = [{"name": "g", "object": "ground"}, {"name": "t", "object": "tool"}]
-    probe = api.compile_task(api.parse_task({"format": 1, "robots": [robot], "objects": objects, "features": features}))
+    probe = compile_task(api.parse_task({"format": 1, "robots": [robot], "objects": objects, "features": features}))
     assert probe.model.joints[1].shortname() == "JointModelPlanar"
-    p0 = api.feature_poses(probe, probe.q0)[1][1]
+    p0 = feature_poses(probe, probe.q0)[1][1]
     target = [p0[0] + 1.5, p0[1] + 0.3, p0[2]]
     spec = api.parse_task({"format": 1, "name": "fetch", "robots": [robot], "objects": objects, "features": features,
                            "constraints": [{"name": "reach", "f1": "g", "f2": "t", "coords": ["x", "y", "z"],
                                             "target": {"type": "constant", "value": target}, "gain": 2.0}],
                            "posture": {"joint_weights": {"tiago/root_joint": 0.0}},
                            "control": {"dt": 0.01, "duration": 6.0}})
-    task = api.compile_task(spec)
-    kin = api.Kinematics(task)
+    task = compile_task(spec)
+    kin = Kinematics(task)
     rng = np.random.default_rng(7)
     for _ in range(3):
         pin.seed(int(rng.integers(1 << 30)))

@@ -18,7 +18,7 @@ from conftest import ROOT, task_dict
 from taskspec.solver.compile.task import compile_task
 from taskspec.solver.spec.errors import TaskError
 from taskspec.solver.estimation.ekf import EKF
-from taskspec.solver.estimation.process import blocks
+from taskspec.solver.spec.registry import PROCESS_MODELS
 from taskspec.solver.estimation.status import EstimatorStatus
 from taskspec.solver.run.runner import run_task, simulate
 from taskspec.solver.sensing.layout import has_sensing
@@ -38,7 +38,7 @@ def test_ekf_constant_velocity_is_consistent_in_monte_carlo():
     """A linear constant-velocity problem with the prior drawn from itself:
     the Monte-Carlo average NEES is n (= 2) within its 95% interval."""
     dt, M = 0.01, 40
-    F, Q = blocks("constant_velocity", np.array([0.05]), dt)
+    F, Q = PROCESS_MODELS["constant_velocity"].blocks(np.array([0.05]), dt)
     L = np.linalg.cholesky(Q + 1e-18 * np.eye(2))
     P0 = np.diag([0.01 ** 2, 0.05 ** 2])
     total = []
@@ -129,7 +129,7 @@ def test_reset_restores_the_prior_and_the_tick_is_pure():
     q_a = np.array([r.q.copy() for r in first])
     assert not np.allclose(e.x, x0)
     sim.reset()
-    assert np.array_equal(e.x, x0) and np.array_equal(e.P, e.ekf.P0)
+    assert np.array_equal(e.x, x0) and np.array_equal(e.P, e.filter.P0)
     again = [sim.step() for _ in range(400)]
     assert np.array_equal(np.array([r.sensing.chi.copy() for r in again]), chi_a)
     assert np.array_equal(np.array([r.q.copy() for r in again]), q_a)

@@ -16,6 +16,10 @@ import pinocchio as pin
 import pytest
 
 from taskspec.solver import api
+from taskspec.solver.api import TaskError, TaskSpec, parse_task
+from taskspec.solver.compile.charts import get_chart
+from taskspec.solver.inspect import wrap_angle
+from taskspec.solver.spec.registry import CHARTS, SENSORS
 
 ROOT = Path(__file__).resolve().parent.parent
 EXAMPLES = sorted((ROOT / "examples").glob("[0-9][0-9]_*.py"))
@@ -25,10 +29,13 @@ KEY_FIGURES = {
     # example stem -> (regex with one number, check on it)
     "00_run_a_task": [(rf"worst final \|error\|: {NUMBER}", lambda x: x < 1e-4),
                       (rf"real-time factor: {NUMBER}", lambda x: math.isfinite(x) and x > 0)],
-    "01_build_a_task_in_code": [(rf"final max \|error\|: {NUMBER}", lambda x: x < 1e-5)],
+    "01_build_a_task_in_code": [(rf"final max \|error\| of over_the_middle: {NUMBER}", lambda x: x < 1e-4),
+                                (rf"final force: {NUMBER} N true", lambda x: abs(x - 10.0) < 0.3)],
     "02_custom_chart": [(rf"J_Z vs central finite differences: max abs error {NUMBER}", lambda x: x <= 1e-6),
                         (rf"final max \|error\|: {NUMBER}", lambda x: x < 1e-5)],
     "03_custom_law": [(rf"max \|measured rate - v_d\| while cruising: {NUMBER} m/s", lambda x: x < 1e-6)],
+    "05_custom_sensor": [(rf"final \|estimate - truth\|: {NUMBER} mm", lambda x: x < 1.0),
+                         (rf"readings: {NUMBER} of 4000 ticks", lambda x: x == 4000)],
 }
 
 
@@ -53,6 +60,42 @@ def test_example_runs(path: Path, tmp_path: Path):
         assert {"log.npz", "log.csv", "summary.json"} <= {p.name for p in (tmp_path / "out").iterdir()}
     if path.stem == "01_build_a_task_in_code":
         assert "load_task(save_task(spec)) == spec: True" in proc.stdout
+        assert "outcome: success" in proc.stdout and "phases: approach -> press -> done" in proc.stdout
+
+
+# --------------------------------------------------------------------------- the sensor kind of example 05
+
+
+@pytest.fixture
+def axis_laser():
+    """Import example 05 (registering its sensor kind; its run is under main()) and unregister it after."""
+    spec = importlib.util.spec_from_file_location("example_05_custom_sensor", ROOT / "examples" / "05_custom_sensor.py")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module  # as an import does: pydantic resolves the module's annotations there
+    spec.loader.exec_module(module)
+    try:
+        yield module
+    finally:
+        SENSORS.remove("axis_laser")
+        del sys.modules[spec.name]
+
+
+def test_the_example_sensor_kind_passes_the_measurement_jacobian_test(axis_laser):
+    """The finite-difference test of every sensor kind (tests/test_sensors.py) picks the new kind up."""
+    from test_sensors import measurement_fd_errors
+
+    assert "axis_laser" in SENSORS and "axis_laser" in str(TaskSpec.model_json_schema())
+    for nested in (False, True):
+        worst = measurement_fd_errors("panda", nested, kinds=["axis_laser", "distance"])
+        assert set(worst) == {"axis_laser", "distance"} and max(worst.values()) <= 1e-6, worst
+
+
+def test_an_unregistered_kind_is_refused_with_the_known_ones():
+    d = {"format": 1, "sensors": [{"name": "s", "kind": "axis_laser", "sigma": 0.1}]}
+    with pytest.raises(TaskError) as e:
+        parse_task(d)
+    assert "sensors[0]: 'kind' must be one of force, distance, pose (got 'axis_laser')" in str(e.value) or \
+        "(got 'axis_laser')" in str(e.value), str(e.value)
 
 
 # --------------------------------------------------------------------------- the chart of example 02
@@ -61,15 +104,15 @@ def test_example_runs(path: Path, tmp_path: Path):
 @pytest.fixture
 def tilt_chart():
     """Import example 02 (registering its chart) and unregister it afterwards."""
-    saved = dict(api.CHARTS)
+    saved = dict(CHARTS)
     spec = importlib.util.spec_from_file_location("example_02_custom_chart", ROOT / "examples" / "02_custom_chart.py")
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     try:
-        yield api.get_chart("tilt")
+        yield get_chart("tilt")
     finally:
-        api.CHARTS.clear()
-        api.CHARTS.update(saved)
+        CHARTS.clear()
+        CHARTS.update(saved)
 
 
 def _random_rotation(rng) -> np.ndarray:
@@ -119,7 +162,7 @@ def chart_fd_error(chart: api.Chart, *, seed: int = 0, samples: int = 20, h: flo
                     Rs[f] = pin.exp3(s * e) @ R[f]
                 moved.append(values(Rs, ps))
             dz = moved[0] - moved[1]
-            dz[ang] = api.wrap_angle(dz[ang])
+            dz[ang] = wrap_angle(dz[ang])
             J_fd[:, i] = dz / (2 * h)
         worst = max(worst, float(np.abs(J - J_fd).max()))
         checked += 1
@@ -130,7 +173,7 @@ def chart_fd_error(chart: api.Chart, *, seed: int = 0, samples: int = 20, h: flo
 @pytest.mark.parametrize("name", ["pose", "tilt"])
 def test_chart_jacobian_matches_finite_differences(name, tilt_chart):
     """'pose' checks the checker on a built-in chart; 'tilt' is example 02's."""
-    chart = api.get_chart(name)
+    chart = get_chart(name)
     assert chart.coords and set(chart.angular) <= set(chart.coords)
     assert chart_fd_error(chart) <= 1e-6
 

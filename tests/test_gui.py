@@ -29,7 +29,9 @@ from taskspec.app.scene import error_color
 from taskspec.app.server import SCENE_HZ
 from taskspec.app.state import EMPTY_TEMPLATE
 from taskspec.solver import api
-from taskspec.solver.api import CHARTS, Flag, Pose, Status, TaskSpec, load_task, simulate, to_dict
+from taskspec.solver.api import Flag, Status, TaskSpec, load_task, simulate, to_dict
+from taskspec.solver.model import Pose
+from taskspec.solver.spec.registry import CHARTS
 
 ROOT = Path(__file__).resolve().parent.parent
 LIBRARY = ROOT / "saved_tasks"
@@ -602,8 +604,12 @@ def test_status_line_speaks_status_and_flags(make_app):
 
 
 def test_the_gui_uses_only_the_core_api():
-    """app/ imports the core through taskspec.solver.api (or taskspec.solver,
-    the same surface) only, and computes no kinematics of its own."""
+    """app/ imports the core through its public surfaces only (taskspec.solver, .model, .inspect:
+    each name one they export), and computes no kinematics of its own."""
+    from taskspec.solver import inspect as ts_inspect, model as ts_model
+
+    surfaces = {"taskspec.solver": api.__all__, "taskspec.solver.model": ts_model.__all__,
+                "taskspec.solver.inspect": ts_inspect.__all__}
     app_dir = ROOT / "app"
     sources = sorted(app_dir.rglob("*.py"))
     assert len(sources) > 10 and not (app_dir / "history.py").exists()
@@ -611,16 +617,16 @@ def test_the_gui_uses_only_the_core_api():
         text = path.read_text()
         for node in ast.walk(ast.parse(text)):
             if isinstance(node, ast.ImportFrom) and node.module and node.module.startswith("taskspec.solver"):
-                assert node.module in ("taskspec.solver", "taskspec.solver.api"), f"{path}: {node.module}"
+                assert node.module in surfaces, f"{path}: {node.module}"
                 for alias in node.names:
-                    assert alias.name in api.__all__ or alias.name == "api", f"{path}: {alias.name}"
+                    assert alias.name in surfaces[node.module], f"{path}: {alias.name}"
             elif isinstance(node, ast.ImportFrom) and node.level > 0:
                 assert not (node.module or "").startswith("solver"), f"{path}: relative import of the core"
             elif isinstance(node, ast.Import):
                 for alias in node.names:
-                    assert not alias.name.startswith("taskspec.solver.") or alias.name == "taskspec.solver.api", \
+                    assert not alias.name.startswith("taskspec.solver.") or alias.name in surfaces, \
                         f"{path}: import {alias.name}"
-        assert not re.search(r"taskspec\.solver\.(?!api\b)\w", text), f"{path} names a core module"
+        assert not re.search(r"taskspec\.solver\.(?!(api|model|inspect)\b)\w", text), f"{path} names a core module"
         for word in ("framesForwardKinematics", "oMi", "R_off", "p_off", "lowerPositionLimit"):
             assert word not in text, f"{path} computes {word} itself"
 

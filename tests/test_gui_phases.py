@@ -28,7 +28,7 @@ from taskspec.app import TaskspecApp
 from taskspec.app.panels import phases as phases_module
 from taskspec.app.panels.monitors import SIDES, field_shape, is_combinator, monitor_models
 from taskspec.app.panels.phases import Visit, phase_visits
-from taskspec.solver.api import instantiate_file, load_template, template_parameters
+from taskspec.solver.api import instantiate as instantiate_file, load_template, template_parameters
 
 ROOT = Path(__file__).resolve().parent.parent
 SEAM = ROOT / "saved_tasks" / "seam_following.json"

@@ -7,8 +7,8 @@ distance sensors' rays; the status of an estimator that is not ok is said;
 the plots show estimate, truth and a +-3 sigma band. And objects on objects
 and on a robot's centre of mass are drawn where the core puts them.
 
-Each check compares with what the core computes (api.object_poses, the
-filter's covariance, the sensor's noise-free range, api.feature_poses) or
+Each check compares with what the core computes (object_poses, the
+filter's covariance, the sensor's noise-free range, feature_poses) or
 with a figure worked out here from the task file."""
 
 from __future__ import annotations
@@ -29,6 +29,7 @@ from taskspec.app.panels.sensing import BAND_FILL
 from taskspec.app.scene import object_chain, object_path
 from taskspec.app.scene_sensing import ESTIMATED_OPACITY, HIT_COLOR, MIN_RADIUS, MISS_COLOR, STEP
 from taskspec.solver import api
+from taskspec.solver.inspect import feature_poses, object_poses, pose_to_se3, sensor_rays
 from taskspec.solver import model as S
 from taskspec.solver import model as SS
 
@@ -406,15 +407,15 @@ def test_ghost_at_the_true_pose_and_the_model_at_the_estimate(make_app):
     barrel = spec.objects[0]
     assert set(ss.ghosts) == {"barrel"}
     run(app, 400)
-    truth = api.object_poses(st.sim, "truth")["barrel"]
+    truth = object_poses(st.sim, "truth")["barrel"]
     M = world_pose(app, node_of(ss.ghosts["barrel"]))
     assert np.allclose(M.translation, truth.p, atol=STEP) and np.allclose(M.rotation, truth.R, atol=2 * STEP)
     # the truth of the file: the model pose displaced by the offset in the barrel's own frame, radius 17 cm
-    model = api.pose_to_se3(barrel.pose)
+    model = pose_to_se3(barrel.pose)
     assert np.allclose(truth.p, model.translation + model.rotation @ np.array(barrel.truth.offset.xyz))
     assert ss.ghost_shapes["barrel"].radius == pytest.approx(0.17)
     # the barrel the controller sees is drawn at model (+) estimate, its radius the estimated one
-    est = api.object_poses(st.sim, "estimate")["barrel"]
+    est = object_poses(st.sim, "estimate")["barrel"]
     assert np.linalg.norm(est.p - model.translation) > 0.005  # the estimate has moved away from the model
     for h in app.scene.object_nodes["barrel"]:
         M = world_pose(app, node_of(h))
@@ -442,7 +443,7 @@ def test_ghost_of_a_moving_object_and_of_objects_on_a_displaced_one(make_app):
     y0 = world_pose(app, node_of(ss.ghosts["box"])).translation[1]
     run(app, round(1.0 / st.spec.control.dt))  # 1 s on a 5 cm/s conveyor (its speed jitters a little)
     M = world_pose(app, node_of(ss.ghosts["box"]))
-    truth = api.object_poses(st.sim, "truth")["box"]
+    truth = object_poses(st.sim, "truth")["box"]
     assert np.allclose(M.translation, truth.p, atol=STEP)
     assert M.translation[1] - y0 == pytest.approx(0.05, abs=0.005)
 
@@ -451,13 +452,13 @@ def test_ghost_of_a_moving_object_and_of_objects_on_a_displaced_one(make_app):
     press(app.ui.task.new)
     assert set(ss.ghosts) == {"seam", "plane_a", "plane_b"}
     run(app, 5)
-    truth = api.object_poses(st.sim, "truth")
+    truth = object_poses(st.sim, "truth")
     for n in ("seam", "plane_a", "plane_b"):
         M = world_pose(app, node_of(ss.ghosts[n]))
         assert np.allclose(M.translation, truth[n].p, atol=STEP) and np.allclose(M.rotation, truth[n].R, atol=2 * STEP)
     seam = st.spec.objects[0]
     plane_a = next(o for o in st.spec.objects if o.name == "plane_a")
-    real = api.pose_to_se3(seam.pose) * api.pose_to_se3(seam.truth.offset) * api.pose_to_se3(plane_a.pose)
+    real = pose_to_se3(seam.pose) * pose_to_se3(seam.truth.offset) * pose_to_se3(plane_a.pose)
     assert np.allclose(truth["plane_a"].p, real.translation, atol=1e-9)
 
 
@@ -479,11 +480,11 @@ def test_ellipsoid_radii_are_three_sigma_of_the_filter_covariance(make_app):
     # own frame are world -z and y: the flat direction is world x, the barrel's axis)
     w, x, y, z = h.wxyz
     R = pin.Quaternion(w, x, y, z).normalized().toRotationMatrix()
-    barrel = api.pose_to_se3(st.spec.objects[0].pose).rotation
+    barrel = pose_to_se3(st.spec.objects[0].pose).rotation
     S = barrel[:, :2]
     assert np.allclose(R @ np.diag(np.square(h.scale)) @ R.T, 9.0 * S @ P @ S.T, atol=3 * STEP * 0.01 + MIN_RADIUS ** 2)
     assert abs(R[:, int(np.argmin(h.scale))] @ np.array([1.0, 0.0, 0.0])) == pytest.approx(1.0, abs=1e-6)
-    est_pose = api.object_poses(st.sim, "estimate")["barrel"]
+    est_pose = object_poses(st.sim, "estimate")["barrel"]
     assert np.allclose(h.position, est_pose.p, atol=STEP)
     # its size in words, over everything (inside the barrel it is hidden), and the barrel see-through
     label = ss.ellipsoid_labels["barrel_geometry"]
@@ -502,14 +503,14 @@ def test_ray_ends_at_the_hit_point_or_at_max_range(make_app):
     assert ray.visible is False  # no beam before the first tick
     run(app, 300)
     (origin, end), = np.asarray(ray.points)
-    o_core, e_core, hit = api.sensor_rays(st.sim)["laser"]
+    o_core, e_core, hit = sensor_rays(st.sim)["laser"]
     assert hit and np.allclose(end, e_core, atol=STEP) and np.allclose(origin, o_core, atol=STEP)
     assert tuple(np.asarray(ray.colors).reshape(-1, 3)[0]) == HIT_COLOR
     # independently: the range is the sensor's noise-free reading, the hit point on the real barrel (r = 17 cm)
     lay = st.sim.sensing.layout.sensor("laser")
     y_true = float(st.last.sensing.y_true[lay.slice][0])
     assert np.linalg.norm(e_core - o_core) == pytest.approx(y_true, abs=1e-9)
-    real = api.object_poses(st.sim, "truth")["barrel"]
+    real = object_poses(st.sim, "truth")["barrel"]
     rel = real.R.T @ (e_core - real.p)
     assert math.hypot(rel[0], rel[1]) == pytest.approx(0.17, abs=1e-6)
     beam = next(i for i, f in enumerate(st.spec.features) if f.name == "beam")
@@ -520,7 +521,7 @@ def test_ray_ends_at_the_hit_point_or_at_max_range(make_app):
     sp.max_range.value = 0.01
     run(app, 10)  # the laser samples at 200 Hz: every 5th tick
     (origin, end), = np.asarray(ray.points)
-    o_core, e_core, hit = api.sensor_rays(st.sim)["laser"]
+    o_core, e_core, hit = sensor_rays(st.sim)["laser"]
     assert not hit and ray.visible
     assert np.linalg.norm(end - origin) == pytest.approx(0.01, abs=2 * STEP)
     assert np.allclose((end - origin) / np.linalg.norm(end - origin), st.last.feature_R[beam][:, 2], atol=1e-3)
@@ -600,7 +601,7 @@ def test_objects_on_objects_and_on_the_com_are_drawn_where_the_core_puts_them(ma
     assert object_chain(spec, "com_marker") == ["panda/@com", "com", "com_marker"]
 
     def check():
-        core = api.feature_poses(st.task, st.sim.q)
+        core = feature_poses(st.task, st.sim.q)
         for i, f in enumerate(spec.features):
             M = world_pose(app, node_of(sc.feature_nodes[f.name]))
             R, p = core[i]
@@ -610,7 +611,7 @@ def test_objects_on_objects_and_on_the_com_are_drawn_where_the_core_puts_them(ma
         for name in ("cup", "com_marker"):
             i = next(k for k, f in enumerate(spec.features) if f.object == name)
             R, p = core[i]
-            obj = pin.SE3(R, p) * api.pose_to_se3(spec.features[i].pose).inverse()
+            obj = pin.SE3(R, p) * pose_to_se3(spec.features[i].pose).inverse()
             M = world_pose(app, node_of(sc.shape_nodes[name]))
             assert np.allclose(M.translation, obj.translation, atol=1e-9), name
 
@@ -624,6 +625,6 @@ def test_objects_on_objects_and_on_the_com_are_drawn_where_the_core_puts_them(ma
     assert node_of(g).startswith(object_path("/task/all", ["world", "table", "plate"]) + "/")
     assert np.allclose(g.position, spec.objects[2].pose.xyz)
     cup_feature = next(i for i, f in enumerate(spec.features) if f.object == "cup")
-    core = api.feature_poses(st.task, st.sim.q)
-    assert np.allclose((world_pose(app, node_of(g)) * api.pose_to_se3(spec.features[cup_feature].pose)).translation,
+    core = feature_poses(st.task, st.sim.q)
+    assert np.allclose((world_pose(app, node_of(g)) * pose_to_se3(spec.features[cup_feature].pose)).translation,
                        core[cup_feature][1], atol=1e-9)

@@ -15,7 +15,7 @@ import viser
 
 from conftest import free_port
 from taskspec.app import TaskspecApp
-from taskspec.solver.api import instantiate_file
+from taskspec.solver.api import instantiate as instantiate_file
 
 ROOT = Path(__file__).resolve().parent.parent
 TEMPLATES = sorted(p.name for p in (ROOT / "saved_tasks" / "templates").glob("*.json"))

@@ -32,7 +32,7 @@ from taskspec.app.panels.plots import label_width
 from taskspec.app.scene import framing, project
 from taskspec.app.simloop import SimLoop
 from taskspec.app.state import EMPTY_TEMPLATE, UNDO_STEPS, check_file_name
-from taskspec.solver.api import process_umask
+from taskspec.solver.spec.taskfile import process_umask
 from taskspec.solver.api import dumps, load_task, parse_task
 
 ROOT = Path(__file__).resolve().parent.parent

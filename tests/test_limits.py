@@ -14,6 +14,8 @@ import pytest
 
 from conftest import panda, task_dict
 from taskspec.solver import api
+from taskspec.solver.control.hierarchy import Bounds, LevelProblem, solve_lexicographic
+from taskspec.solver.inspect import compile_task, euler_zyx, feature_poses, joint_limits, summarize
 from taskspec.solver.control.qp import QPBackend
 from taskspec.solver.control.status import Flag, Status
 
@@ -49,11 +51,11 @@ def run(constraints, mode, *, robots=None, duration=1.5, control=None):
             c["gain"] = 50.0
     spec = api.parse_task(task_dict(robots=robots or [panda()], objects=OBJECTS, features=FEATURES,
                                     constraints=constraints, control=ctl))
-    return api.compile_task(spec), api.simulate(spec, progress=False)
+    return compile_task(spec), api.simulate(spec, progress=False)
 
 
 def limits(task):
-    lo, hi, iq, vmax = api.joint_limits(task.model)
+    lo, hi, iq, vmax = joint_limits(task.model)
     return lo, hi, vmax * task.spec.control.velocity_scale
 
 
@@ -106,8 +108,8 @@ def test_angle_inequality_takes_the_short_way_across_the_cut(relation):
     and holds the bound. alpha <= -3.0 from +3.0 is met already (alpha is
     0.28 rad short of the bound, across the cut): nothing turns."""
     spec0 = api.parse_task(task_dict(robots=[panda()], objects=OBJECTS, features=FEATURES))
-    task0 = api.compile_task(spec0)
-    (R_w, _), (R_ee, _) = api.feature_poses(task0, task0.q0)
+    task0 = compile_task(spec0)
+    (R_w, _), (R_ee, _) = feature_poses(task0, task0.q0)
     alpha0 = math.atan2((R_w.T @ R_ee)[1, 0], (R_w.T @ R_ee)[0, 0])
     yaw = alpha0 - 3.0  # a world feature turned so that the hand's alpha in it is +3.0
     objects = [{"name": "table", "pose": {"rpy": [0.0, 0.0, yaw]}}, OBJECTS[1]]
@@ -131,9 +133,9 @@ def test_angle_inequality_takes_the_short_way_across_the_cut(relation):
 
 
 def _angles(task, yaw):
-    (R_w, _), (R_ee, _) = api.feature_poses(task, task.q0)
+    (R_w, _), (R_ee, _) = feature_poses(task, task.q0)
     Rz = np.array([[math.cos(yaw), -math.sin(yaw), 0], [math.sin(yaw), math.cos(yaw), 0], [0, 0, 1]])
-    return api.euler_zyx((R_w @ Rz).T @ R_ee)
+    return euler_zyx((R_w @ Rz).T @ R_ee)
 
 
 def test_a_posture_above_a_constraint_is_held_first():
@@ -174,19 +176,19 @@ class FlakyPiqp(QPBackend):
 def test_a_failing_solver_is_retried_before_the_level_is_dropped():
     H = np.eye(2)
     g = np.array([-3.0, 0.5])
-    bounds = api.Bounds(-np.ones(2), np.ones(2))
-    sol = api.solve_lexicographic([api.LevelProblem(H, g)], bounds, backend=FlakyPiqp())
+    bounds = Bounds(-np.ones(2), np.ones(2))
+    sol = solve_lexicographic([LevelProblem(H, g)], bounds, backend=FlakyPiqp())
     assert sol.status is Status.OPTIMAL and sol.flags & Flag.RETRY
     np.testing.assert_allclose(sol.x, [1.0, -0.5], atol=1e-6)
     # without a second chance the level would have fallen back
     never = FlakyPiqp()
     never._solve_piqp = lambda *a, **k: None
     never.fallbacks = []
-    assert api.solve_lexicographic([api.LevelProblem(H, g)], bounds, backend=never).status is Status.FALLBACK
+    assert solve_lexicographic([LevelProblem(H, g)], bounds, backend=never).status is Status.FALLBACK
 
 
 def test_the_summary_counts_retried_ticks():
     task, log = run([dict(c) for c in SCENES["infeasible"]], "velocity", duration=0.2)
-    summary = api.summarize(log)
+    summary = summarize(log)
     retried = int(np.count_nonzero(log["solver/flags"] & Flag.RETRY))
     assert summary["solver"]["retry_ticks"] == retried

@@ -14,6 +14,7 @@ import pytest
 
 from conftest import panda, task_dict
 from taskspec.solver import api
+from taskspec.solver.inspect import SAVED_TASKS, summarize
 
 DT = 0.002
 OBJECTS = [{"name": "table"}, {"name": "tool", "parent": "panda/panda_hand_tcp"}]
@@ -102,7 +103,7 @@ def test_transitions_fire_on_their_monitors_and_profiles_run_on_phase_time():
     assert z_d[first_low + int(round(0.5 / DT))] < 0.45 - 0.05
     # the final phase ends the run 1.5 s after entering 'lower' (that tick is the last); the summary says so
     assert t[-1] == pytest.approx(t_entry + 1.5, abs=0.5 * DT)
-    summary = api.summarize(log)
+    summary = summarize(log)
     assert summary["phases"]["outcome"] == "success" and summary["phases"]["message"] == "lowered"
     assert [v["phase"] for v in summary["phases"]["visited"]] == ["settle", "lower"]
     assert summary["phases"]["visited"][1]["duration_s"] == pytest.approx(1.5, abs=2 * DT)
@@ -150,7 +151,7 @@ def test_an_error_phase_ends_the_run_in_failure_with_its_reason():
                             {"from": "wait", "to": "wait", "when": impossible}], duration=3.0)
     _, log = run(d)
     assert len(log["t"]) == int(round(0.3 / DT)) + 1  # ticks 0 .. 0.3 s: the monitor fired after the last
-    s = api.summarize(log)["phases"]
+    s = summarize(log)["phases"]
     assert s["outcome"] == "failure" and s["message"] == "never settled"
 
 
@@ -204,7 +205,7 @@ def test_schema_lists_the_monitors():
 
 def laser_in_phases(monitor: dict) -> dict:
     """The laser contour task: 'trace' until the monitor fires, then 'done' (final)."""
-    d = json.loads((api.PROJECT_ROOT / "saved_tasks" / "contour_following_laser.json").read_text())
+    d = json.loads((SAVED_TASKS.parent / "saved_tasks" / "contour_following_laser.json").read_text())
     d["phases"] = [{"name": "trace", "initial": True}, {"name": "done", "final": True, "message": "fired"}]
     d["transitions"] = [{"from": "trace", "to": "done", "name": "the monitor", "when": monitor}]
     d["control"]["duration"] = 4.0
@@ -221,7 +222,7 @@ def test_a_monitor_on_an_estimates_sigma_fires_on_the_first_tick_it_is_below():
     first = int(np.argmax(sd < 0.01))
     assert first > 0 and len(sd) == first + 1  # the run ended there
     assert log.events[-1]["monitor"] == "the monitor" and log.events[-1]["tick"] == first + 1
-    assert api.summarize(log)["phases"]["outcome"] == "success"
+    assert summarize(log)["phases"]["outcome"] == "success"
 
 
 def test_a_monitor_on_a_sensor_reading_sees_the_held_sample():
@@ -237,7 +238,7 @@ def test_a_monitor_on_a_sensor_reading_sees_the_held_sample():
     ("S/camera/y", "'camera' is not a sensor (known: laser)"),
     ("S/laser/range", "unknown sensor quantity 'range'; known: y"),
     ("U/barrel/sigma", "'barrel' is not an uncertainty (known: barrel_geometry)"),
-    ("U/barrel_geometry/rate", "'barrel_geometry' has no rate: its model is not constant_velocity"),
+    ("U/barrel_geometry/rate", "'barrel_geometry' has no rate: its process model does not estimate one"),
 ])
 def test_sensing_signals_of_a_monitor_are_checked_with_their_path(signal, words):
     d = laser_in_phases({"type": "threshold", "signal": signal, "below": 1.0})

@@ -19,7 +19,7 @@ import pytest
 
 from conftest import ROOT, task_dict
 from taskspec.cli import main
-from taskspec.solver.compile import robots as robots_mod
+from taskspec.solver.spec import assets as assets_mod
 from taskspec.solver.compile.task import compile_task
 from taskspec.solver.spec.errors import TaskError
 from taskspec.solver.spec.taskfile import MAX_DEPTH, dumps, load_task, parse_task, shipped_tasks
@@ -367,13 +367,23 @@ def test_a_symlink_out_of_assets_is_refused_without_printing_where_it_leads(tmp_
     outside.mkdir()
     shutil.copy(ROOT / "assets" / "robots" / "planar_3r.urdf", outside / "arm.urdf")
     (project / "assets" / "arm.urdf").symlink_to(outside / "arm.urdf")
-    monkeypatch.setattr(robots_mod, "PROJECT_ROOT", project)
+    shutil.copy(ROOT / "assets" / "meshes" / "wedge.obj", outside / "wedge.obj")
+    (project / "assets" / "wedge.obj").symlink_to(outside / "wedge.obj")
+    monkeypatch.setattr(assets_mod, "PACKAGE_ROOT", project)
+    monkeypatch.setattr(assets_mod, "ASSETS", project / "assets")
     d = task_dict(robots=[{"name": "arm", "source": "assets/arm.urdf"}])
     with pytest.raises(TaskError) as exc:
         compile_task(parse_task(d))
     [issue] = exc.value.issues
-    assert issue.path == "robots[0].source" and "out of the project's assets/" in issue.message
+    assert issue.path == "robots[0].source" and "leads out of the assets/ folder" in issue.message
     assert str(outside) not in str(exc.value) and str(project) not in str(exc.value)
+    # a mesh shape too: refused when the task is read, before anything loads it
+    d = task_dict(objects=[{"name": "w", "shape": {"type": "mesh", "file": "assets/wedge.obj"}}])
+    with pytest.raises(TaskError) as exc:
+        parse_task(d)
+    [issue] = exc.value.issues
+    assert issue.path == "objects[0].shape.file" and "leads out of the assets/ folder" in issue.message
+    assert str(outside) not in str(exc.value)
 
 
 def test_a_missing_urdf_is_named_as_written(capsys, tmp_path):

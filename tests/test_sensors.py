@@ -19,6 +19,7 @@ from taskspec.solver.run.runner import simulate
 from taskspec.solver.sensing.noise import SeededNoise
 from taskspec.solver.sensing.raycast import BoxShape, CylinderShape, MeshShape, PlaneShape, SphereShape, cast_world
 from taskspec.solver.tick.simulation import Simulation
+from taskspec.solver.spec.registry import SENSORS
 from taskspec.solver.spec.taskfile import parse_task
 
 FD_STEP = 1e-6
@@ -165,7 +166,11 @@ def test_force_sensor_kind_noise_rate_and_hold():
 # --------------------------------------------------------------------------- measurement Jacobians
 
 
-def _jacobian_task(robot: str, nested: bool) -> dict:
+def _jacobian_task(robot: str, nested: bool, kinds=None) -> dict:
+    """The scene of the measurement-Jacobian test: an uncertain room (a sphere around everything)
+    carrying a plate (uncertain too, when ``nested``), a tool on the robot with the features
+    ``beam`` and ``lens``, a marker on the plate, force rows on the tool's tip; one sensor of each
+    registered kind (``SensorModel.example``), all fused by one estimator."""
     rspec, ee = ROBOTS[robot]
     objects = [
         {"name": "room", "pose": {"xyz": [0.3, 0.1, 0.4], "rpy": [0.2, -0.1, 0.4]},
@@ -186,6 +191,8 @@ def _jacobian_task(robot: str, nested: bool) -> dict:
     if nested:
         uncertainties.append({"name": "plate_pose", "object": "plate",
                               "coords": ["x", "y", "z", "roll", "pitch", "yaw", "radius"], "sigma": 0.05})
+    kinds = sorted(SENSORS) if kinds is None else kinds
+    sensors = [SENSORS[k].example(f"s_{k}") for k in kinds]
     return task_dict(
         robots=[rspec], objects=objects, features=features,
         constraints=[
@@ -194,13 +201,10 @@ def _jacobian_task(robot: str, nested: bool) -> dict:
             {"name": "look", "f1": "lens", "f2": "marker", "coords": ["alpha", "beta"],
              "target": {"type": "constant", "value": 0.0}},
         ],
-        sensors=[{"name": "ft", "kind": "force", "sigma": 0.1},
-                 {"name": "laser", "kind": "distance", "feature": "beam", "sigma": 0.001, "max_range": 10.0},
-                 {"name": "cam", "kind": "pose", "f1": "lens", "f2": "marker",
-                  "coords": ["x", "y", "z", "alpha", "beta", "gamma"], "sigma": 0.002}],
+        sensors=sensors,
         uncertainties=uncertainties,
         estimators=[{"name": "ekf", "uncertainties": [u["name"] for u in uncertainties],
-                     "sensors": ["ft", "laser", "cam"]}])
+                     "sensors": [s["name"] for s in sensors]}])
 
 
 def _fd_check(sim, e, x, sensors):
@@ -226,23 +230,31 @@ def _fd_check(sim, e, x, sensors):
     return out
 
 
-@pytest.mark.parametrize("robot", sorted(ROBOTS))
-@pytest.mark.parametrize("nested", [False, True], ids=["one object", "nested objects"])
-def test_measurement_jacobians_against_finite_differences(robot, nested):
-    spec = parse_task(_jacobian_task(robot, nested))
+def measurement_fd_errors(robot: str, nested: bool, kinds=None, seed: int = 8) -> dict[str, float]:
+    """kind -> the largest |H - FD| / max(1, |H|) of its sensor over random configurations and
+    estimates of the scene of :func:`_jacobian_task` (every registered kind, or ``kinds``)."""
+    spec = parse_task(_jacobian_task(robot, nested, kinds))
     task = compile_task(spec)
     sim = Simulation(task)
     e = sim.sensing.estimators[0]
     assert (e.blocks is None) == nested  # the batched placement for one object, the general tree otherwise
-    rng = np.random.default_rng(8)
+    rng = np.random.default_rng(seed)
     worst = {}
     for _ in range(5):
         q = random_configuration(task.model, rng)
         sim.kin.update(q)
-        x = e.ekf.x0 + rng.normal(scale=0.05, size=e.n_state)
+        x = e.filter.x0 + rng.normal(scale=0.05, size=e.n_state)
         for kind, err in _fd_check(sim, e, x, e.sensors).items():
             worst[kind] = max(worst.get(kind, 0.0), err)
-    assert set(worst) == {"force", "distance", "pose"}, worst  # every kind was checked
+    return worst
+
+
+@pytest.mark.parametrize("robot", sorted(ROBOTS))
+@pytest.mark.parametrize("nested", [False, True], ids=["one object", "nested objects"])
+def test_measurement_jacobians_against_finite_differences(robot, nested):
+    """dh/dchi of a sensor of every registered kind against central finite differences."""
+    worst = measurement_fd_errors(robot, nested)
+    assert set(worst) == set(SENSORS), worst  # every kind was checked (a kind without a usable reading fails)
     assert max(worst.values()) <= FD_TOL, worst
 
 
@@ -254,7 +266,7 @@ def test_feature_twists_against_finite_differences(robot):
     sim = Simulation(task)
     e = sim.sensing.estimators[0]
     rng = np.random.default_rng(2)
-    x = e.ekf.x0 + rng.normal(scale=0.1, size=e.n_state)
+    x = e.filter.x0 + rng.normal(scale=0.1, size=e.n_state)
     g = e.geometry(x)
     blocks, e.blocks = e.blocks, None  # the general path, for comparison
     e._geom_key = None
@@ -301,7 +313,7 @@ def test_a_laser_on_a_mesh_target_and_its_jacobian():
     for _ in range(int(0.5 / sim.task.dt)):
         sim.step()
     e = sim.sensing.estimators[0]
-    x = e.ekf.x0 + np.random.default_rng(3).normal(scale=0.002, size=e.n_state)
+    x = e.filter.x0 + np.random.default_rng(3).normal(scale=0.002, size=e.n_state)
     assert _fd_check(sim, e, x, e.sensors)["distance"] <= FD_TOL
 
 

@@ -631,4 +631,4 @@ def test_a_mesh_shape_whose_file_is_missing_is_refused_at_validation():
     d = json.loads((ROOT / "saved_tasks" / "moving_object_tracking.json").read_text())
     d["objects"][0]["shape"] = {"type": "mesh", "file": "assets/nope.stl"}
     issue = only_issue(d, "objects[0].shape.file")
-    assert "no file 'assets/nope.stl' in the project" in str(issue) and str(ROOT) not in str(issue)
+    assert "mesh 'assets/nope.stl' not found in the assets/ folder" in str(issue) and str(ROOT) not in str(issue)

@@ -6,7 +6,7 @@ Each template is instantiated with its defaults and with one other parameter
 set, run headless (``api.simulate``), and checked against what its
 description claims, from the log: the true contact forces (``C/F_true``),
 the errors and coordinates of the constraints, the phase of every tick and
-the outcome in ``api.summarize(log)["phases"]``. The robot system of each
+the outcome in ``summarize(log)["phases"]``. The robot system of each
 template (Panda, Allegro hand, Panda + UR5 on the world and with the UR5
 mounted on a Panda link, TIAGo on a planar base, Talos on a free-flyer with
 its centre of mass as a feature) has its constraint Jacobian J_Z checked against
@@ -27,6 +27,7 @@ import pytest
 from conftest import fd_jacobian, ROOT
 from conftest import random_configuration as _random_configuration
 from taskspec.solver import api
+from taskspec.solver.inspect import Kinematics, compile_task, summarize
 from taskspec.solver.spec.templates import load_template, template_description, template_parameters
 
 TEMPLATES = ROOT / "saved_tasks" / "templates"
@@ -35,7 +36,7 @@ LIBRARY = ["peg_in_hole", "surface_polishing", "spray_painting", "hand_grasp", "
 
 
 def instance(name: str, values: dict | None = None) -> api.TaskSpec:
-    return api.instantiate_file(TEMPLATES / f"{name}.json", values or {})
+    return api.instantiate(TEMPLATES / f"{name}.json", values or {})
 
 
 def run(spec: api.TaskSpec, duration: float | None = None):
@@ -47,7 +48,7 @@ def phase_mask(spec, log, name: str) -> np.ndarray:
 
 
 def visited(log) -> list[str]:
-    return [v["phase"] for v in api.summarize(log)["phases"]["visited"]]
+    return [v["phase"] for v in summarize(log)["phases"]["visited"]]
 
 
 def speed(xy: np.ndarray, dt: float) -> np.ndarray:
@@ -68,7 +69,7 @@ def test_template_is_documented_and_its_parameters_complete(name):
             assert p.min is not None and p.max is not None and p.min <= p.default <= p.max, p.name
             assert p.type == "integer" or p.unit, p.name
     spec = instance(name)
-    assert "{=" not in spec.description and api.compile_task(spec).n_rows > 0
+    assert "{=" not in spec.description and compile_task(spec).n_rows > 0
 
 
 # --------------------------------------------------------------------------- J_Z vs finite differences
@@ -133,8 +134,8 @@ def singular_margin(c, d: np.ndarray, R: np.ndarray) -> float:
 @pytest.mark.parametrize("system", list(SYSTEMS))
 def test_jz_of_the_template_robot_systems_matches_finite_differences(system):
     name, values = SYSTEMS[system]
-    task = api.compile_task(instance(name, values))
-    kin = api.Kinematics(task)
+    task = compile_task(instance(name, values))
+    kin = Kinematics(task)
     rng = np.random.default_rng(list(SYSTEMS).index(system) + 11)
     checked, worst = 0, 0.0
     for _ in range(500):
@@ -179,7 +180,7 @@ def test_peg_in_hole_approaches_searches_and_inserts_in_phases(values):
     assert f"{1000 * p['offset_x']:g} mm, {1000 * p['offset_y']:g} mm away" in spec.description
     log = run(spec)
     dt = spec.control.dt
-    s = api.summarize(log)["phases"]
+    s = summarize(log)["phases"]
     assert s["outcome"] == "success" and s["message"] == f"peg inserted to {1000 * depth:g} mm"
     assert visited(log) == ["approach", "contact", "search", "insert"]
     ph = {n: phase_mask(spec, log, n) for n in ("approach", "contact", "search", "insert")}
@@ -239,7 +240,7 @@ def test_peg_in_hole_search_times_out_into_its_error_phase():
     'search_failed' with the reason."""
     spec = instance("peg_in_hole", {"offset_x": 0.02, "offset_y": 0.0, "search_radius": 0.008})
     log = run(spec)
-    s = api.summarize(log)["phases"]
+    s = summarize(log)["phases"]
     assert s["outcome"] == "failure" and s["message"] == "no hole within 8 mm of the nominal position"
     assert visited(log) == ["approach", "contact", "search"]
     assert s["visited"][-1]["duration_s"] == pytest.approx(7.7, abs=2 * spec.control.dt)
@@ -253,7 +254,7 @@ def test_peg_in_hole_a_hole_at_the_nominal_place_is_fallen_into_without_a_search
     to insert (no spiral)."""
     spec = instance("peg_in_hole", {"offset_x": 0.001, "offset_y": 0.0})
     log = run(spec)
-    assert api.summarize(log)["phases"]["outcome"] == "success"
+    assert summarize(log)["phases"]["outcome"] == "success"
     assert visited(log) == ["approach", "contact", "insert"]
     assert log["surface/F_true"].max() == 0.0
     assert [e["monitor"] for e in log.events][1] == "peg dropped into the hole"
@@ -262,7 +263,7 @@ def test_peg_in_hole_a_hole_at_the_nominal_place_is_fallen_into_without_a_search
 def test_peg_in_hole_overload_ends_in_failure():
     spec = instance("peg_in_hole", {"force": 12, "force_limit": 8})
     log = run(spec)
-    s = api.summarize(log)["phases"]
+    s = summarize(log)["phases"]
     assert s["outcome"] == "failure" and s["message"] == "force above 8 N"
     assert visited(log) == ["approach", "contact"]
     assert log["surface/F_true"][-1, 0] == pytest.approx(8.0, abs=0.5)
@@ -283,7 +284,7 @@ def test_surface_polishing_holds_the_normal_force_over_the_pattern(values):
     assert f"a {p['pattern']} {200 * p['size']:g} cm across" in spec.description
     log = run(spec)
     dt, t = spec.control.dt, log["t"]
-    s = api.summarize(log)["phases"]
+    s = summarize(log)["phases"]
     assert s["outcome"] == "success" and visited(log) == ["approach", "contact", "polish"]
     pol = phase_mask(spec, log, "polish")
     F = log["press/F_true"][:, 0]
@@ -308,8 +309,8 @@ def test_surface_polishing_holds_the_normal_force_over_the_pattern(values):
     inner = np.percentile(sp, [5, 95])
     assert inner[0] > 0.97 * p["speed"] and inner[1] < 1.03 * p["speed"]
     # the tool axis is normal to the drum (radial) wherever the pad is
-    task = api.compile_task(spec)
-    kin = api.Kinematics(task)
+    task = compile_task(spec)
+    kin = Kinematics(task)
     fi = task.feature_index
     axis_w = pin.rpy.rpyToMatrix(-math.pi / 2, -math.pi / 2, 0.0)[:, 2]
     centre = np.array([0.40, 0.0, 0.20])
@@ -339,7 +340,7 @@ def test_spray_painting_raster_at_constant_standoff_and_speed(values):
     p = {"standoff": 0.2, "width": 0.24, "spacing": 0.05, "passes": 4, "speed": 0.15} | values
     n, w, sp_d = p["passes"], p["width"], p["speed"]
     assert f"a raster of {n} passes" in spec.description
-    task = api.compile_task(spec)
+    task = compile_task(spec)
     assert task.n_rows == 5 and "alpha" not in spec.constraints[2].coords  # alpha, about the beam, free
     log = run(spec)
     dt, t = spec.control.dt, log["t"]
@@ -431,7 +432,7 @@ def test_cooperating_robots_hold_the_bar_while_carrying_it(values):
     q = log["q"]
     assert np.ptp(q[:, :7], axis=0).max() > 0.05 and np.ptp(q[:, 7:], axis=0).max() > 0.05
     if p["mounting"] == "panda_shoulder":
-        task = api.compile_task(spec)
+        task = compile_task(spec)
         data = task.model.createData()
         fid = task.model.getFrameId("ur5/base_link")
         base = []
@@ -465,7 +466,7 @@ def test_mobile_manipulation_drives_the_base_to_a_target_beyond_the_arm(values):
     spec = instance("mobile_manipulation", values)
     p = {"target_x": 2.0, "target_y": 0.3, "target_z": 0.8} | values
     goal = np.array([p["target_x"], p["target_y"], p["target_z"]])
-    task = api.compile_task(spec)
+    task = compile_task(spec)
     assert task.model.joints[1].shortname() == "JointModelPlanar"
     data = task.model.createData()
     pin.framesForwardKinematics(task.model, data, task.q0)
@@ -509,7 +510,7 @@ def test_humanoid_reach_keeps_the_centre_of_mass_over_the_feet(values):
     t, q = log["t"], log["q"]
     com = log["balance/z"]
     assert np.all(com >= lo - 1e-6) and np.all(com <= hi + 1e-6)
-    task = api.compile_task(spec)  # the feature is the robot's centre of mass
+    task = compile_task(spec)  # the feature is the robot's centre of mass
     for k in (0, len(t) // 2, len(t) - 1):
         c = pin.centerOfMass(task.model, task.model.createData(), q[k])
         np.testing.assert_allclose(com[k], c[:2], atol=1e-9)

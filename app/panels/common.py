@@ -13,7 +13,7 @@ import json
 import typing
 from collections.abc import Callable
 
-from taskspec.solver.api import TaskSpec
+from taskspec.solver import TaskSpec
 
 from ..binding import Binder, is_syncing, set_options, set_value
 from ..edits import find

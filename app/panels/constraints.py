@@ -19,7 +19,8 @@ from __future__ import annotations
 
 import math
 
-from taskspec.solver.api import CHARTS, DEFAULT_CHART, LAWS, TaskSpec
+from taskspec.solver import TaskSpec
+from taskspec.solver.inspect import DEFAULT_CHART, kinds
 
 from .. import edits
 from ..binding import is_syncing, set_markdown, set_options
@@ -173,10 +174,10 @@ class ConstraintsPanel(ItemPanel):
     def _rebuild_coords(self, chart_name: str) -> None:
         """One checkbox per coordinate of the chart, its description as the hint
         (rebuilt only when the chart changes)."""
-        if chart_name == self._coords_chart or chart_name not in CHARTS:
+        if chart_name == self._coords_chart or chart_name not in kinds("chart"):
             return
         self._coords_chart = chart_name
-        chart = CHARTS[chart_name]
+        chart = kinds("chart")[chart_name]
         old = list(self.coords.values())
         self.binder.unbind(old)
         for h in old:
@@ -259,13 +260,13 @@ class ConstraintsPanel(ItemPanel):
 
 def chart_names() -> tuple[str, ...]:
     """Every registered chart, the default (pose) first."""
-    return tuple(sorted(CHARTS, key=lambda n: (n != DEFAULT_CHART, n)))
+    return tuple(sorted(kinds("chart"), key=lambda n: (n != DEFAULT_CHART, n)))
 
 
 def law_names() -> tuple[str, ...]:
     """Every registered constraint kind: geometric, force, then any others."""
     first = ("geometric", "force")
-    return tuple(k for k in first if k in LAWS) + tuple(sorted(k for k in LAWS if k not in first))
+    return tuple(k for k in first if k in kinds("law")) + tuple(sorted(k for k in kinds("law") if k not in first))
 
 
 def coordinate_hint(chart, coord: str) -> str:
@@ -276,7 +277,7 @@ def coordinate_hint(chart, coord: str) -> str:
 
 def _chart_hint() -> str:
     return "how the pose of f2 in f1 becomes coordinates (changing it starts again from its first coordinate): " \
-        + "; ".join(f"{n}: {', '.join(CHARTS[n].coords)}" for n in chart_names())
+        + "; ".join(f"{n}: {', '.join(kinds('chart')[n].coords)}" for n in chart_names())
 
 
 def _set_feature(c: dict, key: str, feature: str) -> None:
@@ -322,7 +323,7 @@ def coordinate_choices(chart_name: str) -> dict[str, list[str]]:
     """What the 'coordinates' list of a new constraint offers for a chart:
     each coordinate with the chart's description of it (and its unit), then
     the chart's groups (all positions, all angles, everything)."""
-    chart = CHARTS[chart_name]
+    chart = kinds("chart")[chart_name]
     out = {coordinate_hint(chart, x): [x] for x in chart.coords}
     lin = [x for x in chart.coords if x not in chart.angular]
     ang = [x for x in chart.coords if x in chart.angular]

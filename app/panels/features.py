@@ -10,7 +10,8 @@ from __future__ import annotations
 
 import re
 
-from taskspec.solver.api import TaskSpec, robot_frames
+from taskspec.solver import TaskSpec
+from taskspec.solver.inspect import robot_frames
 
 from .. import edits
 from ..binding import PoseFields, set_options

@@ -3,7 +3,7 @@ button that copies it to the clipboard."""
 
 from __future__ import annotations
 
-from taskspec.solver.api import dumps
+from taskspec.solver import dumps
 
 from ..client_js import copy_button_html
 

@@ -27,7 +27,9 @@ import types
 import typing
 from collections.abc import Callable
 
-from taskspec.solver.api import SENSOR_SIGNALS, SIGNALS, UNCERTAINTY_SIGNALS, TaskSpec, Transition
+from taskspec.solver import TaskSpec
+from taskspec.solver.inspect import SENSOR_SIGNALS, SIGNALS, UNCERTAINTY_SIGNALS, kinds
+from taskspec.solver.model import Transition
 
 from ..binding import Binder, is_syncing, set_options
 from ..convert import format_scalars, parse_optional_number, parse_scalars
@@ -43,11 +45,8 @@ FORCE_QUANTITIES = ("F", "F_d")
 
 
 def monitor_models() -> dict[str, type]:
-    """Tag -> model of every monitor kind of the schema, in its order."""
-    out = {}
-    for cls in typing.get_args(Transition.model_fields["when"].annotation):
-        out[typing.get_args(cls.model_fields["type"].annotation)[0]] = cls
-    return out
+    """Type -> task-file model of every registered monitor kind, in the order they registered."""
+    return {t: kind.spec for t, kind in kinds("monitor").items()}
 
 
 def is_combinator(model) -> bool:

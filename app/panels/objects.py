@@ -3,7 +3,8 @@ robot), pose, shape and its dimensions, colour."""
 
 from __future__ import annotations
 
-from taskspec.solver.api import TaskSpec, robot_frames
+from taskspec.solver import TaskSpec
+from taskspec.solver.inspect import robot_frames
 
 from .. import edits
 from ..binding import PoseFields, set_options

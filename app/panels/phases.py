@@ -30,7 +30,8 @@ import typing
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from taskspec.solver.api import Phase, TaskSpec
+from taskspec.solver import TaskSpec
+from taskspec.solver.model import Phase
 
 from .. import edits
 from ..binding import Binder, is_syncing, set_markdown, set_options

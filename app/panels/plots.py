@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from taskspec.solver.api import TaskSpec
+from taskspec.solver import TaskSpec
 
 from ..binding import is_syncing, set_options
 from ..state import AppState

@@ -4,7 +4,8 @@ joint for the initial position and a checkbox to lock it."""
 
 from __future__ import annotations
 
-from taskspec.solver.api import CATALOG, TaskSpec, robot_frames, robot_joints
+from taskspec.solver import TaskSpec
+from taskspec.solver.inspect import CATALOG, robot_frames, robot_joints
 
 from .. import edits
 from ..binding import PoseFields, set_options

@@ -27,7 +27,9 @@ from collections.abc import Callable
 
 import numpy as np
 
-from taskspec.solver.api import EstimatorSpec, EstimatorStatus, Pose, TaskSpec
+from taskspec.solver import TaskSpec
+from taskspec.solver.inspect import EstimatorStatus
+from taskspec.solver.model import EstimatorSpec, Pose
 
 from .. import edits
 from ..binding import PoseFields, is_syncing, set_markdown, set_options

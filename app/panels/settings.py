@@ -15,7 +15,8 @@ import json
 
 import qpsolvers
 
-from taskspec.solver.api import ControlSpec, TaskSpec
+from taskspec.solver import TaskSpec
+from taskspec.solver.model import ControlSpec
 
 from ..binding import Binder
 from ..convert import format_json, parse_json, parse_optional_number

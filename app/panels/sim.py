@@ -11,7 +11,9 @@ from __future__ import annotations
 import time
 import typing
 
-from taskspec.solver.api import MODES, ControlSpec, Flag, Status
+from taskspec.solver import Flag, Status
+from taskspec.solver.inspect import kinds
+from taskspec.solver.model import ControlSpec
 
 from ..binding import Binder, is_syncing, set_markdown, set_value
 from ..state import AppState
@@ -24,7 +26,7 @@ def control_modes() -> tuple[str, ...]:
     """The modes the task model allows (read from the schema, so new modes
     appear here), or every registered mode if the schema takes any name."""
     allowed = typing.get_args(ControlSpec.model_fields["mode"].annotation)
-    return tuple(allowed) or tuple(sorted(MODES, key=lambda m: (m != "velocity", m))) or ("velocity",)
+    return tuple(allowed) or tuple(sorted(kinds("mode"), key=lambda m: (m != "velocity", m))) or ("velocity",)
 
 
 class SimPanel:

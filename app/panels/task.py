@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
-from taskspec.solver.api import TaskSpec
+from taskspec.solver import TaskSpec
 
 from ..binding import Binder, set_markdown, set_options, set_value
 from ..state import EMPTY_TEMPLATE, AppState

@@ -23,7 +23,8 @@ import math
 import time
 from collections.abc import Callable
 
-from taskspec.solver.api import TaskError, load_template, safe_task_path, template_description, template_parameters
+from taskspec.solver import TaskError, load_template, template_parameters
+from taskspec.solver.inspect import safe_task_path, template_description
 
 from ..binding import REVERT_DELAY, is_syncing, set_markdown, set_options, set_value
 from ..state import AppState

@@ -1,4 +1,5 @@
-"""The extended Kalman filter's two steps, on plain arrays (no task knowledge).
+"""The extended Kalman filter (estimator algorithm ``"ekf"``): its two steps
+on plain arrays (no task knowledge).
 
 Prediction over one tick:      x <- F x,    P <- F P F^T + Q
 
@@ -29,29 +30,25 @@ import math
 import numpy as np
 from scipy.linalg import lapack
 
+from .filter import Filter, register_estimator
 from .status import EstimatorStatus
 
 _OK, _REJECTED, _DIVERGED = int(EstimatorStatus.OK), int(EstimatorStatus.REJECTED), int(EstimatorStatus.DIVERGED)
 MAX_CONDITION = 1e12
 
 
-class EKF:
+@register_estimator
+class EKF(Filter):
+    """The extended Kalman filter (iterated with ``estimators[].iterations`` > 1)."""
+
+    name = "ekf"
+
     def __init__(self, x0: np.ndarray, P0: np.ndarray, F: np.ndarray, Q: np.ndarray, max_var: np.ndarray):
-        self.x0, self.P0 = np.array(x0, dtype=float), np.array(P0, dtype=float)
-        self.F, self.Q = F, Q
-        self.max_var = max_var
         n = len(x0)
         self._I = np.eye(n)
         self._static = bool(np.array_equal(F, np.eye(n)) and not Q.any())
         self._diagonal_F = bool(np.array_equal(F, np.eye(n)))
-        self.reset()
-
-    def reset(self) -> None:
-        self.x = self.x0.copy()
-        self.P = self.P0.copy()
-        self.frozen = False
-        self.version = 0
-        """bumped whenever x or P change (callers cache what they derive from them)"""
+        super().__init__(x0, P0, F, Q, max_var)
 
     def predict(self) -> None:
         if self._static or self.frozen:

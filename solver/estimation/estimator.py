@@ -37,9 +37,9 @@ from ..sensing.frames import as_index, cross_columns, displacement_twist
 from ..sensing.scene import Displaced, SceneGeometry
 from ..sensing.view import Twist, View
 from ..spec.sensing import ANGULAR_COORDS, POSE_COORDS
-from .ekf import EKF
+from ..spec.registry import ESTIMATORS, PROCESS_MODELS
 from .placement import RigidBlock
-from .process import block_diag, blocks
+from .process import block_diag
 from .status import EstimatorStatus
 
 _OK, _REJECTED, _ERROR = int(EstimatorStatus.OK), int(EstimatorStatus.REJECTED), int(EstimatorStatus.ERROR)
@@ -87,12 +87,12 @@ class CompiledUncertainty:
         self.radius_col = col0 + self.coords.index("radius") if "radius" in self.coords else None
         self.cols = slice(col0, col0 + k)
         self.angular = np.array([c in ANGULAR_COORDS for c in self.coords])
-        self.model = spec.model
-        self.cv = spec.model == "constant_velocity"
+        self.process = PROCESS_MODELS.lookup(spec.model)
+        self.cv = self.process.has_rate
         self.state_pos = np.arange(state0, state0 + k)
         self.pose_state = as_index([state0 + i for i, c in enumerate(self.coords) if c in POSE_COORDS])
         self.state_rate = np.arange(state0 + k, state0 + 2 * k) if self.cv else None
-        self.n_state = 2 * k if self.cv else k
+        self.n_state = self.process.state_size(k)
         self.mean = per_reading(spec.mean, k)
         self.sigma = per_reading(spec.sigma, k)
         self.rate_mean = per_reading(spec.rate_mean, k)
@@ -124,11 +124,12 @@ class Estimator:
             x0[u.state_pos], p0[u.state_pos] = u.mean, u.sigma
             if u.cv:
                 x0[u.state_rate], p0[u.state_rate] = u.rate_mean, u.rate_sigma
-            F, Q = blocks(u.model, u.q, self.dt)
+            F, Q = u.process.blocks(u.q, self.dt)
             Fs.append(F)
             Qs.append(Q)
         bound = (spec.max_sigma_factor * p0) ** 2
-        self.ekf = EKF(x0, np.diag(p0 ** 2), block_diag(Fs), block_diag(Qs), bound)
+        self.filter = ESTIMATORS.lookup(spec.algorithm)(x0, np.diag(p0 ** 2), block_diag(Fs), block_diag(Qs), bound)
+        """the algorithm (estimators[].algorithm: the EKF by default)"""
         self.enabled = spec.enabled
         self.period = 1 if spec.rate is None else max(1, int(round(1.0 / (self.dt * spec.rate))))
         """the estimator fuses the samples delivered at ticks n = 0 (mod period)"""
@@ -155,9 +156,11 @@ class Estimator:
         self._radius_columns = {u.object: u.radius_col for u in self.uncertainties if u.radius_col is not None}
         # sensors: force gates
         self.gates: dict[int, float] = {}
+        """sensor index -> readings at or below it are not used (a force row not in contact)"""
         for s in sensors:
-            if s.kind == "force":
-                self.gates[s.index] = spec.force_gate if spec.force_gate is not None else 5.0 * float(s.sigma.max())
+            g = s.gate(spec)
+            if g is not None:
+                self.gates[s.index] = g
         # feedforward -J_u chi_hat' on the constraints that see these features
         self.feedforward = bool(spec.feedforward and cv)
         self.ff_plans = []
@@ -185,18 +188,18 @@ class Estimator:
     # ------------------------------------------------------------------ state
 
     def reset(self) -> None:
-        self.ekf.reset()
+        self.filter.reset()
         self.status = _DISABLED if not self.enabled else _OK
         self.nis, self.rows = math.nan, 0
         self._geom_key = None
 
     @property
     def x(self) -> np.ndarray:
-        return self.ekf.x
+        return self.filter.x
 
     @property
     def P(self) -> np.ndarray:
-        return self.ekf.P
+        return self.filter.P
 
     def chi_rates(self, x: np.ndarray) -> np.ndarray:
         """chi' per chi column (zero for coordinates without a rate)."""
@@ -304,7 +307,7 @@ class Estimator:
             H[:, self.chi_state] = Hc
         if age and self.cv_cols is not None:
             d = age * self.dt
-            rate = (self.ekf.x if x is None else x)[self.cv_state]
+            rate = (self.filter.x if x is None else x)[self.cv_state]
             h = h - d * (Hc[:, self.cv_cols] @ rate)
             H[:, self.cv_state] = -d * Hc[:, self.cv_cols]
         nu = y - h
@@ -325,31 +328,31 @@ class Estimator:
         try:
             self._step(ctx, samples, shapes_base)
         except Exception as e:  # report, hold
-            self.ekf.frozen = True
+            self.filter.frozen = True
             self.status = _ERROR
             ctx.message = ctx.message or f"estimator {self.name}: {type(e).__name__}: {e}"
 
     def _step(self, ctx, samples, shapes_base) -> None:
-        ekf = self.ekf
-        if ekf.frozen:
+        flt = self.filter
+        if flt.frozen:
             self.status, self.rows, self.nis = int(EstimatorStatus.DIVERGED) if self.status != _ERROR else _ERROR, 0, \
                 math.nan
             return
-        ekf.predict()
-        self.status = ekf.check()
+        flt.predict()
+        self.status = flt.check()
         self.rows, self.nis = 0, math.nan
         if self.period > 1 and ctx.n % self.period:
             return
         mine = [(s, samples[s.index]) for s in self.sensors if s.index in samples]
         if self.status != _OK or not mine:
             return
-        stacked = self._stack(ekf.x, ctx, mine, shapes_base, gate=True)
+        stacked = self._stack(flt.x, ctx, mine, shapes_base, gate=True)
         if stacked is None:
             return
         nu, H, r, used = stacked
-        xi = ekf.x
+        xi = flt.x
         for _ in range(self.spec.iterations - 1):  # iterated EKF: relinearise at the new iterate
-            x_next = ekf.step_to(nu, H, r)
+            x_next = flt.step_to(nu, H, r)
             if x_next is None:
                 break
             again = self._stack(x_next, ctx, used, shapes_base, gate=False)
@@ -357,27 +360,28 @@ class Estimator:
                 break
             nu_i, H, r, _ = again
             xi = x_next
-            nu = nu_i + H @ (xi - ekf.x)  # y - h(x_i) - H_i (x - x_i)
-        self.status, self.nis = ekf.update(nu, H, r)
+            nu = nu_i + H @ (xi - flt.x)  # y - h(x_i) - H_i (x - x_i)
+        self.status, self.nis = flt.update(nu, H, r)
         if self.status == _OK:
             self.rows = len(nu)
 
     def _stack(self, x, ctx, mine, shapes_base, *, gate: bool):
         """(nu, H, r, the samples used) of this tick's samples in the world at x,
         or None when no reading is usable (the status says why)."""
-        ekf = self.ekf
+        flt = self.filter
         view = self.view(x, ctx.kin, shapes_base)
         nus, Hs, rs, used = [], [], [], []
         unexplained = 0  # readings the estimated world cannot predict (e.g. a beam that misses the estimate)
         for sensor, sample in mine:
             nu, H, r, mask = self.measurement(view, sensor, sample, ctx.n - sample.n, x)
             if not mask.all():
-                unexplained += int(np.count_nonzero(np.isfinite(sample.y) & ~mask)) if sensor.kind != "force" else 0
+                if sensor.index not in self.gates:  # a gated reading is not in contact, not unexplained
+                    unexplained += int(np.count_nonzero(np.isfinite(sample.y) & ~mask))
                 nu, H, r = nu[mask], H[mask], r[mask]
             if not len(nu):
                 continue
             if gate and self.spec.innovation_gate is not None:
-                S = H @ ekf.P @ H.T + np.diag(r)
+                S = H @ flt.P @ H.T + np.diag(r)
                 try:
                     if float(nu @ np.linalg.solve(S, nu)) > self.spec.innovation_gate:
                         continue
@@ -399,11 +403,11 @@ class Estimator:
 
     def placements(self) -> dict[int, tuple[np.ndarray, np.ndarray]]:
         """World poses of this estimator's features at model (+) chi_hat."""
-        return self.geometry(self.ekf.x).disp.features
+        return self.geometry(self.filter.x).disp.features
 
     def feedforward_rates(self, kin, out: np.ndarray) -> None:
         """Add J_u chi_hat' to ``out`` (n_rows) for the constraints on these features."""
-        x = self.ekf.x
+        x = self.filter.x
         g = self.geometry(x)
         Jv, Jw = g.Jv, g.Jw
         rate = self.chi_rates(x)
@@ -447,10 +451,10 @@ class Estimator:
         return xt
 
     def nees(self, t: float, x_true: np.ndarray | None = None) -> float:
-        e = self.ekf.x - (self.truth_state(t) if x_true is None else x_true)
+        e = self.filter.x - (self.truth_state(t) if x_true is None else x_true)
         if self.angular_state.any():
             e = np.where(self.angular_state, wrap_angle(e), e)
-        return self.ekf.nees(e)
+        return self.filter.nees(e)
 
 
 def _with_poses(view: View, snapshot: dict) -> View:

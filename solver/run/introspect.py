@@ -188,5 +188,56 @@ def singular_constraints(task: CompiledTask, R: Sequence[np.ndarray], p: Sequenc
     return out
 
 
-__all__ = ["BINDING_TOL", "JointInfo", "LimitHit", "SLIDER_FALLBACK", "SLIDER_MAX", "binding_limits",
+def anchor_placements(task: CompiledTask, q, names) -> dict:
+    """World placement (``pin.SE3``) of each frame an object tree can hang
+    from: 'world' (the identity), '<robot>/<frame>' (:func:`frame_placements`)
+    and '<robot>/@com' (the centre of mass of the robot's joints' subtree,
+    world axes: exactly where :func:`compile_task` puts the features of an
+    object on it). Names the model lacks are left out. For viewers, which
+    must place an object where the core does without knowing how a CoM
+    parent works. A viewer that asks every frame: :class:`AnchorPlacer`."""
+    return AnchorPlacer(task, names)(q)
+
+
+class AnchorPlacer:
+    """:func:`anchor_placements` for one task and one list of names, asked
+    again and again (a viewer's frames, 35 a second): the frame ids, the CoM
+    subtree roots and the Pinocchio data are looked up and made once; each
+    call is one forward-kinematics pass and a placement per named frame."""
+
+    def __init__(self, task: CompiledTask, names):
+        self.model = model = task.model
+        self.data = model.createData()
+        names = list(dict.fromkeys(names))
+        self.world = "world" in names
+        self.frames = [(n, model.getFrameId(n)) for n in names
+                       if n != "world" and not n.endswith("/@com") and model.existFrame(n)]
+        self.coms = []
+        for n in names:
+            if n.endswith("/@com"):
+                robot = n[: -len("/@com")]
+                roots = [j for j in range(1, model.njoints) if model.names[j].startswith(robot + "/")]
+                if roots:
+                    self.coms.append((n, roots[0]))
+
+    def __call__(self, q) -> dict:
+        model, data = self.model, self.data
+        q = np.asarray(q, dtype=float)
+        out = {}
+        if self.frames:
+            pin.forwardKinematics(model, data, q)
+            for n, i in self.frames:
+                out[n] = pin.SE3(pin.updateFramePlacement(model, data, i))
+        if self.world:
+            out["world"] = pin.SE3.Identity()
+        if self.coms:
+            pin.computeJointJacobians(model, data, q)
+            for n, root in self.coms:
+                # as Kinematics does (centerOfMass's subtree CoMs are in the joints' local frames)
+                pin.jacobianSubtreeCenterOfMass(model, data, root)
+                out[n] = pin.SE3(np.eye(3), np.array(data.com[root]))
+        return out
+
+
+__all__ = ["AnchorPlacer", "BINDING_TOL", "JointInfo", "LimitHit", "SLIDER_FALLBACK", "SLIDER_MAX", "anchor_placements", "binding_limits",
            "frame_placements", "robot_frames", "robot_joints", "singular_constraints"]

@@ -87,7 +87,7 @@ def summarize_sensing(log) -> dict | None:
             ue = {"coords": list(u.coords), "final_error": err.tolist(), "final_abs_error": np.abs(err).tolist(),
                   "final_sigma": sd[-1].tolist(), "final_estimate": est[-1].tolist(), "truth": tru[-1].tolist()}
             n_state += len(u.coords)
-            if u.model == "constant_velocity":
+            if u.has_rate:
                 rerr = a[f"U/{name}/rate"][-1] - a[f"U/{name}/rate_truth"][-1]
                 ue["final_rate_error"] = rerr.tolist()
                 ue["final_rate_sigma"] = a[f"U/{name}/rate_sigma"][-1].tolist()

@@ -8,11 +8,17 @@ noise of :mod:`.noise`; NaN entries mean "no reading" (a range sensor that
 saw nothing). With a delay, the sample keeps a snapshot of the robot-carried
 feature poses of its tick, so an estimator can predict it as it was taken.
 
-Subclasses give ``dim``, ``features`` (the features the reading depends on),
-``read(world, ctx)`` (the noise-free reading of a :class:`~.view.View`) and
-``predict(view)`` -> (h, H): the reading the estimated world predicts and
-its Jacobian w.r.t. the view's chi columns (dim x n_chi), from the same
-kinematics as J_Z.
+A sensor kind is one file: its task-file model (a subclass of
+:class:`~taskspec.solver.spec.sensing.SensorSpec` with ``kind:
+Literal["<kind>"]``) and its runtime model, a subclass of
+:class:`SensorModel` with ``kind``, ``spec`` (that model), ``dim``,
+``features`` (the features the reading depends on), ``read(world, ctx)``
+(the noise-free reading of a :class:`~.view.View`) and ``predict(view)`` ->
+(h, H): the reading the estimated world predicts and its Jacobian w.r.t. the
+view's chi columns (dim x n_chi), from the same kinematics as J_Z; then
+:func:`register_sensor`. ``sensors[]`` of a task file accepts the kind from
+then on, the log has its readings, the estimators fuse it, and the
+finite-difference test checks its Jacobian (``example``).
 """
 
 from __future__ import annotations
@@ -24,6 +30,8 @@ from typing import ClassVar
 import numpy as np
 
 from ..compile.task import CompiledTask
+from ..spec.registry import SENSORS
+from ..spec.sensing import SensorSpec
 from .noise import SeededNoise
 from .view import View
 
@@ -45,6 +53,8 @@ def per_reading(v, dim: int) -> np.ndarray:
 
 class SensorModel:
     kind: ClassVar[str]
+    spec: ClassVar[type[SensorSpec]]
+    """its task-file model"""
     needs_world: ClassVar[bool] = True
     """it reads the scene (a ray, a pose): the real world is built for it each tick"""
     dim: int
@@ -83,6 +93,23 @@ class SensorModel:
     def predict(self, view: View) -> tuple[np.ndarray, np.ndarray]:
         raise NotImplementedError
 
+    def record_truth(self, world: View, ctx, record, rows: slice) -> None:
+        """Log the noise-free reading of the real world at this tick (``S/<name>/y_true``) into
+        ``record.y_true[rows]`` (a kind with more to show, a beam, adds it to the record)."""
+        record.y_true[rows] = self.read(world, ctx)
+
+    def gate(self, estimator) -> float | None:
+        """Readings at or below this are not used by ``estimator`` (its spec), None: every reading is."""
+        return None
+
+    @classmethod
+    def example(cls, name: str) -> dict:
+        """A sensor of this kind, as a task file writes it, in the scene of the measurement-Jacobian
+        finite-difference test (``tests/test_sensors.py``): features ``beam`` (on the robot's tool,
+        +z towards the scene), ``lens`` (a camera on the tool) and ``marker`` (on the uncertain
+        object), force rows on the tool's ``tip``. The test checks every registered kind with it."""
+        raise NotImplementedError(f"sensor kind '{cls.kind}' gives no example (SensorModel.example)")
+
     def raw(self, n: int, world: View, ctx) -> np.ndarray:
         """The noisy reading of tick n (subclasses may filter it)."""
         return self.read(world, ctx) + self.noise.at(n)
@@ -101,4 +128,18 @@ class SensorModel:
         return None
 
 
-__all__ = ["Sample", "SensorModel", "per_reading"]
+def register_sensor(model: type[SensorModel]) -> type[SensorModel]:
+    """Make a sensor kind available to task files (usable as a class decorator): ``model.kind`` is
+    what ``sensors[].kind`` says, ``model.spec`` its task-file model. Registering a kind again
+    replaces it."""
+    spec = getattr(model, "spec", None)
+    if not (isinstance(spec, type) and issubclass(spec, SensorSpec)):
+        raise TypeError(f"{model.__name__}.spec must be a subclass of SensorSpec")
+    field = spec.model_fields.get("kind")
+    if field is None or getattr(field.annotation, "__args__", None) != (model.kind,):
+        raise TypeError(f"{spec.__name__} needs kind: Literal[{model.kind!r}]")
+    SENSORS.add(model.kind, model)
+    return model
+
+
+__all__ = ["Sample", "SensorModel", "per_reading", "register_sensor"]

@@ -20,17 +20,67 @@ uncertain object). Grazing hits (|n . u| < 1e-6) give no Jacobian (NaN).
 from __future__ import annotations
 
 import math
+from typing import Literal
 
 import numpy as np
+from pydantic import Field, model_validator
 
-from ..spec.sensing import object_root
-from .base import SensorModel
+from ..spec.errors import Issue
+from ..spec.sensing import SensorSpec, object_root
+from .base import SensorModel, register_sensor
 from .frames import cross_columns
 from .raycast import cast_world
 
 
+class DistanceSensorSpec(SensorSpec):
+    """A range sensor (laser) at ``feature``, along the feature's +z axis:
+    the distance [m] to the first real surface hit among ``targets`` (every
+    world-anchored object with a shape when empty), or no return (NaN) when
+    nothing is hit within [min_range, max_range]."""
+
+    kind: Literal["distance"]
+    feature: str
+    min_range: float = Field(0.0, ge=0, description="[m]")
+    max_range: float = Field(2.0, gt=0, description="[m]")
+    targets: list[str] = Field(default_factory=list, description="objects the beam can hit; empty = all")
+
+    @model_validator(mode="after")
+    def _range(self):
+        if self.max_range <= self.min_range:
+            raise ValueError(f"max_range ({self.max_range}) must be > min_range ({self.min_range})")
+        return self
+
+    def readings(self, task):
+        return ["range"]
+
+    def check(self, task, path):
+        issues = []
+        if self.feature not in {f.name for f in task.features}:
+            issues.append(Issue(f"{path}.feature", f"'{self.feature}' is not a feature"))
+        if isinstance(self.sigma, list) and len(self.sigma) != 1:
+            issues.append(Issue(f"{path}.sigma", "a distance sensor has one reading: give one number"))
+        objects = {o.name: o for o in task.objects}
+        for j, t in enumerate(self.targets):
+            if t not in objects:
+                issues.append(Issue(f"{path}.targets[{j}]", f"'{t}' is not an object"))
+            elif objects[t].shape is None:
+                issues.append(Issue(f"{path}.targets[{j}]", f"object '{t}' has no shape to hit"))
+        return issues
+
+    def check_measured(self, task, constraint, path):
+        if len(constraint.coords) != 1:
+            return [Issue(path, f"a distance sensor gives one value; the constraint has {len(constraint.coords)} "
+                                "coordinates")]
+        return []
+
+    def reading_of(self, coordinate):
+        return 0
+
+
+@register_sensor
 class DistanceSensorModel(SensorModel):
     kind = "distance"
+    spec = DistanceSensorSpec
 
     def __init__(self, spec, index, task):
         self.feature = task.feature_index[spec.feature]
@@ -65,6 +115,17 @@ class DistanceSensorModel(SensorModel):
         t, n, radial, j = best
         return t, n, radial, j, (o + t * u if t <= self.max_range else o + self.max_range * u)
 
+    def record_truth(self, world, ctx, record, rows):
+        """The real range (NaN: no return) and the real beam, for viewers (``record.rays``)."""
+        t, _, _, _, x = self.cast(world)
+        hit = self.in_range(t)
+        record.y_true[rows] = t if hit else math.nan
+        record.rays[self.name] = (world.p[self.feature], x, hit)
+
+    @classmethod
+    def example(cls, name):
+        return {"name": name, "kind": "distance", "feature": "beam", "sigma": 0.001, "max_range": 10.0}
+
     def in_range(self, t: float) -> bool:
         return self.min_range <= t <= self.max_range
 
@@ -92,4 +153,4 @@ class DistanceSensorModel(SensorModel):
         return np.array([t]), H
 
 
-__all__ = ["DistanceSensorModel"]
+__all__ = ["DistanceSensorModel", "DistanceSensorSpec"]

@@ -20,15 +20,56 @@ carry no information.
 
 from __future__ import annotations
 
-import numpy as np
+from typing import Literal
 
-from ..spec.sensing import ForceSensorSpec
-from .base import SensorModel
+import numpy as np
+from pydantic import Field
+
+from ..spec.errors import Issue
+from ..spec.sensing import SensorSpec, force_rows
+from .base import SensorModel, register_sensor
 from .noise import FormatOneNoise
 
 
+class ForceSensorSpec(SensorSpec):
+    """The force sensor of the force constraints (one reading per force row,
+    F_m for the force law and for estimators): noise ``sigma`` and the
+    first-order filter of ``simulation.force_sensor``, at ``rate`` with
+    ``delay`` (zero-order hold between samples). It replaces
+    ``simulation.force_sensor``."""
+
+    kind: Literal["force"]
+    filter_time_constant: float = Field(0.0, ge=0, description="first-order filter [s]; 0 = none")
+
+    measures_force = True
+
+    def readings(self, task):
+        return [f"{c.name}.{x}" if len(c.coords) > 1 else c.name for c, x in force_rows(task)]
+
+    def check(self, task, path):
+        issues = []
+        n = len(force_rows(task))
+        if not n:
+            issues.append(Issue(f"{path}.kind", "a force sensor needs force constraints"))
+        if isinstance(self.sigma, list) and len(self.sigma) != n:
+            issues.append(Issue(f"{path}.sigma", f"has {len(self.sigma)} entries for {n} force rows"))
+        first = next(i for i, s in enumerate(task.sensors) if s.kind == "force")
+        if task.sensors[first] is not self:
+            issues.append(Issue(f"{path}.kind", f"one force sensor measures every force row; sensors[{first}] "
+                                                "already does"))
+        elif task.simulation.force_sensor != type(task.simulation.force_sensor)():
+            issues.append(Issue("simulation.force_sensor", f"sensors[{first}] is the force sensor: give its noise "
+                                                           "and filter there, not here"))
+        return issues
+
+    def check_measured(self, task, constraint, path):
+        return []  # a force constraint's F_m: every force row is this sensor's
+
+
+@register_sensor
 class ForceSensorModel(SensorModel):
     kind = "force"
+    spec = ForceSensorSpec
     needs_world = False  # it reads the contact forces, not the scene
 
     def __init__(self, spec, index, task):
@@ -72,6 +113,17 @@ class ForceSensorModel(SensorModel):
     def read(self, world, ctx):
         return np.asarray(ctx.F_true, dtype=float)
 
+    def record_truth(self, world, ctx, record, rows):
+        record.y_true[rows] = ctx.F_true
+
+    def gate(self, estimator):
+        """A force row below the gate is not in contact: no information (default 5 sigma)."""
+        return estimator.force_gate if estimator.force_gate is not None else 5.0 * float(self.sigma.max())
+
+    @classmethod
+    def example(cls, name):
+        return {"name": name, "kind": "force", "sigma": 0.1}
+
     def raw(self, n, world, ctx):
         y = ctx.F_true + self.noise.at(n)  # read() + noise, without the call (F_true is a float array)
         if self._filtered is not None and self.alpha < 1.0:
@@ -87,4 +139,4 @@ class ForceSensorModel(SensorModel):
         return self.ks * z, self.ks[:, None] * J
 
 
-__all__ = ["ForceSensorModel"]
+__all__ = ["ForceSensorModel", "ForceSensorSpec"]

@@ -26,7 +26,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..spec.sensing import sensor_labels
 from ..spec.task import TaskSpec
 
 
@@ -71,13 +70,13 @@ def sensing_layout(spec: TaskSpec) -> SensingLayout | None:
     for u in spec.uncertainties:
         k = len(u.coords)
         rs = None
-        if u.model == "constant_velocity":
+        if u.has_rate:
             rs = slice(out.n_rate, out.n_rate + k)
             out.n_rate += k
         out.uncertainties.append(Item(u.name, list(u.coords), slice(out.n_chi, out.n_chi + k), u.model, rs))
         out.n_chi += k
     for s in spec.sensors:
-        labels = sensor_labels(spec, s)
+        labels = s.readings(spec)
         out.sensors.append(Item(s.name, labels, slice(out.n_y, out.n_y + len(labels)), s.kind))
         out.n_y += len(labels)
     for i, e in enumerate(spec.estimators):
@@ -112,4 +111,4 @@ class SensingRecord:
         self.zdot_u: np.ndarray | None = None
 
 
-__all__ = ["Item", "SensingLayout", "SensingRecord", "has_sensing", "sensing_layout", "sensor_labels"]
+__all__ = ["Item", "SensingLayout", "SensingRecord", "has_sensing", "sensing_layout"]

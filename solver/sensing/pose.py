@@ -11,16 +11,78 @@ gives J_Z gives the measurement equation. Angle innovations wrap.
 
 from __future__ import annotations
 
+from typing import Literal
+
 import numpy as np
+from pydantic import Field, field_validator
 
 from ..compile.charts import get_chart
-from .base import SensorModel
+from ..spec.base import COORDINATES
+from ..spec.errors import Issue
+from ..spec.sensing import SensorSpec
+from .base import SensorModel, register_sensor
 
 _ANGLES = ("alpha", "beta", "gamma")
 
 
+class PoseSensorSpec(SensorSpec):
+    """A camera or tracker: ``coords`` of the pose of ``f2`` (e.g. a marker
+    on a workpiece) relative to ``f1`` (e.g. the camera on the wrist), in
+    the pose chart (x y z [m], ZYX angles alpha beta gamma [rad])."""
+
+    kind: Literal["pose"]
+    f1: str = Field(description="the sensor's frame (camera)")
+    f2: str = Field(description="the observed feature (marker)")
+    coords: list[str] = Field(min_length=1)
+
+    @field_validator("coords")
+    @classmethod
+    def _coords(cls, v):
+        bad = [c for c in v if c not in COORDINATES]
+        if bad:
+            raise ValueError(f"unknown coordinates {bad}; a pose sensor measures {', '.join(COORDINATES)}")
+        if len(set(v)) != len(v):
+            raise ValueError(f"coordinates must be distinct, got {v}")
+        return v
+
+    def readings(self, task):
+        return list(self.coords)
+
+    def check(self, task, path):
+        issues = []
+        features = {f.name for f in task.features}
+        for key in ("f1", "f2"):
+            ref = getattr(self, key)
+            if ref not in features:
+                issues.append(Issue(f"{path}.{key}", f"'{ref}' is not a feature"))
+        if self.f1 == self.f2:
+            issues.append(Issue(f"{path}.f2", "f1 and f2 must be different features"))
+        if isinstance(self.sigma, list) and len(self.sigma) != len(self.coords):
+            issues.append(Issue(f"{path}.sigma", f"has {len(self.sigma)} entries for {len(self.coords)} coordinates "
+                                                 f"{self.coords}"))
+        return issues
+
+    def check_measured(self, task, constraint, path):
+        c = constraint
+        if (c.f1, c.f2) != (self.f1, self.f2) or c.chart != "pose":
+            return [Issue(path, f"pose sensor '{self.name}' measures the pose chart of {self.f2} in {self.f1}; the "
+                                "constraint must be on the same features and chart")]
+        missing = [x for x in c.coords if x not in self.coords]
+        return [Issue(path, f"pose sensor '{self.name}' does not measure {missing}")] if missing else []
+
+    def reading_of(self, coordinate):
+        return self.coords.index(coordinate)
+
+
+@register_sensor
 class PoseSensorModel(SensorModel):
     kind = "pose"
+    spec = PoseSensorSpec
+
+    @classmethod
+    def example(cls, name):
+        return {"name": name, "kind": "pose", "f1": "lens", "f2": "marker",
+                "coords": ["x", "y", "z", "alpha", "beta", "gamma"], "sigma": 0.002}
 
     def __init__(self, spec, index, task):
         self.f1, self.f2 = task.feature_index[spec.f1], task.feature_index[spec.f2]
@@ -48,4 +110,4 @@ class PoseSensorModel(SensorModel):
         return z, J
 
 
-__all__ = ["PoseSensorModel"]
+__all__ = ["PoseSensorModel", "PoseSensorSpec"]

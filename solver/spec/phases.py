@@ -34,7 +34,6 @@ phase's ``blend`` seconds, unless the override says ``"jump": true``.
 
 from __future__ import annotations
 
-from typing import Annotated, Literal, Union
 
 from pydantic import ConfigDict, Field, model_validator
 
@@ -75,57 +74,13 @@ class Phase(_Model):
         return self
 
 
-class TimeMonitor(_Model):
-    """Fires ``after`` seconds in the phase."""
+class MonitorSpec(_Model):
+    """What every monitor of a transition's ``when`` has: its ``type``. A
+    monitor kind's model subclasses it with ``type: Literal["<type>"]`` and
+    its own fields (:mod:`taskspec.solver.tick.phases.monitors`); ``when``
+    accepts every registered kind."""
 
-    type: Literal["time"]
-    after: float = Field(ge=0, description="[s]")
-
-
-class ErrorBelow(_Model):
-    """Fires when every row's |error| of ``constraint`` stayed below ``tolerance`` for ``dwell`` seconds."""
-
-    type: Literal["error_below"]
-    constraint: str
-    tolerance: Scalars = Field(description="[m, rad, N] per row or one for all")
-    dwell: float = Field(0.0, ge=0, description="[s]")
-
-
-class Threshold(_Model):
-    """Fires when a logged quantity (``<constraint>/z``, ``/z_d``, ``/error``,
-    ``/F``, ``/F_d``; ``S/<sensor>/y``; ``U/<uncertainty>/estimate``,
-    ``/sigma``, ``/rate``, ``/rate_sigma``) crosses a value and stays there
-    for ``dwell`` seconds; ``index`` picks a row (a coordinate, a reading) of
-    a multi-row signal (default: any row)."""
-
-    type: Literal["threshold"]
-    signal: str
-    index: int | None = Field(None, ge=0)
-    above: float | None = None
-    below: float | None = None
-    absolute: bool = Field(False, description="compare |signal|")
-    dwell: float = Field(0.0, ge=0, description="[s]")
-
-    @model_validator(mode="after")
-    def _one_side(self):
-        if (self.above is None) == (self.below is None):
-            raise ValueError("give exactly one of above and below")
-        return self
-
-
-class AllOf(_Model):
-    type: Literal["all"]
-    of: list[Monitor] = Field(min_length=1)
-
-
-class AnyOf(_Model):
-    type: Literal["any"]
-    of: list[Monitor] = Field(min_length=1)
-
-
-Monitor = Annotated[Union[TimeMonitor, ErrorBelow, Threshold, AllOf, AnyOf], Field(discriminator="type")]
-AllOf.model_rebuild()
-AnyOf.model_rebuild()
+    type: str
 
 
 class Transition(_Model):
@@ -134,14 +89,8 @@ class Transition(_Model):
 
     from_: str = Field(alias="from", description="a phase name, or '*' for any non-final phase")
     to: str
-    when: Monitor
+    when: MonitorSpec = Field(description="the monitor that fires the transition (any registered type)")
     name: str = ""
 
 
-MONITOR_TAGS = frozenset({"time", "error_below", "threshold", "all", "any"})
-SIGNALS = ("z", "z_d", "error", "F", "F_d")
-"""quantities of a constraint C a threshold monitor reads: ``C/<quantity>``"""
-SENSOR_SIGNALS = ("y",)
-"""of a sensor S: ``S/<name>/y``, its latest sample (held until the next one; NaN: no return, never fires)"""
-UNCERTAINTY_SIGNALS = ("estimate", "sigma", "rate", "rate_sigma")
-"""of an uncertainty U: ``U/<name>/sigma`` (the filter's standard deviations), ... (rates: constant_velocity)"""
+__all__ = ["ConstraintOverride", "MonitorSpec", "Phase", "Transition"]

@@ -36,10 +36,16 @@ class Registry(dict):
             raise TypeError(f"a {self.kind} needs a name")
         self[name] = member
         if _batch_depth[0]:
-            _pending.add(self)
+            if not any(r is self for r in _pending):
+                _pending.append(self)
         else:
             self._notify()
         return member
+
+    def remove(self, name: str) -> None:
+        """Unregister ``name`` (a test putting the registry back as it found it) and tell the listeners."""
+        del self[name]
+        self._notify()
 
     def lookup(self, name: str) -> Any:
         try:
@@ -59,7 +65,7 @@ class Registry(dict):
 
 
 _batch_depth = [0]
-_pending: set[Registry] = set()
+_pending: list[Registry] = []
 
 
 @contextlib.contextmanager

@@ -18,20 +18,22 @@ modelled radius); it changes the surface, not the frames.
 
 Units everywhere: m, rad, s, N, Hz; ``delay`` in control ticks.
 
-The models live here; :func:`check_sensing` checks the names they refer to
-(called by :func:`taskspec.solver.spec.taskfile.check_references`).
+The models live here, but for the sensor kinds' own (each in its file under
+``sensing/``, subclassing :class:`SensorSpec`); :mod:`.checks.sensing`
+checks the names they refer to.
 """
 
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING, Annotated, Literal, Union
+from typing import TYPE_CHECKING, Annotated, ClassVar, Literal, Union
 
-from pydantic import Discriminator, Field, Tag, field_validator, model_validator
+from pydantic import Field, field_validator
 
 from .base import Name, Scalars, Vec3, _Model
-from .errors import Issue, unique_names
+from .errors import Issue
 from .geometry import Pose, Shape
+from .registry import ESTIMATORS, LAWS, PROCESS_MODELS
 
 if TYPE_CHECKING:
     from .task import TaskSpec
@@ -42,8 +44,6 @@ SHAPE_COORDS = ("radius",)
 """Uncertainty coordinates of a shape (cylinders and spheres)."""
 UNCERTAINTY_COORDS = POSE_COORDS + SHAPE_COORDS
 ANGULAR_COORDS = frozenset({"roll", "pitch", "yaw"})
-POSE_SENSOR_COORDS = ("x", "y", "z", "alpha", "beta", "gamma")
-"""What a pose sensor can measure: the pose chart's coordinates of f2 in f1."""
 
 def _as_list(v) -> list[float]:
     return list(v) if isinstance(v, list) else [v]
@@ -54,7 +54,7 @@ MAX_SIGMA = 1e6
 square (the filter's variance) and everything made of it stay finite"""
 
 
-def _positive(v, what: str = f"must be > 0 and <= {MAX_SIGMA:g}"):
+def positive(v, what: str = f"must be > 0 and <= {MAX_SIGMA:g}"):
     if any(not (0 < x <= MAX_SIGMA) for x in _as_list(v)):
         raise ValueError(what if not isinstance(v, list) else f"{what} (got {v})")
     return v
@@ -67,7 +67,7 @@ def _within(v, what: str):
     return v
 
 
-def _nonnegative(v):
+def nonnegative(v):
     if any(not (0 <= x <= MAX_SIGMA) for x in _as_list(v)):
         what = f"must be >= 0 and <= {MAX_SIGMA:g}"
         raise ValueError(what if not isinstance(v, list) else f"{what} (got {v})")
@@ -95,7 +95,7 @@ class ConstantVelocityMotion(_Model):
     @field_validator("jitter_xyz", "jitter_rpy")
     @classmethod
     def _jitter(cls, v):
-        _nonnegative(list(v))
+        nonnegative(list(v))
         return v
 
     @field_validator("xyz", "rpy")
@@ -120,6 +120,8 @@ class SineMotion(_Model):
 
 
 Motion = Annotated[Union[ConstantVelocityMotion, SineMotion], Field(discriminator="type")]
+MOTION_TAGS = frozenset({"constant_velocity", "sine"})
+"""tags of the motion union (dropped from JSON paths)"""
 
 
 class TruthSpec(_Model):
@@ -137,7 +139,13 @@ class TruthSpec(_Model):
 # --------------------------------------------------------------------------- sensors
 
 
-class _SensorBase(_Model):
+class SensorSpec(_Model):
+    """What every sensor of ``sensors[]`` has; a sensor kind's model subclasses
+    it with ``kind: Literal["<kind>"]`` and its own fields, and says what it
+    reads and what it refers to (the methods below). The kinds are registered
+    (:func:`taskspec.solver.sensing.register_sensor`); ``sensors[]`` accepts
+    every registered kind."""
+
     name: Name
     sigma: Scalars = Field(description="standard deviation of the Gaussian noise per reading "
                                        "[N, m or rad]; also the estimator's measurement noise")
@@ -146,81 +154,29 @@ class _SensorBase(_Model):
     delay: int = Field(0, ge=0, description="[ticks] a sample taken at tick n is delivered at tick n + delay")
     seed: int = Field(0, description="the noise of tick n is a pure function of (seed, name, n)")
 
+    measures_force: ClassVar[bool] = False
+    """its readings are forces [N] (the force constraints' F_m), not coordinates"""
+
     @field_validator("sigma")
     @classmethod
     def _sigma(cls, v):
-        return _positive(v)
+        return positive(v)
 
+    def readings(self, task: TaskSpec) -> list[str]:
+        """The name of each reading, in order (the log's columns of ``S/<name>/y``)."""
+        raise NotImplementedError
 
-class ForceSensorSpec(_SensorBase):
-    """The force sensor of the force constraints (one reading per force row,
-    F_m for the force law and for estimators): noise ``sigma`` and the
-    first-order filter of ``simulation.force_sensor``, at ``rate`` with
-    ``delay`` (zero-order hold between samples). It replaces
-    ``simulation.force_sensor``."""
+    def check(self, task: TaskSpec, path: str) -> list[Issue]:
+        """What this sensor refers to that pydantic cannot see (features, objects, sizes), with JSON paths."""
+        return []
 
-    kind: Literal["force"]
-    filter_time_constant: float = Field(0.0, ge=0, description="first-order filter [s]; 0 = none")
+    def check_measured(self, task: TaskSpec, constraint, path: str) -> list[Issue]:
+        """Whether this sensor can give the coordinates of ``constraint`` (its ``measured_by``)."""
+        return [Issue(path, f"a {self.kind} sensor does not measure the coordinates of a constraint")]
 
-
-class DistanceSensorSpec(_SensorBase):
-    """A range sensor (laser) at ``feature``, along the feature's +z axis:
-    the distance [m] to the first real surface hit among ``targets`` (every
-    world-anchored object with a shape when empty), or no return (NaN) when
-    nothing is hit within [min_range, max_range]."""
-
-    kind: Literal["distance"]
-    feature: str
-    min_range: float = Field(0.0, ge=0, description="[m]")
-    max_range: float = Field(2.0, gt=0, description="[m]")
-    targets: list[str] = Field(default_factory=list, description="objects the beam can hit; empty = all")
-
-    @model_validator(mode="after")
-    def _range(self):
-        if self.max_range <= self.min_range:
-            raise ValueError(f"max_range ({self.max_range}) must be > min_range ({self.min_range})")
-        return self
-
-
-class PoseSensorSpec(_SensorBase):
-    """A camera or tracker: ``coords`` of the pose of ``f2`` (e.g. a marker
-    on a workpiece) relative to ``f1`` (e.g. the camera on the wrist), in
-    the pose chart (x y z [m], ZYX angles alpha beta gamma [rad])."""
-
-    kind: Literal["pose"]
-    f1: str = Field(description="the sensor's frame (camera)")
-    f2: str = Field(description="the observed feature (marker)")
-    coords: list[str] = Field(min_length=1)
-
-    @field_validator("coords")
-    @classmethod
-    def _coords(cls, v):
-        bad = [c for c in v if c not in POSE_SENSOR_COORDS]
-        if bad:
-            raise ValueError(f"unknown coordinates {bad}; a pose sensor measures {', '.join(POSE_SENSOR_COORDS)}")
-        if len(set(v)) != len(v):
-            raise ValueError(f"coordinates must be distinct, got {v}")
-        return v
-
-
-SENSOR_KINDS = ("force", "distance", "pose")
-
-
-def _sensor_kind(v) -> str | None:
-    kind = v.get("kind") if isinstance(v, dict) else getattr(v, "kind", None)
-    return f"{kind}_sensor" if kind in SENSOR_KINDS else None
-
-
-SensorSpec = Annotated[Union[Annotated[ForceSensorSpec, Tag("force_sensor")],
-                             Annotated[DistanceSensorSpec, Tag("distance_sensor")],
-                             Annotated[PoseSensorSpec, Tag("pose_sensor")]],
-                       Discriminator(_sensor_kind, custom_error_type="sensor_kind",
-                                     custom_error_message=f"'kind' must be one of {', '.join(SENSOR_KINDS)}")]
-"""One sensor, by ``kind``. (The union's tags are '<kind>_sensor', so that a JSON path
-never confuses a sensor kind with a field called 'force' or 'pose'.)"""
-
-SENSING_TAGS = frozenset({"force_sensor", "distance_sensor", "pose_sensor", "constant_velocity"})
-"""Tags of the discriminated unions of this module (dropped from JSON paths)."""
+    def reading_of(self, coordinate: str) -> int:
+        """Which reading gives a measured_by constraint's ``coordinate``."""
+        raise NotImplementedError
 
 
 # --------------------------------------------------------------------------- uncertainties, estimators
@@ -243,7 +199,8 @@ class UncertaintySpec(_Model):
     coords: list[str] = Field(min_length=1)
     sigma: Scalars = Field(description="prior standard deviation per coordinate [m, rad]")
     mean: Scalars = Field(0.0, description="prior mean [m, rad]: where the controller starts")
-    model: Literal["constant", "random_walk", "constant_velocity"] = "constant"
+    model: str = Field("constant", description="the process model: 'constant', 'random_walk', "
+                                               "'constant_velocity', or any registered one")
     process_noise: Scalars = Field(0.0, description="[unit/sqrt(s)] random walk, [unit/s/sqrt(s)] constant velocity")
     rate_sigma: Scalars = Field(0.1, description="constant_velocity: prior standard deviation of the rate [unit/s]")
     rate_mean: Scalars = Field(0.0, description="constant_velocity: prior mean of the rate [unit/s]")
@@ -261,22 +218,37 @@ class UncertaintySpec(_Model):
     @field_validator("sigma", "rate_sigma")
     @classmethod
     def _sigma(cls, v):
-        return _positive(v)
+        return positive(v)
 
     @field_validator("process_noise")
     @classmethod
     def _noise(cls, v):
-        return _nonnegative(v)
+        return nonnegative(v)
+
+    @field_validator("model")
+    @classmethod
+    def _model(cls, v):
+        if v not in PROCESS_MODELS:
+            raise ValueError(f"unknown process model '{v}'; known: {', '.join(sorted(PROCESS_MODELS))}")
+        return v
+
+    @property
+    def has_rate(self) -> bool:
+        """Its process model estimates the rate chi' too (and the feedforward -J_u chi_hat' uses it)."""
+        return PROCESS_MODELS.lookup(self.model).has_rate
 
 
 class EstimatorSpec(_Model):
-    """An extended Kalman filter over ``uncertainties`` fusing ``sensors``:
-    one prediction per tick, one update with every delivered sample stacked.
+    """An estimator over ``uncertainties`` fusing ``sensors`` (``algorithm``:
+    the extended Kalman filter by default, or any registered one): one
+    prediction per tick, one update with every delivered sample stacked.
     Measurement equations and their Jacobians w.r.t. chi_u come from the same
     kinematics as J_Z (twist closure). ``feedforward`` adds -J_u chi_u_hat'
     to the constraints that depend on a constant-velocity uncertainty."""
 
     name: Name
+    algorithm: str = Field("ekf", description="'ekf' (the extended Kalman filter, iterated with `iterations`), or "
+                                              "any registered estimator algorithm")
     uncertainties: list[str] = Field(min_length=1)
     sensors: list[str] = Field(min_length=1)
     feedforward: bool = True
@@ -296,8 +268,22 @@ class EstimatorSpec(_Model):
                                                         "plain EKF. More help while the prior is far off and the "
                                                         "readings are nonlinear in chi_u (a first contact)")
 
+    @field_validator("algorithm")
+    @classmethod
+    def _algorithm(cls, v):
+        if v not in ESTIMATORS:
+            raise ValueError(f"unknown estimator algorithm '{v}'; known: {', '.join(sorted(ESTIMATORS))}")
+        return v
+
 
 # --------------------------------------------------------------------------- reference checks
+
+
+def force_rows(spec: TaskSpec) -> list[tuple[object, str]]:
+    """(constraint, coordinate) of every force row of the task, in row order: the enabled
+    constraints whose law is a force law (F = k sign z), each of its coordinates."""
+    return [(c, x) for c in spec.constraints if c.enabled and getattr(LAWS.get(c.kind), "force", False)
+            for x in c.coords]
 
 
 def object_root(spec: TaskSpec, index: int) -> str:
@@ -311,15 +297,7 @@ def object_root(spec: TaskSpec, index: int) -> str:
 
 
 
-def sensor_labels(spec: TaskSpec, s) -> list[str]:
-    if s.kind == "force":
-        return [f"{c.name}.{x}" if len(c.coords) > 1 else c.name
-                for c in spec.constraints if c.kind == "force" and c.enabled for x in c.coords]
-    if s.kind == "distance":
-        return ["range"]
-    return list(s.coords)
 
-
-__all__ = ["ANGULAR_COORDS", "ConstantVelocityMotion", "DistanceSensorSpec", "EstimatorSpec", "ForceSensorSpec",
-           "POSE_COORDS", "POSE_SENSOR_COORDS", "PoseSensorSpec", "SENSING_TAGS", "SENSOR_KINDS", "SHAPE_COORDS", "SensorSpec",
-           "SineMotion", "TruthSpec", "UNCERTAINTY_COORDS", "UncertaintySpec", "object_root", "sensor_labels"]
+__all__ = ["ANGULAR_COORDS", "ConstantVelocityMotion", "EstimatorSpec", "MOTION_TAGS", "POSE_COORDS",
+           "SHAPE_COORDS", "SensorSpec", "SineMotion", "TruthSpec", "UNCERTAINTY_COORDS", "UncertaintySpec",
+           "force_rows", "nonnegative", "object_root", "positive"]

@@ -33,6 +33,8 @@ from .base import (COORDINATES, FORMAT_VERSION, MAX_GAIN, MAX_SEED, MAX_STIFFNES
 from .geometry import IDENTITY, Pose, Shape
 from .phases import Phase, Transition
 from .profiles import Profile
+from .kinds import retype, tagged_union
+from .registry import MONITORS, SENSORS
 from .sensing import EstimatorSpec, SensorSpec, TruthSpec, UncertaintySpec
 
 _ROBOT_NAME = re.compile(r"[A-Za-z0-9_.\-]{1,128}")
@@ -284,7 +286,8 @@ class TaskSpec(_Model):
     simulation: SimulationSpec = SimulationSpec()
     phases: list[Phase] = Field(default_factory=list, description="task phases (see spec_phases); none: one phase")
     transitions: list[Transition] = Field(default_factory=list)
-    sensors: list[SensorSpec] = Field(default_factory=list, description="force, distance, pose (spec_sensing)")
+    sensors: list[SensorSpec] = Field(default_factory=list, description="force, distance, pose, or any registered "
+                                                                      "sensor kind")
     uncertainties: list[UncertaintySpec] = Field(default_factory=list, description="uncertainty coordinates chi_u")
     estimators: list[EstimatorSpec] = Field(default_factory=list, description="EKFs over uncertainties")
 
@@ -296,3 +299,22 @@ class TaskSpec(_Model):
         return v
 
 
+# --------------------------------------------------------------------------- the kinds' unions
+
+
+def _sensor_kinds() -> None:
+    """sensors[]: one of the registered sensor kinds (tags '<kind>_sensor', so that a JSON path
+    never takes a sensor kind for a field called 'force' or 'pose')."""
+    kinds = {kind: model.spec for kind, model in SENSORS.items()}
+    retype([(TaskSpec, "sensors", list[tagged_union(kinds, "kind", "{}_sensor", "sensor")])])
+
+
+def _monitor_kinds() -> None:
+    """A transition's when, and the monitors inside a combinator: one of the registered monitor kinds."""
+    union = tagged_union({t: kind.spec for t, kind in MONITORS.items()}, "type", "{}", "monitor")
+    nested = [(kind.spec, field, list[union]) for kind in MONITORS.values() for field in kind.nested]
+    retype(nested + [(Transition, "when", union)], dependents=(TaskSpec,))
+
+
+SENSORS.on_change(_sensor_kinds)
+MONITORS.on_change(_monitor_kinds)

@@ -24,11 +24,17 @@ from .base import FORMAT_VERSION
 from .profiles import PROFILE_TAGS
 from .geometry import SHAPE_TAGS
 from .task import TaskSpec
-from .phases import MONITOR_TAGS
 
-from .sensing import SENSING_TAGS
+from .kinds import UNKNOWN_KIND
+from .registry import MONITORS, SENSORS
+from .sensing import MOTION_TAGS
 
-_TAGS = PROFILE_TAGS | SHAPE_TAGS | MONITOR_TAGS | SENSING_TAGS
+
+
+def _tags() -> frozenset[str]:
+    """The tags of the document's discriminated unions, which pydantic puts in an error's location
+    and a JSON path leaves out (the registered monitor and sensor kinds among them)."""
+    return PROFILE_TAGS | SHAPE_TAGS | MOTION_TAGS | frozenset(MONITORS) | frozenset(f"{k}_sensor" for k in SENSORS)
 
 
 MAX_FILE_BYTES = 16 * 2**20
@@ -57,6 +63,7 @@ def json_path(loc: tuple[Any, ...], data: Any = _MISSING) -> str:
     (``simulation.force_sensor``). Very long keys are shortened."""
     out = ""
     node = data
+    tags = _tags()
     for part in loc:
         if isinstance(part, int):
             out += f"[{part}]"
@@ -64,7 +71,7 @@ def json_path(loc: tuple[Any, ...], data: Any = _MISSING) -> str:
             continue
         if isinstance(node, dict) and part in node:
             node = node[part]
-        elif part in _TAGS or str(part).startswith(("function-", "union[", "tagged-union[")) \
+        elif part in tags or str(part).startswith(("function-", "union[", "tagged-union[")) \
                 or _BRANCH.fullmatch(str(part)):
             continue
         else:
@@ -102,6 +109,9 @@ def _issues_from_validation(err: ValidationError, data: Any = _MISSING) -> list[
             msg = msg[len("Value error, ") :]
         if "input" in e and e["type"] not in ("missing",) and not isinstance(e["input"], (dict, list)):
             msg = f"{msg} (got {_short(repr(e['input']))})"
+        elif e["type"] == UNKNOWN_KIND and isinstance(e.get("input"), dict):  # the kind's name, not the whole item
+            key = e["ctx"]["key"]
+            msg = f"{msg} (got {_short(repr(e['input'][key]))})" if key in e["input"] else f"{msg} (no '{key}')"
         issue = Issue(json_path(loc, data), msg)
         if issue not in issues:
             issues.append(issue)

@@ -85,15 +85,7 @@ class SensorsStage(Stage):
         if rec is not None:
             rec.y[:] = math.nan
             for s, item in sysm.logged_sensors:
-                if s.kind == "force":
-                    rec.y_true[item.slice] = ctx.F_true
-                elif s.kind == "distance":
-                    t, _, _, _, x = s.cast(view)
-                    hit = s.in_range(t)
-                    rec.y_true[item.slice] = t if hit else math.nan
-                    rec.rays[s.name] = (view.p[s.feature], x, hit)
-                else:
-                    rec.y_true[item.slice] = s.read(view, ctx)
+                s.record_truth(view, ctx, rec, item.slice)
         for s in sysm.sensors:
             sample = s.tick(ctx.n, view, ctx)
             if sample is not None:
@@ -180,7 +172,7 @@ class EstimatorsStage(Stage):
         rec = sysm.record
         for e, (ci, si, ri, sr), cache in zip(sysm.estimators, self._index, self._cache):
             i = e.index
-            key = (e.ekf.version, e.ekf.frozen)
+            key = (e.filter.version, e.filter.frozen)
             if key != cache[0] or e.truth_moving or t == 0.0:  # x, P or the truth changed
                 x = e.x
                 sd = np.sqrt(np.maximum(e.P.diagonal(), 0.0))

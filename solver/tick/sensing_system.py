@@ -18,16 +18,13 @@ from ..compile.poses import euler_zyx
 from ..estimation.estimator import Estimator
 from ..sensing.truth import Truth
 from ..sensing.base import SensorModel
-from ..sensing.distance import DistanceSensorModel
 from ..sensing.force import ForceSensorModel
 from ..sensing.layout import SensingRecord, sensing_layout
-from ..sensing.pose import PoseSensorModel
 from ..sensing.scene import Displaced, SceneGeometry
 from ..sensing.view import View
+from ..spec.registry import SENSORS
 from ..spec.sensing import POSE_COORDS
 
-SENSOR_MODELS: dict[str, type[SensorModel]] = {"force": ForceSensorModel, "distance": DistanceSensorModel,
-                                               "pose": PoseSensorModel}
 
 
 class TruePlans:
@@ -85,10 +82,10 @@ class SensingSystem:
         self.record = SensingRecord(self.layout, task.n_rows) if self.layout is not None else None
         self.scene = SceneGeometry(task) if self.layout is not None else None
         self.truth = Truth(task, self.scene) if self.scene is not None else None
-        self.sensors: list[SensorModel] = [SENSOR_MODELS[s.kind](s, i, task) for i, s in enumerate(spec.sensors)]
+        self.sensors: list[SensorModel] = [SENSORS.lookup(s.kind)(s, i, task) for i, s in enumerate(spec.sensors)]
         self.by_name = {s.name: s for s in self.sensors}
         self.logged_sensors = list(zip(self.sensors, self.layout.sensors)) if self.layout is not None else []
-        self.force_sensor = next((s for s in self.sensors if s.kind == "force"), None)
+        self.force_sensor = next((s for s in self.sensors if s.spec.measures_force), None)
         if task.n_force and self.force_sensor is None:
             self.force_sensor = ForceSensorModel.implicit(task, len(self.sensors))
             self.sensors.append(self.force_sensor)
@@ -119,7 +116,7 @@ class SensingSystem:
                 continue
             s = self.by_name[cs.measured_by]
             for r, coord in zip(range(c.rows.start, c.rows.stop), c.coords):
-                self.measured.append((r, s, 0 if s.kind == "distance" else s.coords.index(coord)))
+                self.measured.append((r, s, s.spec.reading_of(coord)))
         self.measured_rows = np.array([r for r, _, _ in self.measured], dtype=int)
         self._zero_F = np.zeros(task.n_force)
         if self.record is not None:
@@ -202,8 +199,8 @@ class SensingSystem:
             if any(spec_old.get(u.name) != u.spec for u in e.uncertainties) or \
                     [u.name for u in o.uncertainties] != [u.name for u in e.uncertainties]:
                 continue
-            e.ekf.x, e.ekf.P, e.ekf.frozen = o.ekf.x.copy(), o.ekf.P.copy(), o.ekf.frozen
-            e.ekf.version += 1
+            e.filter.x, e.filter.P, e.filter.frozen = o.filter.x.copy(), o.filter.P.copy(), o.filter.frozen
+            e.filter.version += 1
             e.status = o.status
             kept = True
         return kept
@@ -256,4 +253,4 @@ def build_sensing(task: CompiledTask) -> SensingSystem | None:
     return SensingSystem(task) if (task.n_force or sensing_layout(task.spec) is not None) else None
 
 
-__all__ = ["SENSOR_MODELS", "SensingSystem", "TruePlans", "build_sensing"]
+__all__ = ["SensingSystem", "TruePlans", "build_sensing"]

@@ -169,6 +169,16 @@ class Simulation:
         """Phase transitions so far: tick, t, from, to, monitor."""
         return self.phases.events if self.phases is not None else []
 
+    def jump_to_phase(self, name: str, label: str = "user jump") -> dict:
+        """Switch into phase ``name`` now, as a transition would (the GUI's "jump to phase"): see
+        :meth:`PhaseMachine.jump`. ValueError for a task without phases or a phase that is not there."""
+        if self.phases is None:
+            raise ValueError(f"phase: this task has no phases (cannot jump to '{name}')")
+        F_m = self.F_m
+        ctx = TickContext(self.n, self.t, self.q, self.qdot, F_m=F_m if F_m is not None else self._none)
+        ctx.kin = self.kin
+        return self.phases.jump(name, ctx, label)
+
     def feature_poses(self) -> list[tuple[np.ndarray, np.ndarray]]:
         """(R, p) in the world of every feature at the current q (after reset or a step's sense)."""
         return list(zip(self.kin.R, self.kin.p))

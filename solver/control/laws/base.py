@@ -25,6 +25,7 @@ from typing import TYPE_CHECKING, ClassVar
 
 import numpy as np
 
+from ...spec.errors import Issue
 from ...spec.registry import LAWS
 
 if TYPE_CHECKING:
@@ -49,11 +50,22 @@ class Law:
     """The rows of every constraint of one kind."""
 
     kind: ClassVar[str]
+    force: ClassVar[bool] = False
+    """its rows are forces through a stiffness (F = k sign z): the constraint has ``force`` settings,
+    a force sensor gives F_m, the environment's contacts push on it"""
 
     def __init__(self, task: CompiledTask, constraints: list[CompiledConstraint], out: RowTargets):
         self.task = task
         self.constraints = constraints
         self.out = out
+
+    @classmethod
+    def check(cls, constraint, path: str) -> list[Issue]:
+        """What this law refuses of a constraint of its kind (its JSON path ``path``), beyond the
+        checks every constraint gets. A law without forces refuses force settings."""
+        if constraint.force is not None and not cls.force:
+            return [Issue(f"{path}.force", f"only a force constraint takes force settings (kind '{cls.kind}')")]
+        return []
 
     def evaluate(self, ctx: TickContext, order: int) -> None:
         """Fill ``out`` for this law's rows at ctx.t (kinematics already at ctx.q)."""

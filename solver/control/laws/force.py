@@ -20,6 +20,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ...spec.base import MAX_STIFFNESS, MIN_STIFFNESS, short
+from ...spec.errors import Issue
 from ...spec.relations import EQ
 from .base import EachTargets, Law, register_law
 from .feedback import feedback, relation_bounds, violation
@@ -35,6 +37,23 @@ def _index(idx: list[int]):
 @register_law
 class ForceLaw(Law):
     kind = "force"
+    force = True
+
+    @classmethod
+    def check(cls, c, path):
+        """A force constraint has ``force`` settings: a stiffness k > 0 per row, or one for all."""
+        if c.force is None:
+            return [Issue(f"{path}.force", "a force constraint needs force.stiffness")]
+        k = len(c.coords)
+        ks = c.force.stiffness if isinstance(c.force.stiffness, list) else [c.force.stiffness]
+        if isinstance(c.force.stiffness, list) and len(ks) != k:
+            return [Issue(f"{path}.force.stiffness", f"has {len(ks)} entries for {k} coordinates")]
+        if any(not (s > 0) for s in ks):
+            return [Issue(f"{path}.force.stiffness", f"must be > 0 (got {short(str(c.force.stiffness))})")]
+        if any(not (MIN_STIFFNESS <= s <= MAX_STIFFNESS) for s in ks):
+            return [Issue(f"{path}.force.stiffness", f"must be between {MIN_STIFFNESS:g} and {MAX_STIFFNESS:g} N/m "
+                                                     f"(got {short(str(c.force.stiffness))})")]
+        return []
 
     def __init__(self, task, constraints, out):
         super().__init__(task, constraints, out)

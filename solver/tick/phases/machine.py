@@ -28,23 +28,17 @@ keeps the task's time t.
 from __future__ import annotations
 
 import dataclasses
-import math
-from collections.abc import Callable
 
 import numpy as np
 
-from ..compile.task import CompiledConstraint, CompiledTask, build_levels
-from ..spec.relations import EQ, RANGE
-from ..control.controller import Controller
-from ..spec.errors import Issue, unique_names
-from ..compile.gains import default_kd
-from ..control.modes import Mode
-from ..compile.poses import wrap_angle
-from ..compile.profiles import CompiledProfile, compile_profile
-from ..spec.task import TaskSpec
-from ..spec.phases import SENSOR_SIGNALS, SIGNALS, UNCERTAINTY_SIGNALS
-
-_EPS_T = 1e-9
+from ...compile.gains import default_kd
+from ...compile.poses import wrap_angle
+from ...compile.profiles import CompiledProfile, compile_profile
+from ...compile.task import CompiledConstraint, CompiledTask, build_levels
+from ...control.controller import Controller
+from ...control.modes import Mode
+from ...spec.relations import EQ, RANGE
+from .monitors import Check, MonitorEnv, describe
 
 
 class PhaseClock:
@@ -104,9 +98,6 @@ class PhasePlan:
     message: str
 
 
-Check = Callable[[object], bool]
-
-
 class PhaseMachine:
     """The phases stage. ``controller`` is the active phase's; ``step(ctx)``
     (before the controller) applies a pending transition and sets ctx.phase;
@@ -129,10 +120,10 @@ class PhaseMachine:
             for i in sources:
                 if i == to or self.plans[i].final or self.plans[i].error:
                     continue
-                state: list = []
-                check = self._monitor(tr.when, by_name, state, self.plans[i].controller.out)
-                label = tr.name or f"transitions[{j}] ({_describe(tr.when)})"
-                self._out[i].append((to, check, state, label))
+                env = MonitorEnv(self.clock, by_name, self.plans[i].controller.out, sensing)
+                check = env.build(tr.when)
+                label = tr.name or f"transitions[{j}] ({describe(tr.when)})"
+                self._out[i].append((to, check, env.state, label))
         self.reset()
 
     # ---------------------------------------------------------------- set-up
@@ -177,113 +168,6 @@ class PhaseMachine:
                 blended.append((pc, pc.target, bool(ov is not None and ov.jump)))
         view = dataclasses.replace(task, constraints=cs, levels=build_levels(cs, task.spec.posture.priority))
         return PhasePlan(i, ph.name, Controller(view, mode), cs, blended, ph.final, ph.error, ph.message)
-
-    def _monitor(self, m, by_name: dict[str, CompiledConstraint], state: list, out) -> Check:
-        """A closure ``check(ctx) -> bool`` for one monitor (dwell state in ``state``).
-
-        ``out`` is the row targets (z_d, errors, F_d) of the controller of the phase the transition
-        leaves: its monitors run only while that phase is active, so they read that plan's numbers.
-        A monitor on one row (a one-row constraint, or an ``index``) compares Python floats: the same
-        comparison of the same doubles as ``np.any`` / ``np.all`` on a one-element array (NaN compares
-        false either way), without the ~2-4 us those cost per call in the 1 kHz tick."""
-        if m.type == "time":
-            clock, after = self.clock, m.after - _EPS_T  # subtracted once: the same double every tick
-
-            def check(ctx):
-                return ctx.t - clock.t_entry >= after
-            return check
-        if m.type in ("all", "any"):
-            subs = [self._monitor(s, by_name, state, out) for s in m.of]
-            if m.type == "all":
-                def check(ctx):
-                    ok = True
-                    for s in subs:  # every one evaluated (no short cut): their dwell clocks run
-                        if not s(ctx):
-                            ok = False
-                    return ok
-            else:
-                def check(ctx):
-                    ok = False
-                    for s in subs:
-                        if s(ctx):
-                            ok = True
-                    return ok
-            return check
-        if m.type == "error_below":
-            c = by_name[m.constraint]
-            tol = np.broadcast_to(np.asarray(m.tolerance, dtype=float), (len(c.coords),)).copy()
-            rows = c.rows
-            if len(tol) == 1:
-                i, tol_1 = rows.start, float(tol[0])
-
-                def raw(ctx):
-                    return abs(out.err.item(i)) < tol_1
-            else:
-                def raw(ctx):
-                    return bool(np.all(np.abs(out.err[rows]) < tol))
-        else:
-            name, _, qty = m.signal.rpartition("/")
-            idx = m.index
-            above, below, absolute = m.above, m.below, m.absolute
-            one = None if name[:2] in ("S/", "U/") else _row_signal(by_name[name], qty, idx, out)
-            if one is not None:  # one row, a float: what np.any(v > above) (or < below) is on one element
-                if absolute:
-                    if above is not None:
-                        def raw(ctx):
-                            return abs(one(ctx)) > above
-                    else:
-                        def raw(ctx):
-                            return abs(one(ctx)) < below
-                elif above is not None:
-                    def raw(ctx):
-                        return one(ctx) > above
-                else:
-                    def raw(ctx):
-                        return one(ctx) < below
-            else:
-                get = self._sensing_signal(name, qty) if name[:2] in ("S/", "U/") else _signal(by_name[name], qty)
-
-                def raw(ctx):
-                    v = get(ctx, out)
-                    if idx is not None:
-                        v = v[idx:idx + 1]
-                    if absolute:
-                        v = np.abs(v)
-                    return bool(np.any(v > above)) if above is not None else bool(np.any(v < below))
-        dwell = m.dwell - _EPS_T  # subtracted once, as above
-        slot = len(state)
-        state.append(None)  # time since which the condition holds
-
-        def check(ctx):
-            if not raw(ctx):
-                state[slot] = None
-                return False
-            since = state[slot]
-            if since is None:
-                since = state[slot] = ctx.t
-            return ctx.t - since >= dwell
-        return check
-
-    def _sensing_signal(self, name: str, qty: str):
-        """A getter for ``S/<sensor>/y`` or ``U/<uncertainty>/<qty>``: read, at
-        each check, from the sensing system (its stages run before the
-        controller, so a monitor sees this tick's readings and estimates)."""
-        kind, item = name.split("/", 1)
-        system = self.sensing
-        if kind == "S":
-            i = system.by_name[item].index
-
-            def get(ctx, out):
-                held = system.held.get(i)
-                return held if held is not None else _NO_READING
-            return get
-        key = {"estimate": ("chi", "slice"), "sigma": ("chi_sigma", "slice"),
-               "rate": ("rate", "rate_slice"), "rate_sigma": ("rate_sigma", "rate_slice")}[qty]
-        vec, rows = getattr(system.record, key[0]), getattr(system.layout.uncertainty(item), key[1])
-
-        def get(ctx, out):
-            return vec[rows]
-        return get
 
     # ---------------------------------------------------------------- running
 
@@ -334,6 +218,50 @@ class PhaseMachine:
                     self.pending = (to, label)
                 return
 
+    def jump(self, name: str, ctx, label: str = "user jump") -> dict:
+        """Switch into phase ``name`` now, as a transition would (a changed target blends from the
+        desired value it had), logged in :attr:`events` with ``label`` as its monitor; ``ctx`` holds
+        the state of the last tick (n, t, q, qdot, F_m, kin). A final or error phase ends the run
+        as reaching it does (:attr:`finished`); a jump out of an ended run starts the monitors
+        again. Returns the event; ValueError names a phase that is not there."""
+        if name not in self.names:
+            raise ValueError(f"phase: no phase '{name}' (phases: {', '.join(self.names)})")
+        to = self.names.index(name)
+        plan = self.plans[to]
+        self.pending = None
+        if plan.final or plan.error:  # what the monitors do: the run ends, the last plan stays in command
+            self.events.append({"tick": ctx.n, "t": ctx.t, "from": self.phase, "to": name, "monitor": label})
+            self.finished = ("failure" if plan.error else "success", plan.message or f"reached phase '{name}'")
+            return self.events[-1]
+        self.finished = None
+        self.enter(to, ctx, label)
+        return self.events[-1]
+
+    def snapshot(self) -> dict:
+        """What an edit of the running task must not lose of its phases: the active phase, when it
+        was entered, the events, the outcome (for :meth:`resume` on the machine of the edited task)."""
+        return {"phase": self.phase, "index": self.index, "count": len(self.names), "t_entry": self.clock.t_entry,
+                "events": list(self.events), "finished": self.finished}
+
+    def resume(self, snapshot: dict | None) -> bool:
+        """Put this (freshly built) machine back where :meth:`snapshot` saw the old one, when the
+        phase is still there (by name; by position if only its name changed). Returns whether it did."""
+        if snapshot is None:
+            return False
+        if snapshot["phase"] in self.names:
+            index = self.names.index(snapshot["phase"])
+        elif snapshot["count"] == len(self.names):
+            index = snapshot["index"]
+        else:
+            return False
+        if self.plans[index].final or self.plans[index].error:
+            return False
+        self.index = index
+        self.clock.t_entry = snapshot["t_entry"]
+        self.events[:] = snapshot["events"]
+        self.finished = snapshot["finished"]
+        return True
+
     def enter(self, to: int, ctx, label: str = "jump") -> None:
         """Switch to phase ``to`` at this tick (a transition, or the GUI's "jump to phase")."""
         prev = self.plans[self.index]
@@ -347,7 +275,7 @@ class PhaseMachine:
             if jump:
                 continue
             new = prof.at(ctx.t)[0]
-            if c.kind == "force":
+            if c.force_slice is not None:
                 old = out_prev.F_d[c.force_slice] if c.name in prev_names else ctx.F_m[c.force_slice]
             else:
                 old = out_prev.z_d[c.rows] if c.name in prev_names else ctx.kin.z[c.rows]
@@ -359,59 +287,6 @@ class PhaseMachine:
         for _, _, state, _ in self._out[to]:
             state[:] = [None] * len(state)
         self.index = to
-
-
-_NO_READING = np.array([math.nan])
-"""a sensor without a sample yet: compares false both ways"""
-
-
-def _row_signal(c: CompiledConstraint, qty: str, idx: int | None, out):
-    """A getter ``one(ctx) -> float`` of one row of ``C/<qty>`` (row ``idx``, or the only row), or
-    None where the monitor reads several rows (or a row the constraint does not have: check_phases
-    reports it, the array path below never fires on it)."""
-    k = len(c.coords)
-    j = 0 if idx is None and k == 1 else idx
-    if j is None or j >= k:
-        return None
-    if qty in ("z", "z_d", "error"):
-        i = c.rows.start + j
-        if qty == "z":
-            return lambda ctx: ctx.kin.z.item(i)
-        if qty == "z_d":
-            return lambda ctx: out.z_d.item(i)
-        return lambda ctx: out.err.item(i)
-    if c.force_slice is None or qty not in ("F", "F_d"):
-        return None
-    i = c.force_slice.start + j
-    if qty == "F":
-        return lambda ctx: ctx.F_m.item(i)
-    return lambda ctx: out.F_d.item(i)
-
-
-def _signal(c: CompiledConstraint, qty: str):
-    if qty == "z":
-        return lambda ctx, out: ctx.kin.z[c.rows]
-    if qty == "z_d":
-        return lambda ctx, out: out.z_d[c.rows]
-    if qty == "error":
-        return lambda ctx, out: out.err[c.rows]
-    if qty == "F":
-        return lambda ctx, out: ctx.F_m[c.force_slice]
-    if qty == "F_d":
-        return lambda ctx, out: out.F_d[c.force_slice]
-    raise KeyError(qty)
-
-
-def _describe(m) -> str:
-    if m.type == "time":
-        return f"time in phase >= {m.after:g} s"
-    if m.type == "error_below":
-        return f"|{m.constraint} error| < {m.tolerance} for {m.dwell:g} s"
-    if m.type == "threshold":
-        side = f"> {m.above:g}" if m.above is not None else f"< {m.below:g}"
-        sig = m.signal + (f"[{m.index}]" if m.index is not None else "")
-        return f"{'|' + sig + '|' if m.absolute else sig} {side}" + (f" for {m.dwell:g} s" if m.dwell else "")
-    return f" {m.type} ".join(f"({_describe(s)})" for s in m.of)
 
 
 __all__ = ["PhaseMachine", "PhasePlan", "PhaseProfile"]
