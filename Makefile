@@ -15,12 +15,15 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install -q -e '.[dev]'
 	touch $(STAMP)
 
+# The whole suite: everything but the browser tests in two processes (-n 2), then the browser
+# tests alone (each drives a Chromium of its own; they wait on page state, never on time).
 test: $(STAMP)
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q -n 2 -m "not browser"
+	$(PY) -m pytest -q -m browser
 
 # Everything but the browser tests and the slow tier (long simulations, soaks, the wheel install).
 test-fast: $(STAMP)
-	$(PY) -m pytest -q -m "not browser and not slow"
+	$(PY) -m pytest -q -n 2 -m "not browser and not slow"
 
 demo: $(STAMP)
 	$(VENV)/bin/taskspec run saved_tasks/seam_following.json --out out/seam_following

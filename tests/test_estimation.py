@@ -18,7 +18,8 @@ from conftest import ROOT, task_dict
 from taskspec.solver.compile.task import compile_task
 from taskspec.solver.spec.errors import TaskError
 from taskspec.solver.estimation.ekf import EKF
-from taskspec.solver.spec.registry import PROCESS_MODELS
+from taskspec.solver.estimation.filter import Filter, register_estimator
+from taskspec.solver.spec.registry import ESTIMATORS, PROCESS_MODELS
 from taskspec.solver.estimation.status import EstimatorStatus
 from taskspec.solver.run.runner import run_task, simulate
 from taskspec.solver.sensing.layout import has_sensing
@@ -404,3 +405,57 @@ def test_an_edit_keeps_the_estimates():
     d["uncertainties"][0]["sigma"] = 0.05  # a changed prior: start again from it
     sim.set_task(parse_task(d))
     assert np.all(sim.sensing.estimators[0].x == 0.0)
+
+
+# --------------------------------------------------------------------------- an estimator algorithm of one's own
+
+
+class InformationFilter(Filter):
+    """The Kalman filter in information form: P+ = (P^-1 + H^T R^-1 H)^-1, x+ = x + P+ H^T R^-1 nu.
+    Algebraically the EKF's update (the matrix inversion lemma), computed another way."""
+
+    name = "information"
+
+    def predict(self):
+        if not self.frozen:
+            self.x = self.F @ self.x
+            self.P = self.F @ self.P @ self.F.T + self.Q
+            self.version += 1
+
+    def check(self):
+        return int(EstimatorStatus.DIVERGED) if self.frozen else int(EstimatorStatus.OK)
+
+    def update(self, nu, H, r):
+        Rinv = np.diag(1.0 / r)
+        P = np.linalg.inv(np.linalg.inv(self.P) + H.T @ Rinv @ H)
+        self.x = self.x + P @ H.T @ Rinv @ nu
+        self.P = 0.5 * (P + P.T)
+        self.version += 1
+        S = H @ self.P @ H.T + np.diag(r)
+        return int(EstimatorStatus.OK), float(nu @ np.linalg.solve(S, nu))
+
+    def step_to(self, nu, H, r):
+        S = H @ self.P @ H.T + np.diag(r)
+        return self.x + self.P @ H.T @ np.linalg.solve(S, nu)
+
+    def nees(self, error):
+        return float(error @ np.linalg.solve(self.P, error))
+
+
+def test_an_estimator_algorithm_of_ones_own_runs_from_the_task_file():
+    """estimators[].algorithm names a registered Filter; an information filter registered here gives
+    the EKF's estimates (the same update computed another way) on the moving-box task, and an
+    unknown algorithm is refused with its path and the known ones."""
+    register_estimator(InformationFilter)
+    try:
+        ekf = simulate(parse_task(_camera_task()), progress=False)
+        info = simulate(parse_task(_camera_task(algorithm="information")), progress=False)
+    finally:
+        ESTIMATORS.remove("information")
+    a, b = ekf["U/box_xy/estimate"], info["U/box_xy/estimate"]
+    assert np.abs(a[-1] - a[0]).max() > 1e-3  # it moved: the comparison says something
+    np.testing.assert_allclose(b, a, atol=1e-9)
+    np.testing.assert_allclose(info["U/box_xy/sigma"], ekf["U/box_xy/sigma"], rtol=1e-6)
+    with pytest.raises(TaskError) as err:
+        parse_task(_camera_task(algorithm="information"))
+    assert "estimators[0].algorithm: unknown estimator algorithm 'information'; known: ekf" in str(err.value)

@@ -13,6 +13,8 @@ import sys
 import time
 from collections import Counter
 
+import pytest
+
 from conftest import ROOT
 
 _spec = importlib.util.spec_from_file_location("taskspec_bench_fuzz", ROOT / "bench" / "fuzz.py")
@@ -23,6 +25,7 @@ _spec.loader.exec_module(fuzz)
 CASES = 1000
 
 
+@pytest.mark.slow
 def test_mutated_library_exits_0_or_2_with_a_path(tmp_path):
     mutator = fuzz.Mutator(seed=9)
     counts: Counter[str] = Counter()

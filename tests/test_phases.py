@@ -176,6 +176,7 @@ def test_phases_of_a_task_without_phases_change_nothing():
     assert sim.phases is None and "phases" not in sim.stages
 
 
+@pytest.mark.slow
 def test_the_phased_seam_reproduces_fig_4(tmp_path):
     """saved_tasks/seam_following.json in phases (approach in free space until
     the contact is felt, establish 10 N, follow the seam): 10 +- 0.2 N

@@ -62,7 +62,8 @@ def test_summary_contents(run_dir):
     assert s["solver"]["tick_us_median"] > 0
     assert s["solver"]["tick_us_p99"] >= s["solver"]["tick_us_median"]
     assert s["solver"]["non_optimal_ticks"] == 0
-    assert s["realtime_factor"] > 1.0
+    # the factor is the simulated time over the wall time (a speed: the bench's to judge, not a test's)
+    assert s["realtime_factor"] == pytest.approx(s["duration_s"] / s["wall_s"], rel=1e-6)
 
 
 def test_csv_matches_npz(run_dir):

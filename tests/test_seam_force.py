@@ -15,6 +15,9 @@ import pytest
 from taskspec.solver.run.runner import run_task
 from taskspec.solver.spec.taskfile import load_task
 
+pytestmark = pytest.mark.slow  # the seam of the paper's Fig. 4 for 10-20 s of simulated time
+
+
 ROOT = Path(__file__).resolve().parent.parent
 TASKS = ROOT / "saved_tasks"
 

@@ -27,6 +27,9 @@ from conftest import ROOT
 from taskspec.solver.run.runner import run_task
 from taskspec.solver.spec.taskfile import load_task, parse_task, to_dict
 
+pytestmark = pytest.mark.slow  # the shipped sensing tasks for 30-80 s of simulated time each
+
+
 TASKS = ROOT / "saved_tasks"
 
 

@@ -30,6 +30,7 @@ EULER_SINGULAR_COS = 1e-3
 
 
 def pose_to_se3(pose: Pose) -> pin.SE3:
+    """A task file's pose as a Pinocchio SE3 (rotation from rpy or the quaternion, translation xyz [m])."""
     if pose.quat_xyzw is not None:
         x, y, z, w = pose.quat_xyzw
         R = pin.Quaternion(w, x, y, z).normalized().toRotationMatrix()

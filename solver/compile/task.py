@@ -23,7 +23,7 @@ import pinocchio as pin
 
 from .charts import Chart, get_chart
 from ..spec.errors import Issue, TaskError
-from ..spec.registry import MODES
+from ..spec.registry import LAWS, MODES
 from ..spec.relations import RELATIONS
 from .gains import default_kd
 from .poses import pose_to_se3
@@ -129,6 +129,7 @@ class CompiledTask:
         return self.model.nv
 
     def constraint(self, name: str) -> CompiledConstraint:
+        """The compiled constraint ``name`` (KeyError if it is not enabled or not there)."""
         for c in self.constraints:
             if c.name == name:
                 return c
@@ -221,78 +222,60 @@ def compile_features(spec: TaskSpec, model: pin.Model) -> tuple[list[CompiledFea
     return out, index
 
 
-def compile_task(spec: TaskSpec) -> CompiledTask:
-    """Resolve every name and precompute every constant of the tick.
+def _check_solver(name: str) -> None:
+    if name != "piqp":
+        import qpsolvers  # optional backends: only when a task names one
 
-    Raises :class:`TaskError` (with JSON paths) for anything that cannot run."""
-    issues = check_references(spec)
-    if issues:
-        raise TaskError(issues)
-    solver = spec.control.solver
-    if solver != "piqp":
-        import qpsolvers
-
-        if solver not in qpsolvers.available_solvers:
-            raise TaskError([Issue("control.solver", f"QP solver '{solver}' is not installed; "
+        if name not in qpsolvers.available_solvers:
+            raise TaskError([Issue("control.solver", f"QP solver '{name}' is not installed; "
                                                      f"available: {', '.join(['piqp', *qpsolvers.available_solvers])}")])
-    system = build_system(spec.robots)
-    model = system.model
-    mode = MODES[spec.control.mode]  # check_references refused an unknown mode
-    issues.extend(mode.check_system(spec))
-    if issues:
-        raise TaskError(issues)
-    features, feature_index = compile_features(spec, model)
-    if any(f.joint != 0 for f in features):
-        model = pin.Model(model)  # the cached robot model stays untouched
-        for f in features:
-            if f.joint != 0:
-                f.frame_id = model.addFrame(pin.Frame(f"feature:{f.name}", f.joint, 0, pin.SE3(f.R_off, f.p_off),
-                                                      pin.FrameType.OP_FRAME))
-    dt = spec.control.dt
 
-    issues.extend(mode.check_gains(spec))
+
+def _force_settings(cc: CompiledConstraint, c, spec: TaskSpec, frow: int) -> None:
+    """The stiffness k, its sign and the real contact (simulation.contacts) of a force constraint's rows."""
+    k = len(c.coords)
+    ks = _vec(c.force.stiffness, k)
+    cc.k, cc.sign = ks, np.full(k, float(c.force.sign))
+    sim = spec.simulation.contacts.get(c.name)
+    cc.k_real = np.full(k, sim.stiffness) if sim and sim.stiffness else ks.copy()
+    cc.offset = sim.offset if sim else 0.0
+    if sim and sim.opening:
+        cc.opening = (float(sim.opening.center[0]), float(sim.opening.center[1]), float(sim.opening.radius))
+    cc.force_slice = slice(frow, frow + k)
+
+
+def _compile_constraints(spec: TaskSpec, feature_index: dict[str, int]) -> tuple[list[CompiledConstraint], int, int]:
+    """(the enabled constraints, their rows, their force rows), each constraint's rows and force rows consecutive."""
     constraints: list[CompiledConstraint] = []
-    row = 0
-    frow = 0
-    for i, c in enumerate(spec.constraints):
+    row = frow = 0
+    for c in spec.constraints:
         if not c.enabled:
             continue
         k = len(c.coords)
         chart = get_chart(c.chart)
-        sel = np.array([chart.coords.index(x) for x in c.coords])
         angular = np.array([x in chart.angular for x in c.coords])
         cc = CompiledConstraint(
             name=c.name, f1=feature_index[c.f1], f2=feature_index[c.f2], chart=chart, coords=list(c.coords),
-            sel=sel, rows=slice(row, row + k), angular=angular, any_angular=bool(angular.any()),
-            relation=RELATIONS[c.relation], kind=c.kind,
+            sel=np.array([chart.coords.index(x) for x in c.coords]), rows=slice(row, row + k), angular=angular,
+            any_angular=bool(angular.any()), relation=RELATIONS[c.relation], kind=c.kind,
             target=compile_profile(c.target, k) if c.target else None,
             lower=compile_profile(c.lower, k) if c.lower else None,
             upper=compile_profile(c.upper, k) if c.upper else None,
-            gain=c.gain, gain_d=default_kd(c.gain, c.gain_d),
-            weight=_vec(c.weight, k), priority=c.priority,
+            gain=c.gain, gain_d=default_kd(c.gain, c.gain_d), weight=_vec(c.weight, k), priority=c.priority,
             max_rate=c.max_rate if c.max_rate is not None else math.inf,
         )
-        if c.kind == "force":
-            ks = _vec(c.force.stiffness, k)
-            cc.k, cc.sign = ks, np.full(k, float(c.force.sign))
-            sim = spec.simulation.contacts.get(c.name)
-            cc.k_real = np.full(k, sim.stiffness) if sim and sim.stiffness else ks.copy()
-            cc.offset = sim.offset if sim else 0.0
-            if sim and sim.opening:
-                cc.opening = (float(sim.opening.center[0]), float(sim.opening.center[1]), float(sim.opening.radius))
-            cc.force_slice = slice(frow, frow + k)
+        if LAWS[c.kind].force:
+            _force_settings(cc, c, spec, frow)
             frow += k
         constraints.append(cc)
         row += k
-    if issues:
-        raise TaskError(issues)
+    return constraints, row, frow
 
-    levels = build_levels(constraints, spec.posture.priority)
 
-    q_lower, q_upper, q_index, v_max = joint_limits(model)
-    v_max = v_max * spec.control.velocity_scale
-    q_rest = system.q0.copy()
-    w_q = np.ones(model.nv)
+def _posture(spec: TaskSpec, model: pin.Model, q0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(q_rest, W_q diagonal per velocity coordinate) from posture.rest and posture.joint_weights."""
+    issues = []
+    q_rest, w_q = q0.copy(), np.ones(model.nv)
     for key, table in (("rest", spec.posture.rest), ("joint_weights", spec.posture.joint_weights)):
         for jname, value in table.items():
             if not model.existJointName(jname):
@@ -308,12 +291,43 @@ def compile_task(spec: TaskSpec) -> CompiledTask:
                 w_q[j.idx_v : j.idx_v + j.nv] = value
     if issues:
         raise TaskError(issues)
-    row_constraint = np.zeros(row, dtype=int)
+    return q_rest, w_q
+
+
+def compile_task(spec: TaskSpec) -> CompiledTask:
+    """Resolve every name and precompute every constant of the tick.
+
+    Raises :class:`TaskError` (with JSON paths) for anything that cannot run."""
+    issues = check_references(spec)
+    if issues:
+        raise TaskError(issues)
+    _check_solver(spec.control.solver)
+    system = build_system(spec.robots)
+    model = system.model
+    mode = MODES[spec.control.mode]  # check_references refused an unknown mode
+    issues = mode.check_system(spec)
+    if issues:
+        raise TaskError(issues)
+    features, feature_index = compile_features(spec, model)
+    if any(f.joint != 0 for f in features):
+        model = pin.Model(model)  # the cached robot model stays untouched
+        for f in features:
+            if f.joint != 0:
+                f.frame_id = model.addFrame(pin.Frame(f"feature:{f.name}", f.joint, 0, pin.SE3(f.R_off, f.p_off),
+                                                      pin.FrameType.OP_FRAME))
+    issues = mode.check_gains(spec)
+    if issues:
+        raise TaskError(issues)
+    constraints, n_rows, n_force = _compile_constraints(spec, feature_index)
+    q_lower, q_upper, q_index, v_max = joint_limits(model)
+    q_rest, w_q = _posture(spec, model, system.q0)
+    row_constraint = np.zeros(n_rows, dtype=int)
     for j, c in enumerate(constraints):
         row_constraint[c.rows] = j
     return CompiledTask(
         spec=spec, system=system, model=model, features=features, feature_index=feature_index,
-        constraints=constraints, levels=levels, n_rows=row, n_force=frow, q0=system.q0.copy(), q_rest=q_rest,
-        w_q=w_q, q_lower=q_lower, q_upper=q_upper, q_index=q_index, v_max=v_max, dt=dt,
-        mode=mode, row_constraint=row_constraint,
+        constraints=constraints, levels=build_levels(constraints, spec.posture.priority), n_rows=n_rows,
+        n_force=n_force, q0=system.q0.copy(), q_rest=q_rest, w_q=w_q, q_lower=q_lower, q_upper=q_upper,
+        q_index=q_index, v_max=v_max * spec.control.velocity_scale, dt=spec.control.dt, mode=mode,
+        row_constraint=row_constraint,
     )

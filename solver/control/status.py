@@ -11,6 +11,8 @@ from enum import IntEnum, IntFlag
 
 
 class Status(IntEnum):
+    """How the controller solved a tick (the log's ``solver/status``): optimal, relaxed, fallback or error."""
+
     OPTIMAL = 0
     """every level solved to optimality"""
     RELAXED = 1
@@ -26,6 +28,9 @@ class Status(IntEnum):
 
 
 class Flag(IntFlag):
+    """What a tick noticed besides its status (the log's ``solver/flags``, a bit set): a joint limit
+    active, a chart near a singularity, an infeasible level, a QP solver called, a solver retried."""
+
     NONE = 0
     LIMIT = 1
     """a joint velocity bound (from a position or velocity limit) is active"""

@@ -32,77 +32,24 @@ import math
 import numpy as np
 
 from ..compile.poses import wrap_angle
-from ..sensing.base import Sample, SensorModel, per_reading
-from ..sensing.frames import as_index, cross_columns, displacement_twist
-from ..sensing.scene import Displaced, SceneGeometry
-from ..sensing.view import Twist, View
-from ..spec.sensing import ANGULAR_COORDS, POSE_COORDS
-from ..spec.registry import ESTIMATORS, PROCESS_MODELS
-from .placement import RigidBlock
+from ..sensing.base import Sample, SensorModel
+from ..sensing.scene import SceneGeometry
+from ..sensing.view import View
+from ..spec.registry import ESTIMATORS
+from ..spec.sensing import POSE_COORDS
 from .process import block_diag
+from .world import CompiledUncertainty, EstimatedWorld
 from .status import EstimatorStatus
 
 _OK, _REJECTED, _ERROR = int(EstimatorStatus.OK), int(EstimatorStatus.REJECTED), int(EstimatorStatus.ERROR)
 _DISABLED = int(EstimatorStatus.DISABLED)
 
 
-class _Geometry:
-    """The estimated world at one estimate: displaced poses, per-feature chi
-    twists (Jv, Jw: one 3 x n_chi array per feature), object twists, shapes."""
-
-    __slots__ = ("disp", "Jv", "Jw", "twists", "shapes")
-
-    def __init__(self, disp, Jv, Jw, twists, shapes):
-        self.disp, self.Jv, self.Jw, self.twists, self.shapes = disp, Jv, Jw, twists, shapes
-
-
-class _LazyTwist(Twist):
-    """A Twist whose (V, W) over all pose coordinates are assembled when first read."""
-
-    __slots__ = ("_blk", "_V", "_W")
-
-    def __init__(self, blk, cols, V, W, pB):
-        self._blk, self._V, self._W = blk, V, W
-        self.cols, self.pB = cols, pB
-
-    def __getattr__(self, name):  # V, W on first use
-        if name in ("V", "W"):
-            V, W = self._blk.twist(self._V, self._W)
-            object.__setattr__(self, "V", V)
-            object.__setattr__(self, "W", W)
-            return V if name == "V" else W
-        raise AttributeError(name)
-
-
-class CompiledUncertainty:
-    def __init__(self, spec, index: int, task, scene: SceneGeometry, col0: int, state0: int):
-        self.spec, self.name, self.index = spec, spec.name, index
-        self.object = scene.index[spec.object]
-        self.coords = list(spec.coords)
-        k = self.k = len(self.coords)
-        self.pose_idx = [POSE_COORDS.index(c) for c in self.coords if c in POSE_COORDS]
-        self.pose_cols = np.array([col0 + i for i, c in enumerate(self.coords) if c in POSE_COORDS], dtype=int)
-        self.pose_idx_ix = as_index(self.pose_idx)
-        self.pose_cols_ix = as_index(self.pose_cols)
-        self.radius_col = col0 + self.coords.index("radius") if "radius" in self.coords else None
-        self.cols = slice(col0, col0 + k)
-        self.angular = np.array([c in ANGULAR_COORDS for c in self.coords])
-        self.process = PROCESS_MODELS.lookup(spec.model)
-        self.cv = self.process.has_rate
-        self.state_pos = np.arange(state0, state0 + k)
-        self.pose_state = as_index([state0 + i for i, c in enumerate(self.coords) if c in POSE_COORDS])
-        self.state_rate = np.arange(state0 + k, state0 + 2 * k) if self.cv else None
-        self.n_state = self.process.state_size(k)
-        self.mean = per_reading(spec.mean, k)
-        self.sigma = per_reading(spec.sigma, k)
-        self.rate_mean = per_reading(spec.rate_mean, k)
-        self.rate_sigma = per_reading(spec.rate_sigma, k)
-        self.q = per_reading(spec.process_noise, k)
-        shape = scene.objects[self.object].shape
-        self.model_radius = getattr(shape, "radius", None)
-
-
 class Estimator:
+    """One estimator of a task: its uncertainties' state (coordinates, and rates for a process model
+    with rates), its algorithm (:attr:`filter`), the world it moves (:attr:`world`), the sensors it
+    fuses, and the feedforward it gives the controller."""
+
     def __init__(self, spec, index: int, task, scene: SceneGeometry, truth, sensors: list[SensorModel]):
         self.spec, self.name, self.index = spec, spec.name, index
         self.task, self.scene, self.truth = task, scene, truth
@@ -116,19 +63,10 @@ class Estimator:
             col += u.k
             state += u.n_state
         self.n_chi, self.n_state = col, state
-        self.by_object = {u.object: u for u in self.uncertainties}
+        self.world = EstimatedWorld(self.uncertainties, task, scene)
+        self.features = self.world.features
         self.sensors = sensors
-        # the EKF: prior, process, divergence bound
-        x0, p0, Fs, Qs, bound = np.zeros(state), np.zeros(state), [], [], np.zeros(state)
-        for u in self.uncertainties:
-            x0[u.state_pos], p0[u.state_pos] = u.mean, u.sigma
-            if u.cv:
-                x0[u.state_rate], p0[u.state_rate] = u.rate_mean, u.rate_sigma
-            F, Q = u.process.blocks(u.q, self.dt)
-            Fs.append(F)
-            Qs.append(Q)
-        bound = (spec.max_sigma_factor * p0) ** 2
-        self.filter = ESTIMATORS.lookup(spec.algorithm)(x0, np.diag(p0 ** 2), block_diag(Fs), block_diag(Qs), bound)
+        self.filter = self._filter()
         """the algorithm (estimators[].algorithm: the EKF by default)"""
         self.enabled = spec.enabled
         self.period = 1 if spec.rate is None else max(1, int(round(1.0 / (self.dt * spec.rate))))
@@ -142,48 +80,44 @@ class Estimator:
         cv = [u for u in self.uncertainties if u.cv]
         self.cv_cols = np.concatenate([np.arange(u.cols.start, u.cols.stop) for u in cv]) if cv else None
         self.cv_state = np.concatenate([u.state_rate for u in cv]) if cv else None
-        # the part of the world this estimator moves
-        self.objects, self.features = scene.below(self.by_object)
-        self.carriers = {j: [a for a in scene.ancestors(j) if a in self.by_object] for j in self.objects}
-        self.blocks = None
-        if all(self.carriers[u.object] == [u.object] for u in self.uncertainties):
-            self.blocks = []
-            for u in self.uncertainties:
-                objs, feats = scene.below([u.object])
-                self.blocks.append(RigidBlock(scene, u.object, u.pose_idx, u.pose_cols, self.n_chi, objs, feats))
-        self.feature_set = set(self.features)
-        self._zeros = [np.zeros((3, self.n_chi))] * len(task.features)
-        self._radius_columns = {u.object: u.radius_col for u in self.uncertainties if u.radius_col is not None}
-        # sensors: force gates
-        self.gates: dict[int, float] = {}
+        self.gates: dict[int, float] = {s.index: g for s in sensors if (g := s.gate(spec)) is not None}
         """sensor index -> readings at or below it are not used (a force row not in contact)"""
-        for s in sensors:
-            g = s.gate(spec)
-            if g is not None:
-                self.gates[s.index] = g
-        # feedforward -J_u chi_hat' on the constraints that see these features
         self.feedforward = bool(spec.feedforward and cv)
-        self.ff_plans = []
-        if self.feedforward:
-            for c in task.constraints:
-                if c.f1 in self.feature_set or c.f2 in self.feature_set:
-                    self.ff_plans.append((c.chart.plan(c.f1, c.f2, [int(k) for k in c.sel],
-                                                       list(range(c.rows.start, c.rows.stop)), world1=False,
-                                                       world2=False, R=[], p=[]), c.rows))
+        self.ff_plans = self._feedforward_plans() if self.feedforward else []
         self._ff_J = np.zeros((task.n_rows, 1))
         self._ff_z = np.zeros(task.n_rows)
         self._zero1 = np.zeros((3, 1))
         self.status = _DISABLED if not self.enabled else _OK
         self.nis = math.nan
         self.rows = 0
-        self._geom_key: bytes | None = None
-        self._geom = None
         self._truth_static = None
-        moving = truth is not None and any(truth.by_object.get(u.object) is not None
-                                           and truth.by_object[u.object].kind is not None for u in self.uncertainties)
-        self.truth_moving = moving
-        if not moving:
+        self.truth_moving = truth is not None and any(truth.by_object.get(u.object) is not None
+                                                      and truth.by_object[u.object].kind is not None
+                                                      for u in self.uncertainties)
+        if not self.truth_moving:
             self._truth_static = self.truth_state(0.0)
+
+    def _filter(self):
+        """The algorithm on the prior, the process model and the divergence bound of the stacked state."""
+        n = self.n_state
+        x0, p0, Fs, Qs = np.zeros(n), np.zeros(n), [], []
+        for u in self.uncertainties:
+            x0[u.state_pos], p0[u.state_pos] = u.mean, u.sigma
+            if u.cv:
+                x0[u.state_rate], p0[u.state_rate] = u.rate_mean, u.rate_sigma
+            F, Q = u.process.blocks(u.q, self.dt)
+            Fs.append(F)
+            Qs.append(Q)
+        bound = (self.spec.max_sigma_factor * p0) ** 2
+        return ESTIMATORS.lookup(self.spec.algorithm)(x0, np.diag(p0 ** 2), block_diag(Fs), block_diag(Qs), bound)
+
+    def _feedforward_plans(self) -> list:
+        """-J_u chi_hat' on the constraints that see the moved features: their charts' pair plans (chi rates in place
+        of joint rates)."""
+        moved = set(self.features)
+        return [(c.chart.plan(c.f1, c.f2, [int(k) for k in c.sel], list(range(c.rows.start, c.rows.stop)),
+                              world1=False, world2=False, R=[], p=[]), c.rows)
+                for c in self.task.constraints if c.f1 in moved or c.f2 in moved]
 
     # ------------------------------------------------------------------ state
 
@@ -191,7 +125,7 @@ class Estimator:
         self.filter.reset()
         self.status = _DISABLED if not self.enabled else _OK
         self.nis, self.rows = math.nan, 0
-        self._geom_key = None
+        self.world.forget()
 
     @property
     def x(self) -> np.ndarray:
@@ -210,83 +144,13 @@ class Estimator:
 
     # ------------------------------------------------------------------ the estimated world
 
-    def geometry(self, x: np.ndarray) -> _Geometry:
-        """The world displaced by the estimate x: poses, chi twists, shapes
-        (cached: a function of x only)."""
-        key = x.tobytes()
-        if key == self._geom_key:
-            return self._geom
-        if self.blocks is not None:
-            g = self._block_geometry(x)
-            self._geom_key, self._geom = key, g
-            return g
-        deltas, twists = {}, {}
-        for u in self.uncertainties:
-            chi6 = np.zeros(6)
-            chi6[u.pose_idx] = x[u.pose_state]
-            deltas[u.object] = chi6
-        disp = self.scene.displaced(deltas, self.objects, self.features)
-        for u in self.uncertainties:
-            if len(u.pose_idx):
-                V, W = displacement_twist(disp.A[u.object][0], deltas[u.object], u.pose_idx)
-                twists[u.object] = Twist(as_index(u.pose_cols), V, W, disp.B[u.object][1])
-        Jv = list(self._zeros)
-        Jw = list(self._zeros)
-        for f in self.features:
-            v = np.zeros((3, self.n_chi))
-            w = np.zeros((3, self.n_chi))
-            pf = disp.features[f][1]
-            for a in self.carriers[self.scene.feature_object[f]]:
-                tw = twists.get(a)
-                if tw is not None:
-                    v[:, tw.cols] += tw.V + cross_columns(tw.W, pf - tw.pB)
-                    w[:, tw.cols] += tw.W
-            Jv[f], Jw[f] = v, w
-        self._geom_key, self._geom = key, _Geometry(disp, Jv, Jw, twists, self._shapes(x))
-        return self._geom
-
-    def _shapes(self, x: np.ndarray) -> dict:
-        shapes = {}
-        for u in self.uncertainties:
-            if u.radius_col is not None:
-                r = u.model_radius + float(x[u.state_pos[u.coords.index("radius")]])
-                shapes[u.object] = self.scene.objects[u.object].shape.with_radius(max(r, 1e-9))
-        return shapes
-
-    def _block_geometry(self, x: np.ndarray) -> _Geometry:
-        """:meth:`geometry` when no uncertain object carries another (one rigid block each)."""
-        objs, feats, A, B, twists = {}, {}, {}, {}, {}
-        Jv, Jw = list(self._zeros), list(self._zeros)
-        for blk, u in zip(self.blocks, self.uncertainties):
-            chi6 = np.zeros(6)
-            chi6[u.pose_idx_ix] = x[u.pose_state]
-            o, f, (RB, pB), V, W, jv, jw = blk.evaluate(chi6)
-            if len(self.blocks) == 1:
-                objs = o
-            else:
-                objs.update(o.items())
-            feats.update(f)
-            A[u.object], B[u.object] = (blk.RA, blk.pA), (RB, pB)
-            twists[u.object] = _LazyTwist(blk, u.pose_cols_ix, V, W, pB)
-            for k, v in jv.items():
-                Jv[k], Jw[k] = v, jw
-        return _Geometry(Displaced(objs, feats, A, B), Jv, Jw, twists, self._shapes(x))
+    def geometry(self, x: np.ndarray):
+        """The world displaced by the estimate x (:meth:`EstimatedWorld.geometry`)."""
+        return self.world.geometry(x)
 
     def view(self, x: np.ndarray, kin, shapes_base: list) -> View:
         """The estimated world at x: the tick's robot poses, this estimator's objects displaced."""
-        g = self.geometry(x)
-        R, p = list(kin.R), list(kin.p)
-        for f, (Rf, pf) in g.disp.features.items():
-            R[f], p[f] = Rf, pf
-        sh = shapes_base
-        if g.shapes:
-            sh = list(shapes_base)
-            for j, shape in g.shapes.items():
-                sh[j] = shape
-        view = View(self.scene, R, p, g.disp, sh, kin.data)
-        view.n_cols, view.Jv, view.Jw, view.twists = self.n_chi, g.Jv, g.Jw, g.twists
-        view.carriers, view.radius_column = self.carriers, self._radius_columns
-        return view
+        return self.world.view(x, kin, shapes_base)
 
     # ------------------------------------------------------------------ measurements
 
@@ -468,4 +332,4 @@ def _with_poses(view: View, snapshot: dict) -> View:
     return out
 
 
-__all__ = ["CompiledUncertainty", "Estimator"]
+__all__ = ["Estimator"]

@@ -21,6 +21,8 @@ from ..spec.registry import ESTIMATORS
 
 
 class Filter:
+    """An estimator algorithm (a subclass per algorithm; see the module docstring)."""
+
     name: ClassVar[str]
 
     def __init__(self, x0: np.ndarray, P0: np.ndarray, F: np.ndarray, Q: np.ndarray, max_var: np.ndarray):

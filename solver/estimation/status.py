@@ -6,6 +6,8 @@ from enum import IntEnum
 
 
 class EstimatorStatus(IntEnum):
+    """What an estimator did at a tick (the log's ``E/<name>/status``)."""
+
     OK = 0
     """predicted, and updated with every usable sample"""
     REJECTED = 1

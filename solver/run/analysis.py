@@ -313,6 +313,7 @@ class SpecAnalysis:
         return tuple(d for lv in self.levels for d in lv.redundant)
 
     def level(self, priority: int) -> LevelAnalysis:
+        """The analysis of priority level ``priority`` (KeyError if the task has none)."""
         for lv in self.levels:
             if lv.priority == priority:
                 return lv
@@ -348,6 +349,7 @@ class SpecAnalysis:
         return out
 
     def to_dict(self) -> dict:
+        """The analysis as JSON-ready data (``taskspec analyze --json``)."""
         return {"task": self.task, "t": self.t, "nv": self.nv, "rank": self.rank, "free_dof": self.free_dof,
                 "posture_priority": self.posture_priority, "sigma_ref": self.sigma_ref, "rtol": self.rtol,
                 "etol": self.etol, "targets": self.targets, "chart_singular": self.chart_singular,
@@ -372,6 +374,108 @@ def _rank(s: np.ndarray, tol: float) -> int:
     return int(np.count_nonzero(s > tol))
 
 
+class _Tick:
+    """What :func:`analyze` reads of a tick, once: J_Z, each row's coordinate and relation, and (with
+    the controller's targets) the errors, equality rates and inequality rate bounds."""
+
+    def __init__(self, task: CompiledTask, kin: Kinematics, out: RowTargets | None):
+        self.J = np.array(kin.J, dtype=float)
+        self.coord_of = np.empty(task.n_rows, dtype=object)
+        self.is_eq = np.zeros(task.n_rows, dtype=bool)
+        for c in task.constraints:
+            self.coord_of[c.rows] = c.coords
+            self.is_eq[c.rows] = c.relation == EQ
+        self.known = out is not None
+        if self.known:
+            self.err_z, self.err = np.array(out.err_z, dtype=float), np.array(out.err, dtype=float)
+            self.rate = np.array(out.rate, dtype=float)
+            self.lo, self.hi = np.array(out.rate_lo, dtype=float), np.array(out.rate_hi, dtype=float)
+
+    def rows(self, lv: Level, active_tol: float) -> tuple[list[int], list[int], list[int], dict[int, int]]:
+        """(equality rows, inequality rows, the active inequalities, their side: 1 lower, -1 upper, 0 both)."""
+        eq = [int(r) for r in lv.rows if self.is_eq[r]]
+        ineq = [int(r) for r in lv.rows if not self.is_eq[r]]
+        active: list[int] = []
+        side: dict[int, int] = {}
+        if self.known:
+            for r in ineq:
+                at_lo, at_hi = self.lo[r] > -active_tol, self.hi[r] < active_tol
+                if at_lo or at_hi:
+                    active.append(r)
+                    side[r] = 0 if (at_lo and at_hi) else (1 if at_lo else -1)
+        return eq, ineq, active, side
+
+    def targets(self, eq: list[int], active: list[int], side: dict[int, int]) -> np.ndarray:
+        """Columns (error to make up, desired rate) of the analysed rows (zeros without the targets)."""
+        if not self.known:
+            return np.zeros((len(eq) + len(active), 2))
+        e = [-self.err_z[r] for r in eq]
+        v = [self.rate[r] for r in eq]
+        for r in active:
+            e.append(side[r] * self.err[r] if side[r] else 0.0)  # violated: move back by the violation
+            v.append(float(np.clip(0.0, self.lo[r], self.hi[r])))
+        return np.column_stack((np.array(e), np.array(v)))
+
+
+def _independent(P: np.ndarray, tol: float) -> tuple[list[int], list[int]]:
+    """The rows of P that add to the rank of the rows before them, and the others."""
+    indep, dep, prev = [], [], 0
+    for i in range(len(P)):
+        ri = _rank(np.linalg.svd(P[: i + 1], compute_uv=False), tol)
+        if ri > prev:
+            indep.append(i)
+            prev = ri
+        else:
+            dep.append(i)
+    return indep, dep
+
+
+class _Walk:
+    """Down the levels: Z spans the joint directions still free, dq what the levels above already
+    command (columns: errors, rates), ``higher`` their analysed rows, ``total`` their rank."""
+
+    def __init__(self, task: CompiledTask, tick: _Tick, tol: float, sigma_ref: float, etol: float):
+        nv = task.nv
+        self.task, self.tick, self.tol, self.sigma_ref, self.etol = task, tick, tol, sigma_ref, etol
+        self.Z, self.dq = np.eye(nv), np.zeros((nv, 2))
+        self.higher: list[int] = []
+        self.total = 0
+
+    def level(self, lv: Level, eq, ineq, active, side) -> LevelAnalysis:
+        task, tick, J = self.task, self.tick, self.tick.J
+        cons, rc = task.constraints, task.row_constraint
+        rows = eq + active
+        m = len(rows)
+        members = [cons[j] for j in dict.fromkeys(int(x) for x in rc[lv.rows])]
+        dependent: list[DependentRow] = []
+        rank, smin = 0, None
+        d_known = None
+        if m:
+            d = tick.targets(eq, active, side) - J[rows] @ self.dq  # what this level still has to make up
+            d_known = d if tick.known else None
+        if m and self.Z.shape[1]:
+            P = J[rows] @ self.Z
+            U, S, Wt = np.linalg.svd(P, full_matrices=True)
+            rank = _rank(S, self.tol)
+            if rank:
+                smin = float(S[rank - 1] / self.sigma_ref)
+            if rank < m:
+                indep, dep = _independent(P, self.tol)
+                dependent = _dependents(J, rows, dep, indep, self.higher, d_known, side, self.etol, cons, rc,
+                                        tick.coord_of)
+            if rank:
+                self.dq = self.dq + self.Z @ (Wt[:rank].T @ ((U[:, :rank].T @ d) / S[:rank, None]))
+            self.Z = self.Z @ Wt[rank:].T
+        elif m:  # nothing left to move: every row is dependent on the levels above
+            dependent = _dependents(J, rows, list(range(m)), [], self.higher, d_known, side, self.etol, cons, rc,
+                                    tick.coord_of)
+        self.total += rank
+        self.higher.extend(rows)
+        return LevelAnalysis(lv.priority, lv.posture, tuple(c.name for c in members), len(eq), len(ineq),
+                             len(active) if tick.known else None, rank, smin, tuple(dependent), task.nv - self.total,
+                             tuple(len(c.coords) for c in members))
+
+
 def analyze(task: CompiledTask, kin: Kinematics, *, rtol: float = RTOL, out: RowTargets | None = None,
             etol: float = ETOL, active_tol: float = ACTIVE_TOL, t: float | None = None,
             levels: Sequence[Level] | None = None) -> SpecAnalysis:
@@ -384,103 +488,17 @@ def analyze(task: CompiledTask, kin: Kinematics, *, rtol: float = RTOL, out: Row
     the priority levels to analyse (default ``task.levels``; a plan that activates a subset of the
     constraints, e.g. a task phase, passes its own: each level's rows name its constraints)."""
     t0 = time.perf_counter()
-    J = np.array(kin.J, dtype=float)
-    nv = task.nv
-    cons = task.constraints
-    rc = task.row_constraint
-    coord_of = np.empty(task.n_rows, dtype=object)
-    is_eq = np.zeros(task.n_rows, dtype=bool)
-    for c in cons:
-        coord_of[c.rows] = c.coords
-        is_eq[c.rows] = c.relation == EQ
-    if out is not None:
-        err_z = np.array(out.err_z, dtype=float)
-        err = np.array(out.err, dtype=float)
-        rate = np.array(out.rate, dtype=float)
-        lo = np.array(out.rate_lo, dtype=float)
-        hi = np.array(out.rate_hi, dtype=float)
-
-    # the analysed rows of every level, and what each must make up
-    plans = []
+    tick = _Tick(task, kin, out)
     levels_in = task.levels if levels is None else levels
-    for lv in levels_in:
-        rows = lv.rows
-        eq = [int(r) for r in rows if is_eq[r]]
-        ineq = [int(r) for r in rows if not is_eq[r]]
-        active: list[int] = []
-        side: dict[int, int] = {}
-        if out is not None:
-            for r in ineq:
-                at_lo, at_hi = lo[r] > -active_tol, hi[r] < active_tol
-                if at_lo or at_hi:
-                    active.append(r)
-                    side[r] = 0 if (at_lo and at_hi) else (1 if at_lo else -1)
-        plans.append((lv, eq, ineq, active, side))
+    plans = [(lv, *tick.rows(lv, active_tol)) for lv in levels_in]
     analysed = [r for _, eq, _, act, _ in plans for r in eq + act]
-    sigma_ref = float(np.linalg.norm(J[analysed], 2)) if analysed else 0.0
-    tol = rtol * sigma_ref
-
-    def targets(eq: list[int], active: list[int], side: dict[int, int]) -> tuple[np.ndarray, np.ndarray]:
-        """(error to make up, desired rate) of the analysed rows."""
-        if out is None:
-            return np.zeros(len(eq) + len(active)), np.zeros(len(eq) + len(active))
-        e = [-err_z[r] for r in eq]
-        v = [rate[r] for r in eq]
-        for r in active:
-            e.append(side[r] * err[r] if side[r] else 0.0)  # violated: move back by the violation
-            v.append(float(np.clip(0.0, lo[r], hi[r])))
-        return np.array(e), np.array(v)
-
-    Z = np.eye(nv)
-    dq = np.zeros((nv, 2))  # columns: errors, rates
-    higher: list[int] = []  # analysed rows of the levels above
-    result: list[LevelAnalysis] = []
-    total = 0
-    for lv, eq, ineq, active, side in plans:
-        rows = eq + active
-        m = len(rows)
-        members = [cons[j] for j in dict.fromkeys(int(x) for x in rc[lv.rows])]
-        names = tuple(c.name for c in members)
-        dependent: list[DependentRow] = []
-        rank, smin = 0, None
-        if m and Z.shape[1]:
-            A = J[rows]
-            P = A @ Z
-            U, S, Wt = np.linalg.svd(P, full_matrices=True)
-            rank = _rank(S, tol)
-            if rank:
-                smin = float(S[rank - 1] / sigma_ref)
-            e, v = targets(eq, active, side)
-            d = np.column_stack((e, v)) - A @ dq  # what this level still has to make up
-            if rank < m:
-                indep: list[int] = []
-                dep: list[int] = []
-                prev = 0
-                for i in range(m):
-                    ri = _rank(np.linalg.svd(P[: i + 1], compute_uv=False), tol)
-                    if ri > prev:
-                        indep.append(i)
-                        prev = ri
-                    else:
-                        dep.append(i)
-                dependent = _dependents(J, rows, dep, indep, higher, d if out is not None else None, side, etol,
-                                        cons, rc, coord_of)
-            if rank:
-                dq = dq + Z @ (Wt[:rank].T @ ((U[:, :rank].T @ d) / S[:rank, None]))
-            Z = Z @ Wt[rank:].T
-        elif m:  # nothing left to move: every row is dependent on the levels above
-            e, v = targets(eq, active, side)
-            d = np.column_stack((e, v)) - J[rows] @ dq
-            dependent = _dependents(J, rows, list(range(m)), [], higher, d if out is not None else None, side,
-                                    etol, cons, rc, coord_of)
-        total += rank
-        higher.extend(rows)
-        result.append(LevelAnalysis(lv.priority, lv.posture, names, len(eq), len(ineq),
-                                    len(active) if out is not None else None, rank, smin, tuple(dependent),
-                                    nv - total, tuple(len(c.coords) for c in members)))
+    sigma_ref = float(np.linalg.norm(tick.J[analysed], 2)) if analysed else 0.0
+    walk = _Walk(task, tick, rtol * sigma_ref, sigma_ref, etol)
+    result = [walk.level(*plan) for plan in plans]
     posture_priority = next((lv.priority for lv in levels_in if lv.posture), -1)
-    return SpecAnalysis(task.spec.name, nv, tuple(result), total, nv - total, posture_priority, sigma_ref, rtol,
-                        etol, out is not None, bool(kin.singular), t, (time.perf_counter() - t0) * 1e6)
+    nv = task.nv
+    return SpecAnalysis(task.spec.name, nv, tuple(result), walk.total, nv - walk.total, posture_priority, sigma_ref,
+                        rtol, etol, out is not None, bool(kin.singular), t, (time.perf_counter() - t0) * 1e6)
 
 
 def _dependents(J, rows, dep, indep, higher, d, side, etol, cons, rc, coord_of) -> list[DependentRow]:

@@ -20,6 +20,9 @@ from ..tick.simulation import TickRecord
 
 
 class Recorder:
+    """The runner's log and the GUI's rolling history: every TickRecord it is given, copied into
+    preallocated rows (``capacity`` ticks; a rolling one overwrites the oldest)."""
+
     def __init__(self, task: CompiledTask, capacity: int, *, period: float | None = None, ring: bool = False):
         if capacity < 1:
             raise ValueError("capacity must be >= 1")
@@ -55,6 +58,7 @@ class Recorder:
         self._next_t = -np.inf
 
     def clear(self) -> None:
+        """Forget every row (a reset of the simulation it records)."""
         self.count = 0
         self._next_t = -np.inf
         self.messages.clear()

@@ -192,23 +192,8 @@ def simulate(task: CompiledTask | TaskSpec, *, duration: float | None = None, pr
             r = step()
             q, v = sim.q, sim.qdot
             if not (finite(dot(q, q)) and finite(dot(v, v))):  # NaN, inf, or beyond 1e154: stop here
-                labels = _labels(task)
-                bad = _first_bad(rec, checked, rec.count, labels)
-                keep = bad[0] if bad else rec.count
-                if bad:
-                    cause = bad[1]
-                else:
-                    cause = f"the state diverged (|q| = {np.linalg.norm(q):.3g}, |qdot| = {np.linalg.norm(v):.3g})"
-                    for key, a in (("q", q), ("qdot", v)):
-                        nonfinite = np.flatnonzero(~np.isfinite(a))
-                        if len(nonfinite):
-                            j = int(nonfinite[0])
-                            name = labels[key][j] if j < len(labels[key]) else str(j)
-                            cause = (f"integrating its command gives a non-finite {key}: {a[j]} at {name}"
-                                     + (f" (and {len(nonfinite) - 1} more)" if len(nonfinite) > 1 else ""))
-                            break
                 outcome = "error"
-                reason = _reason(task, bad[0] if bad else n, cause, r)
+                keep, reason = _diverged(task, rec, checked, n, q, v, r)
                 break
             if rec.count - checked >= _CHECK_EVERY:
                 bad = _first_bad(rec, checked, rec.count, _labels(task))
@@ -240,6 +225,25 @@ def simulate(task: CompiledTask | TaskSpec, *, duration: float | None = None, pr
     return RunLog(task, arrays, wall, list(rec.messages), list(sim.events), sim.finished, outcome, reason)
 
 
+def _diverged(task: CompiledTask, rec: Recorder, checked: int, n: int, q, v, r) -> tuple[int, str]:
+    """(the ticks to keep, the reason) when tick n's next state is not finite: the first non-finite
+    logged row since the last check, else the state itself, named by its joint."""
+    labels = _labels(task)
+    bad = _first_bad(rec, checked, rec.count, labels)
+    if bad:
+        return bad[0], _reason(task, bad[0], bad[1], r)
+    cause = f"the state diverged (|q| = {np.linalg.norm(q):.3g}, |qdot| = {np.linalg.norm(v):.3g})"
+    for key, a in (("q", q), ("qdot", v)):
+        nonfinite = np.flatnonzero(~np.isfinite(a))
+        if len(nonfinite):
+            j = int(nonfinite[0])
+            name = labels[key][j] if j < len(labels[key]) else str(j)
+            cause = (f"integrating its command gives a non-finite {key}: {a[j]} at {name}"
+                     + (f" (and {len(nonfinite) - 1} more)" if len(nonfinite) > 1 else ""))
+            break
+    return rec.count, _reason(task, n, cause, r)
+
+
 def _reason(task: CompiledTask, n: int, cause: str, rec) -> str:
     msg = f"tick {n} (t = {n * task.dt:.6g} s): {cause}"
     if rec is not None and rec.message:
@@ -248,6 +252,8 @@ def _reason(task: CompiledTask, n: int, cause: str, rec) -> str:
 
 
 def summarize(log: RunLog) -> dict:
+    """What ``summary.json`` says of a run: outcome, per constraint the final and max errors, forces,
+    solver statistics, real-time factor, phases and estimation."""
     task = log.task
     a = log.arrays
     T = len(a["t"])

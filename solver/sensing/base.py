@@ -52,6 +52,10 @@ def per_reading(v, dim: int) -> np.ndarray:
 
 
 class SensorModel:
+    """The runtime model of one sensor of a task (a subclass per kind): it samples the real world at its
+    rate with its noise and delay (:meth:`tick`), and predicts its reading and Jacobian in an estimated
+    world (:meth:`predict`)."""
+
     kind: ClassVar[str]
     spec: ClassVar[type[SensorSpec]]
     """its task-file model"""
@@ -81,6 +85,7 @@ class SensorModel:
         return [f for f in self.features if self.task.features[f].frame_id is not None]
 
     def reset(self) -> None:
+        """Back to t = 0: no pending sample (a subclass with state of its own resets it too)."""
         self._pending.clear()
 
     def adopt(self, old: SensorModel) -> None:
@@ -88,9 +93,12 @@ class SensorModel:
         subclass with state of its own adds it). Pending samples are not carried over."""
 
     def read(self, world: View, ctx) -> np.ndarray:
+        """The noise-free reading of ``world`` at this tick (dim values; NaN: no reading)."""
         raise NotImplementedError
 
     def predict(self, view: View) -> tuple[np.ndarray, np.ndarray]:
+        """(h, H): the reading ``view`` (an estimated world) predicts, and its Jacobian w.r.t. the view's
+        chi columns (dim x n_chi), from the twist closure of the uncertainty coordinates."""
         raise NotImplementedError
 
     def record_truth(self, world: View, ctx, record, rows: slice) -> None:

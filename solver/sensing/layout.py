@@ -80,7 +80,7 @@ def sensing_layout(spec: TaskSpec) -> SensingLayout | None:
         out.sensors.append(Item(s.name, labels, slice(out.n_y, out.n_y + len(labels)), s.kind))
         out.n_y += len(labels)
     for i, e in enumerate(spec.estimators):
-        out.estimators.append(Item(e.name, list(e.uncertainties), slice(i, i + 1), "ekf"))
+        out.estimators.append(Item(e.name, list(e.uncertainties), slice(i, i + 1), e.algorithm))
     out.n_est = len(spec.estimators)
     return out
 

@@ -49,6 +49,8 @@ class Pose(_Model):
 IDENTITY = Pose()
 
 class Box(_Model):
+    """A box centred on the object's origin, edges along its axes."""
+
     type: Literal["box"]
     size: tuple[Size, Size, Size] = Field(description="edge lengths [m]")
 
@@ -69,11 +71,15 @@ class Cylinder(_Model):
 
 
 class Sphere(_Model):
+    """A sphere centred on the object's origin."""
+
     type: Literal["sphere"]
     radius: Size
 
 
 class Mesh(_Model):
+    """A triangle mesh from a file under assets/ (any format trimesh reads), scaled by ``scale``."""
+
     type: Literal["mesh"]
     file: str = Field(description="path relative to the project, under assets/")
     scale: Size = 1.0

@@ -56,6 +56,9 @@ class ConstraintOverride(_Model):
 
 
 class Phase(_Model):
+    """One phase of a task: the constraints active in it and what it changes of them; final (success)
+    or error (failure, with its message) phases end the run."""
+
     name: Name
     description: str = ""
     initial: bool = False
@@ -84,6 +87,8 @@ class MonitorSpec(_Model):
 
 
 class Transition(_Model):
+    """From one phase (or ``*``: any phase that does not end the run) to another when ``when`` fires."""
+
     model_config = ConfigDict(extra="forbid", validate_assignment=True, allow_inf_nan=False,
                               serialize_by_alias=True, validate_by_name=True, validate_by_alias=True)
 

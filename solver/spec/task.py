@@ -257,12 +257,18 @@ class ContactSim(_Model):
 
 
 class ForceSensorSim(_Model):
+    """The implicit force sensor of a task without a force sensor in ``sensors``: Gaussian noise, a first-order
+    filter and the seed of its noise (``simulation.force_sensor``)."""
+
     noise_std: float = Field(0.0, ge=0, le=MAX_GAIN, description="Gaussian noise [N]")
     filter_time_constant: float = Field(0.0, ge=0, le=MAX_TIME, description="first-order filter [s]; 0 = none")
     seed: int = Field(0, ge=0, le=MAX_SEED, description="of the noise generator (numpy needs >= 0)")
 
 
 class SimulationSpec(_Model):
+    """The simulated world where it differs from the model: the real contacts of force constraints, the
+    implicit force sensor."""
+
     contacts: dict[str, ContactSim] = Field(
         default_factory=dict, description="force constraint name -> real environment"
     )
@@ -274,6 +280,11 @@ class SimulationSpec(_Model):
 
 
 class TaskSpec(_Model):
+    """One task: robots, object and feature frames, constraints, posture, control settings, the simulated
+    world, phases and transitions, sensors, uncertainties and estimators (one JSON document, ``format`` 1).
+    Build one from :mod:`taskspec.solver.model` objects or read one with :func:`taskspec.solver.load_task`;
+    :func:`taskspec.solver.validate` checks the references between its parts."""
+
     format: int
     name: str = Field("task", max_length=200)
     description: str = ""

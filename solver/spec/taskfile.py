@@ -296,6 +296,7 @@ def shipped_tasks(folder: str | os.PathLike | None = None) -> list[Path]:
 
 
 def to_dict(spec: TaskSpec) -> dict:
+    """The task as the JSON document the writer saves (defaults left out, ``format`` first)."""
     d = spec.model_dump(mode="json", exclude_defaults=True)
     d.pop("format", None)
     return {"format": FORMAT_VERSION, **d}

@@ -108,6 +108,9 @@ class Simulation:
         return self.sensing.F_m if self.sensing is not None else None
 
     def reset(self, q: np.ndarray | None = None) -> None:
+        """Back to t = 0: the task's initial configuration (or ``q``), at rest, every stage's state
+        (sensor queues and filters, estimates, the phase machine) as at the start; the feature poses
+        are valid at once."""
         self.n = 0
         self.q = (self.task.q0 if q is None else q).copy()
         self.qdot = np.zeros(self.task.nv)
@@ -136,6 +139,10 @@ class Simulation:
                 self.kin.update(self.q)
 
     def step(self) -> TickRecord:
+        """Run one tick (sense, environment, sensors, estimators, phases, controller, integrate) from the
+        current state, advance the state and t by dt, and return the tick's :class:`TickRecord`, also
+        given to every recorder in ``recorders``. Never raises for a singular or infeasible QP: the
+        record's status and flags say what happened."""
         t0 = time.perf_counter()
         ctx = TickContext(self.n, self.n * self.task.dt, self.q, self.qdot, self._none, self._none)
         for step in self._timed:

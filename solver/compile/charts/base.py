@@ -92,6 +92,7 @@ class Chart:
     descriptions: ClassVar[dict[str, str]] = {}
 
     def unit(self, coord: str) -> str:
+        """The unit of a coordinate: 'rad' for the angular ones, else 'm'."""
         return "rad" if coord in self.angular else "m"
 
     def local(self, d: np.ndarray, R: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, bool]:

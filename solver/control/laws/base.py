@@ -174,6 +174,8 @@ class EachTargets:
 
 
 def register_law(cls: type[Law]) -> type[Law]:
+    """Make a law available to task files by its ``kind`` (usable as a class decorator): constraints
+    say ``"kind": "<kind>"``. Registering a kind again replaces it."""
     LAWS.add(cls.kind, cls)
     return cls
 

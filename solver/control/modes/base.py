@@ -96,6 +96,8 @@ class Mode:
 
 
 def register_mode(cls: type[Mode]) -> type[Mode]:
+    """Make a control mode available to task files by its ``name`` (usable as a class decorator):
+    ``control.mode`` can name it. Registering a name again replaces it."""
     MODES.add(cls.name, cls)
     return cls
 

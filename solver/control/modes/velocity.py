@@ -30,7 +30,7 @@ class VelocityMode(Mode):
         out = super().check_gains(spec)
         for path, c, kp, _ in gain_settings(spec):
             issue = first_order_issue(path, kp, dt, 1.0, "the discrete loop would overshoot")
-            if issue is None and c.kind == "force":
+            if issue is None and c.force is not None:  # a force row (only force laws take force settings)
                 # the loop gain of a force row is K_PF dt k_real / k: the simulated
                 # contact may be stiffer than the model
                 sim = spec.simulation.contacts.get(c.name)

@@ -24,6 +24,8 @@ from ...spec.registry import PROCESS_MODELS
 
 
 class ProcessModel:
+    """How one uncertainty's coordinates move between ticks (a subclass per model)."""
+
     name: ClassVar[str]
     has_rate: ClassVar[bool] = False
     """the state carries the rates chi' after the coordinates (2k entries): a moving object, whose rows get the
@@ -31,6 +33,7 @@ class ProcessModel:
     description: ClassVar[str] = ""
 
     def state_size(self, k: int) -> int:
+        """The state entries of an uncertainty with k coordinates (2k with rates)."""
         return 2 * k if self.has_rate else k
 
     def blocks(self, q: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:

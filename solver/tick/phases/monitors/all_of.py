@@ -12,6 +12,8 @@ from .base import MonitorKind, describe, register_monitor
 
 
 class AllOf(MonitorSpec):
+    """Fires when every monitor of ``of`` fires."""
+
     type: Literal["all"]
     of: list[MonitorSpec] = Field(min_length=1, description="monitors of any type")
 

@@ -12,6 +12,8 @@ from .base import MonitorKind, describe, register_monitor
 
 
 class AnyOf(MonitorSpec):
+    """Fires when some monitor of ``of`` fires."""
+
     type: Literal["any"]
     of: list[MonitorSpec] = Field(min_length=1, description="monitors of any type")
 

@@ -69,6 +69,8 @@ class MonitorEnv:
 
 
 class MonitorKind:
+    """One kind of monitor: its model, its checks, its description and its closure."""
+
     type: ClassVar[str]
     spec: ClassVar[type[MonitorSpec]]
     nested: ClassVar[tuple[str, ...]] = ()
@@ -84,6 +86,7 @@ class MonitorKind:
         return []
 
     def build(self, m, env: MonitorEnv) -> Check:
+        """The closure ``check(ctx) -> bool`` of monitor ``m`` for the transitions out of one phase."""
         raise NotImplementedError
 
 
