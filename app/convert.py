@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 
 import numpy as np
 import pinocchio as pin
@@ -19,6 +20,11 @@ from taskspec.solver.model import Pose
 DIGITS = 9
 """Gizmo poses are rounded to 1e-9 (m, rad): far below any physical meaning,
 and it keeps float noise like 0.30000000000000004 out of saved files."""
+
+
+def node_name(name: str) -> str:
+    """A task name as a viser scene name: task names may contain '/' (robot frames), a separator there."""
+    return re.sub(r"[^A-Za-z0-9_.\-]", "__", name)
 
 
 def se3_wxyz(M: pin.SE3) -> tuple[float, float, float, float]:

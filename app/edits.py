@@ -35,6 +35,33 @@ def remove(items: list[dict], name: str) -> None:
     items.remove(find(items, name))
 
 
+def toggle(names: list[str], name: str, on: bool, order) -> list[str]:
+    """``names`` with ``name`` in or out, in the order of ``order``."""
+    chosen = (set(names) | {name}) if on else (set(names) - {name})
+    return [n for n in order if n in chosen]
+
+
+def carry_lists(item: dict, fields, old: list[str], new: list[str]) -> None:
+    """Per-coordinate lists of ``item`` re-indexed from coordinates ``old``
+    to ``new``: kept coordinates keep their entry, a new one gets the first
+    entry (scalars stay scalars)."""
+    for key in fields:
+        v = item.get(key)
+        if not isinstance(v, list) or not v:
+            continue
+        item[key] = [v[old.index(c)] if c in old and old.index(c) < len(v) else v[0] for c in new]
+
+
+def swap_pair(item: dict, pair: tuple[str, str], key: str, value) -> None:
+    """``item[key] = value``, where the two fields of ``pair`` must differ (f1 and f2): choosing the
+    other one's value swaps them, so they can be set one after the other in any order (not a
+    refused edit and a second one)."""
+    other = pair[1] if key == pair[0] else pair[0]
+    if item.get(other) == value and item.get(key) != value:
+        item[other] = item.get(key)
+    item[key] = value
+
+
 def rename_robot(d: dict, old: str, new: str) -> None:
     find(d["robots"], old)["name"] = new
 

@@ -10,7 +10,7 @@ an anchor is exactly the pose the task file holds):
     /task/<anchor>/o_<object>/shape             click: the object
     /frames/<anchor>/o_<object>/f_<feature>     feature axes at feature.pose; click: the feature
     /labels/<anchor>/o_<object>[/f_<feature>]/label
-    /lines/<constraint>                         world coordinates, every frame
+    /lines/<constraint>                         world coordinates, every frame (:mod:`app.scene_constraints`)
     /forces/<constraint>
 
 An anchor is the frame an object tree hangs from ('world', a robot frame, or
@@ -21,7 +21,7 @@ and rays of sensing and estimation are :mod:`app.scene_sensing`'s.
 
 The anchors are repeated under ``/task``, ``/frames`` and ``/labels`` so
 that each tab can hide a whole class of annotations by one node of its own:
-a tab's :class:`TabScene` adds client-scoped ``/frames``, ``/labels``,
+a tab's :class:`app.scene_tab.TabScene` adds client-scoped ``/frames``, ``/labels``,
 ``/lines`` and ``/forces`` roots (viser lets a client-scoped node shadow the
 server's virtual anchor of that name, and the shared children hang from it)
 and its gizmos as client-scoped children of the shared object nodes:
@@ -41,30 +41,21 @@ nothing, not even the selection. Poses pushed from the server do not fire
 
 from __future__ import annotations
 
-import itertools
-import math
-import re
 from collections.abc import Callable
 
 import numpy as np
 import trimesh
 
-from taskspec.solver import TaskSpec, TickRecord
+from taskspec.solver import TaskSpec
 from taskspec.solver.inspect import AnchorPlacer, CompiledTask, asset_file, frame_placements
 
-from .convert import gizmo_pose, pose_wxyz_xyz, se3_wxyz
+from .convert import node_name, pose_wxyz_xyz, se3_wxyz
 from .geometry import GeometryPiece, robot_geometry
+from .scene_constraints import ConstraintMarks
 from .scene_sensing import SensingScene
 from .state import AppState
 from .wire import set_position, set_wxyz
 
-TOLERANCE = {"m": 0.01, "rad": 0.1}
-"""errors shown fully red, per unit of the chart's coordinate: 1 cm, 0.1 rad"""
-FORCE_TOLERANCE = 0.2
-"""force errors shown fully red: 20 % of the desired force (of 1 N at least)"""
-FORCE_SCALE = 0.004
-"""arrow length per newton [m/N]"""
-MAX_ARROW = 0.4
 MESH_STEP = (4e-4, 4e-4)
 """a robot mesh is sent again when it moved more than 0.4 mm or its quaternion by 4e-4 (0.05 deg)"""
 ROOTS = ("/task", "/frames", "/labels")
@@ -72,26 +63,6 @@ ROOTS = ("/task", "/frames", "/labels")
 TOGGLED = {"frames": "/frames", "labels": "/labels", "lines": "/lines", "forces": "/forces",
            "ghosts": "/ghosts", "ellipsoids": "/ellipsoids", "rays": "/rays"}
 """view toggle -> the root node a tab hides"""
-VIEW_DIRECTION = np.array([0.9, -1.1, 0.55])
-"""from the scene's centre towards the camera (front right, above)"""
-PANEL_SHARE = 0.33
-"""the right part of the canvas the control panel covers (the framing leaves it free)"""
-DEFAULT_FOV = math.radians(75.0)
-"""viser's (three.js') default vertical field of view"""
-DEFAULT_ASPECT = 16 / 10
-
-
-def node_name(name: str) -> str:
-    """Task names may contain '/' (robot frames); scene names use it as a separator."""
-    return re.sub(r"[^A-Za-z0-9_.\-]", "__", name)
-
-
-def error_color(s: float) -> tuple[int, int, int]:
-    """0 -> green, 0.5 -> yellow, 1 -> red."""
-    s = min(max(s, 0.0), 1.0)
-    if s < 0.5:
-        return (int(510 * s), 190, 40)
-    return (255, int(190 * (2 - 2 * s)), 40)
 
 
 def object_chain(spec: TaskSpec, name: str) -> list[str]:
@@ -112,55 +83,6 @@ def object_path(root: str, chain) -> str:
     """The node of the last object of ``chain`` (see :func:`object_chain`) under ``root``."""
     anchor, *objects = chain
     return f"{root}/{node_name(anchor)}" + "".join(f"/o_{node_name(o)}" for o in objects)
-
-
-# ---------------------------------------------------------------------- camera framing
-
-
-def framing(points: np.ndarray, *, fov: float = DEFAULT_FOV, aspect: float = DEFAULT_ASPECT,
-            direction: np.ndarray = VIEW_DIRECTION, panel: float = PANEL_SHARE, margin: float = 1.15,
-            min_radius: float = 0.25) -> tuple[np.ndarray, np.ndarray]:
-    """(camera position, look-at point) that show every point, looking along
-    ``-direction`` with +z up, in the part of the canvas the control panel
-    leaves free (the left ``1 - panel``). ``fov`` is the vertical field of
-    view [rad], ``aspect`` the canvas' width / height."""
-    pts = np.asarray(points, dtype=float).reshape(-1, 3)
-    if not len(pts):
-        pts = np.zeros((1, 3))
-    center = 0.5 * (pts.min(axis=0) + pts.max(axis=0))
-    radius = max(min_radius, float(np.max(np.linalg.norm(pts - center, axis=1))))
-    half_v = 0.5 * fov
-    half_h = math.atan(math.tan(half_v) * aspect * (1.0 - panel))  # the visible part's half-width angle
-    distance = margin * radius / math.sin(min(half_v, half_h))
-    back = direction / np.linalg.norm(direction)
-    position = center + distance * back
-    # shift the look-at point to the right so that the centre lands in the middle of the free part
-    right = np.cross(-back, np.array([0.0, 0.0, 1.0]))
-    right /= np.linalg.norm(right)
-    width = 2.0 * distance * math.tan(half_v) * aspect  # at the centre's depth
-    shift = 0.5 * panel * width
-    return position + shift * right, center + shift * right
-
-
-def project(points: np.ndarray, position, look_at, *, fov: float = DEFAULT_FOV,
-            aspect: float = DEFAULT_ASPECT) -> np.ndarray:
-    """Normalised screen coordinates (x right, y down, 0..1; behind: nan) of
-    world points seen from a camera at ``position`` looking at ``look_at``,
-    +z up (for tests of :func:`framing`)."""
-    pts = np.asarray(points, dtype=float).reshape(-1, 3)
-    fwd = np.asarray(look_at, dtype=float) - np.asarray(position, dtype=float)
-    fwd /= np.linalg.norm(fwd)
-    right = np.cross(fwd, [0.0, 0.0, 1.0])
-    right /= np.linalg.norm(right)
-    up = np.cross(right, fwd)
-    rel = pts - np.asarray(position, dtype=float)
-    depth = rel @ fwd
-    t = math.tan(0.5 * fov)
-    x = (rel @ right) / (depth * t * aspect)
-    y = (rel @ up) / (depth * t)
-    out = np.column_stack((0.5 + 0.5 * x, 0.5 - 0.5 * y))
-    out[depth <= 0] = np.nan
-    return out
 
 
 # ---------------------------------------------------------------------- the shared scene
@@ -184,8 +106,6 @@ class SharedScene:
         self.feature_nodes: dict[str, object] = {}
         """feature name -> its axes"""
         self.label_nodes: dict[tuple[str, str], object] = {}
-        self.lines: dict[str, object] = {}
-        self.arrows: dict[str, object] = {}
         self.click_callbacks: dict[tuple[str, str], Callable] = {}
         """(kind, name) -> the node's click callback (tests call it as viser would)"""
         self.structure = 0
@@ -195,8 +115,7 @@ class SharedScene:
         self._placers: tuple | None = None
         """(task, frames, AnchorPlacer) of the last update"""
         self._sent: dict[object, tuple] = {}
-        """robot mesh index, (anchor, root index) -> (handle, wxyz, xyz) last sent; ('line' | 'arrow' |
-        'color', constraint) -> (handle, points or colour) last sent"""
+        """robot mesh index, (anchor, root index) -> (handle, wxyz, xyz) last sent"""
         self.updates = 0
         """scene updates pushed (for the measured update rate)"""
         self.scene.set_up_direction("+z")
@@ -204,8 +123,20 @@ class SharedScene:
         # remote desktops) is slow enough already.
         self.scene.configure_default_lights(enabled=True, cast_shadow=False)
         self.scene.add_grid("/grid", width=2.0, height=2.0, cell_size=0.1, shadow_opacity=0.0)
+        self.marks = ConstraintMarks(self.scene, self._clickable, MESH_STEP[0])
+        """the constraints' lines and force arrows"""
         self.sensing = SensingScene(self)
-        """ghosts of real objects, 3-sigma ellipsoids, distance-sensor rays, estimated object poses"""
+        """ghosts of real objects, 3-sigma ellipsoids, range-sensor rays, estimated object poses"""
+
+    @property
+    def lines(self) -> dict[str, object]:
+        """constraint -> its line"""
+        return self.marks.lines
+
+    @property
+    def arrows(self) -> dict[str, object]:
+        """force constraint -> its arrow"""
+        return self.marks.arrows
 
     # ------------------------------------------------------------------ structure
 
@@ -336,18 +267,9 @@ class SharedScene:
         return None
 
     def _build_constraints(self, task: CompiledTask) -> None:
-        self._remove(list(self.lines.values()) + list(self.arrows.values()))
-        self.lines, self.arrows = {}, {}
+        self._remove(self.marks.nodes())
         self.click_callbacks = {k: v for k, v in self.click_callbacks.items() if k[0] != "constraint"}
-        for c in task.constraints:
-            line = self.scene.add_line_segments(
-                f"/lines/all/{node_name(c.name)}", np.zeros((1, 2, 3)), (128, 128, 128), thickness=0.003)
-            self.lines[c.name] = line
-            self._clickable(line, "constraint", c.name)
-            if c.force_slice is not None:
-                self.arrows[c.name] = self.scene.add_arrows(
-                    f"/forces/all/{node_name(c.name)}", np.zeros((1, 2, 3)), (255, 120, 0),
-                    shaft_radius=0.003, head_radius=0.008, head_length=0.015, visible=False)
+        self.marks.build(task)
 
     def _push_poses(self, spec: TaskSpec) -> None:
         """Object and feature poses (a pose edit that left the structure as it was)."""
@@ -390,7 +312,7 @@ class SharedScene:
                         wxyz = se3_wxyz(M)
                         for j, h in enumerate(nodes):
                             self._push_mesh((parent, j), h, wxyz, M.translation, force)
-                self._update_constraints(task, R, p, last, force)
+                self.marks.update(task, R, p, last, force)
                 self.sensing.update(force)
             self.updates += 1
             return True
@@ -408,7 +330,7 @@ class SharedScene:
         """A robot mesh's (or an anchor's, ``i`` its key) pose, if it moved visibly since it was last
         sent (MESH_STEP): a slow motion (seam following at 1 cm/s moves 0.25 mm a frame) sends the
         meshes every other frame, not every frame. The lines and arrows have the same step
-        (:meth:`_push_points`): nothing the eye can see is held back more than 0.4 mm."""
+        (:class:`ConstraintMarks`): nothing the eye can see is held back more than 0.4 mm."""
         last = self._sent.get(i)
         xyz = (float(xyz[0]), float(xyz[1]), float(xyz[2]))
         if force or last is None or last[0] is not h:
@@ -424,42 +346,6 @@ class SharedScene:
         if max(abs(a - b) for a, b in zip(xyz, last[2])) >= MESH_STEP[0]:
             set_position(h, xyz)
             self._sent[i] = (h, last[1], xyz)
-
-    def _push_points(self, key, h, points: np.ndarray, force: bool) -> None:
-        """A line's or an arrow's points, if an end moved by MESH_STEP since they were last sent."""
-        last = self._sent.get(key)
-        if not force and last is not None and last[0] is h and last[1].shape == points.shape \
-                and float(np.max(np.abs(points - last[1]))) < MESH_STEP[0]:
-            return
-        h.points = points
-        self._sent[key] = (h, points)
-
-    def _update_constraints(self, task: CompiledTask, R, p, last: TickRecord | None, force: bool = True) -> None:
-        """Lines f1 -> f2 coloured by the last tick's errors; force arrows at f2."""
-        if len(p) != len(task.features):
-            return
-        rows_ok = last is not None and len(last.error) == task.n_rows
-        forces_ok = last is not None and len(last.F) == task.n_force
-        for c in task.constraints:
-            line = self.lines.get(c.name)
-            if line is None:
-                continue
-            self._push_points(("line", c.name), line, np.array([[p[c.f1], p[c.f2]]]), force)
-            s = error_scale(c, last) if rows_ok else None
-            color = (128, 128, 128) if s is None else error_color(s)
-            sent = self._sent.get(("color", c.name))
-            if force or sent is None or sent[0] is not line or sent[1] != color:
-                line.colors = np.array(color, dtype=np.uint8)
-                self._sent[("color", c.name)] = (line, color)
-            arrow = self.arrows.get(c.name)
-            if arrow is not None and forces_ok:
-                vec = force_vector(c, last, R) * FORCE_SCALE
-                length = float(np.linalg.norm(vec))
-                if length > MAX_ARROW:
-                    vec *= MAX_ARROW / length
-                arrow.visible = length > 1e-4
-                if arrow.visible:
-                    self._push_points(("arrow", c.name), arrow, np.array([[p[c.f2], p[c.f2] + vec]]), force)
 
     # ------------------------------------------------------------------ camera
 
@@ -481,198 +367,3 @@ class SharedScene:
         return np.vstack(pts) if pts else np.zeros((1, 3))
 
 
-def error_scale(c, rec: TickRecord) -> float:
-    """The constraint's error in ``rec`` (the core's ``TickRecord.error``,
-    per row) as a fraction of the 'fully red' tolerance: per unit of the
-    chart's coordinate (:data:`TOLERANCE`), and relative to the desired force
-    for force rows (:data:`FORCE_TOLERANCE`)."""
-    e = np.abs(rec.error[c.rows])
-    if not len(e):
-        return 0.0
-    if c.force_slice is not None:
-        tol = FORCE_TOLERANCE * np.maximum(1.0, np.abs(rec.F_d[c.force_slice]))
-    else:
-        tol = np.array([TOLERANCE.get(c.chart.unit(x), TOLERANCE["m"]) for x in c.coords])
-    return float(np.max(e / tol))
-
-
-def force_vector(c, rec: TickRecord, R) -> np.ndarray:
-    """[N] the measured force of a force constraint in the world: for the
-    pose chart's position rows, along f1's axis of the constrained coordinate
-    (``R`` the feature orientations); rows of other coordinates add nothing."""
-    force = np.zeros(3)
-    if c.force_slice is None or c.chart.name != "pose":
-        return force
-    for x, sel, Fj, sg in zip(c.coords, c.sel, rec.F[c.force_slice], c.sign):
-        if x not in c.chart.angular:
-            force += -sg * Fj * R[c.f1][:, int(sel)]
-    return force
-
-
-# ---------------------------------------------------------------------- one tab's part
-
-
-_drag_ids = itertools.count(1)
-_shared_roots: dict[int, tuple[object, dict]] = {}
-
-
-def _roots(scene_api) -> dict[str, object]:
-    """The nodes that hide a class of annotations in the server's own scene:
-    one set, shared by the sessions tests attach to it (a browser tab has its
-    own, client-scoped)."""
-    known = _shared_roots.get(id(scene_api))
-    if known is not None and known[0] is scene_api and not any(h._impl.removed for h in known[1].values()):
-        return known[1]
-    roots = {key: scene_api.add_frame(path, show_axes=False) for key, path in TOGGLED.items()}
-    _shared_roots[id(scene_api)] = (scene_api, roots)
-    return roots
-
-
-class TabScene:
-    """One tab's part of the scene: the roots that hide annotation classes,
-    and the gizmos (on the selection, or on everything), in the tab's own
-    scene API (``client.scene``; the server's in GUI-free tests)."""
-
-    def __init__(self, scene_api, shared: SharedScene, state: AppState, *, origin,
-                 on_grab: Callable[[str, str], None] | None = None, own_scene: bool = True):
-        self.scene = scene_api
-        self.shared = shared
-        self.state = state
-        self.origin = origin
-        """the session whose edits the drags are"""
-        self.on_grab = on_grab
-        self.visible = {"gizmos": True, "frames": True, "labels": True, "lines": True, "forces": True,
-                        "ghosts": True, "ellipsoids": True, "rays": True}
-        self.all_gizmos = False
-        self.selection: tuple[str, str] | None = None
-        """(kind, name) the gizmo is shown on unless all are"""
-        self.roots = ({key: scene_api.add_frame(path, show_axes=False) for key, path in TOGGLED.items()}
-                      if own_scene else _roots(scene_api))
-        self.gizmos: dict[tuple[str, str], object] = {}
-        self.gizmo_callbacks: dict[tuple[str, str], Callable] = {}
-        """(kind, name) -> the gizmo's on_update callback (tests call it as viser would)"""
-        self.dragging: dict[tuple[str, str], dict] = {}
-        self._built_for: tuple | None = None
-
-    @property
-    def object_gizmos(self) -> dict[str, object]:
-        return {n: g for (k, n), g in self.gizmos.items() if k == "object"}
-
-    @property
-    def feature_gizmos(self) -> dict[str, object]:
-        return {n: g for (k, n), g in self.gizmos.items() if k == "feature"}
-
-    def set_visible(self, what: str, flag: bool) -> None:
-        self.visible[what] = bool(flag)
-        if what in self.roots:
-            self.roots[what].visible = bool(flag)
-        else:
-            self.sync()
-
-    def set_all_gizmos(self, flag: bool) -> None:
-        self.all_gizmos = bool(flag)
-        self.sync()
-
-    def select(self, kind: str | None, name: str | None) -> None:
-        sel = None if kind is None else (kind, name)
-        if sel != self.selection:
-            self.selection = sel
-            self.sync()
-
-    def wanted(self, spec: TaskSpec) -> list[tuple[str, str]]:
-        """The gizmos this tab shows for ``spec``."""
-        if not self.visible["gizmos"]:
-            return []
-        items = [("object", o.name) for o in spec.objects] + [("feature", f.name) for f in spec.features]
-        if self.all_gizmos:
-            return items
-        return [self.selection] if self.selection in items else []
-
-    def sync(self) -> None:
-        """Gizmos for the current task and selection (all rebuilt when the
-        shared structure was; otherwise added and removed as the selection
-        asks, and their poses pushed)."""
-        with self.state.lock:
-            spec = self.state.spec
-            wanted = self.wanted(spec)
-            rebuilt = self.shared.structure != self._built_for
-            self._built_for = self.shared.structure
-            for k, g in list(self.gizmos.items()):
-                if k in self.dragging:
-                    continue
-                if rebuilt or k not in wanted:
-                    if not g._impl.removed:
-                        g.remove()
-                    del self.gizmos[k]
-                    self.gizmo_callbacks.pop(k, None)
-            for kind, name in wanted:
-                if (kind, name) not in self.gizmos:
-                    self._add_gizmo(spec, kind, name)
-            self._push_poses(spec)
-
-    def _item(self, spec: TaskSpec, kind: str, name: str):
-        items = spec.objects if kind == "object" else spec.features
-        return next((it for it in items if it.name == name), None)
-
-    def _add_gizmo(self, spec: TaskSpec, kind: str, name: str) -> None:
-        parent = self.shared.gizmo_parent(kind, name)
-        it = self._item(spec, kind, name)
-        if parent is None or it is None:
-            return
-        wxyz, xyz = pose_wxyz_xyz(it.pose)
-        prefix = "g_o_" if kind == "object" else "g_f_"
-        g = self.scene.add_transform_controls(
-            f"{parent}/{prefix}{node_name(name)}", scale=0.14 if kind == "object" else 0.08,
-            line_width=2.0 if kind == "object" else 1.5, depth_test=False, wxyz=wxyz, position=xyz)
-
-        def on_update(event) -> None:
-            self._on_gizmo(kind, name, event)
-
-        g.on_update(on_update)
-        self.gizmos[(kind, name)] = g
-        self.gizmo_callbacks[(kind, name)] = on_update
-
-    def _push_poses(self, spec: TaskSpec) -> None:
-        for (kind, name), g in self.gizmos.items():
-            if (kind, name) in self.dragging or g._impl.removed:
-                continue
-            it = self._item(spec, kind, name)
-            if it is not None:
-                wxyz, xyz = pose_wxyz_xyz(it.pose)
-                g.wxyz, g.position = wxyz, xyz
-
-    def _on_gizmo(self, kind: str, name: str, event) -> None:
-        """A drag of an object or feature gizmo edits that item's pose: one
-        undo step per drag; a drag that never moved changes nothing."""
-        key = (kind, name)
-        g = event.target
-        items = "objects" if kind == "object" else "features"
-        with self.state.lock:
-            if event.phase == "start":
-                self.dragging[key] = {"id": next(_drag_ids), "moved": False, "start": (tuple(g.wxyz),
-                                                                                       tuple(g.position))}
-                return
-            drag = self.dragging.get(key)
-            if drag is None:  # an update without a start (a test, a reconnect): one drag of its own
-                drag = self.dragging[key] = {"id": next(_drag_ids), "moved": False, "start": None}
-            pose_now = (tuple(g.wxyz), tuple(g.position))
-            if event.phase == "update" or (event.phase == "end" and pose_now != drag["start"]):
-                if not drag["moved"]:
-                    drag["moved"] = True
-                    if self.on_grab is not None:
-                        self.on_grab(kind, name)
-                current = self._item(self.state.spec, kind, name)
-                if current is not None:
-                    new_pose = gizmo_pose(g.wxyz, g.position, like=current.pose)
-
-                    def change(d):
-                        for it in d[items]:
-                            if it["name"] == name:
-                                it["pose"] = new_pose
-
-                    self.state.edit(f"drag {kind} {name}", change, origin=self.origin,
-                                    group=("drag", drag["id"]), merge=math.inf)
-            if event.phase == "end":
-                self.dragging.pop(key, None)
-                self.state.end_group()
-                self._push_poses(self.state.spec)  # a refused (or unmoved) drag snaps back

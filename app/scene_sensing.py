@@ -7,7 +7,7 @@ the task changed and :meth:`SensingScene.update` every scene frame):
     /ellipsoids/all/u_<uncertainty>   the 3-sigma ellipsoid of an estimated position (world), translucent blue
     /ellipsoids/all/l_<uncertainty>   its semi-axes in mm, a label drawn over everything (the ellipsoid of an
                                       object's origin is inside the object once it is smaller than it)
-    /rays/all/s_<sensor>              a distance sensor's beam, from the sensor to its hit point (red), or
+    /rays/all/s_<sensor>              a range sensor's beam, from the sensor to its hit point (red), or
                                       to max range (grey) when nothing was hit
 
 The modelled object of an estimated uncertainty is drawn where the
@@ -30,7 +30,6 @@ than :data:`STEP`), so a converged estimate or a still ghost sends nothing.
 
 from __future__ import annotations
 
-import re
 import time
 
 import numpy as np
@@ -40,6 +39,7 @@ import trimesh
 from taskspec.solver import TaskSpec
 from taskspec.solver.inspect import asset_file, estimate_ellipsoids, object_poses, sensor_rays
 
+from .convert import node_name
 from .wire import set_position, set_wxyz
 
 GHOST_COLOR = (40, 200, 110)
@@ -56,11 +56,6 @@ moved more than this: far below what one sees, and each value sent costs 40-60 u
 MIN_RADIUS = 1e-4
 """[m] semi-axis drawn for a direction that is not estimated (a flat ellipsoid stays visible)"""
 ROOTS = ("/ghosts", "/ellipsoids", "/rays")
-
-
-def node_name(name: str) -> str:
-    """As :func:`app.scene.node_name` (task names may hold '/', a separator of scene names)."""
-    return re.sub(r"[^A-Za-z0-9_.\-]", "__", name)
 
 
 def rotation_wxyz(R: np.ndarray) -> tuple[float, float, float, float]:
@@ -126,9 +121,10 @@ class SensingScene:
         self._translucent: dict[str, object] = {}
         """estimated object -> the shape handle made translucent (a rebuilt shape is made so again)"""
         self.rays: dict[str, object] = {}
-        """distance sensor -> its beam (one line segment)"""
+        """range sensor -> its beam (one line segment)"""
         self.beams: dict[str, tuple[int, float]] = {}
-        """distance sensor -> (its feature's index, max_range [m])"""
+        """range sensor (of any kind whose model has a ``max_range``) -> (its ``feature``'s index, -1 if
+        it has none, max_range [m]): a beam drawn from the core's rays"""
         self.estimated: list[tuple[str, str | None]] = []
         """(object, parent object or None) of every estimated object, parents first"""
         self._containers: list = []
@@ -146,7 +142,7 @@ class SensingScene:
     # ------------------------------------------------------------------ structure
 
     def sync(self, spec: TaskSpec) -> None:
-        """Nodes for the task's truths, estimated positions and distance sensors (under the state lock);
+        """Nodes for the task's truths, estimated positions and range sensors (under the state lock);
         rebuilt only when those change."""
         ghosts = ghost_objects(spec)
         by_name = {o.name: o for o in spec.objects}
@@ -154,10 +150,10 @@ class SensingScene:
         ellipsoids = [u.name for u in spec.uncertainties if u.name in estimated_u
                       and any(c in ("x", "y", "z") for c in u.coords)]
         est_objects = {u.object for u in spec.uncertainties if u.name in estimated_u}
-        rays = [s.name for s in spec.sensors if s.kind == "distance"]
         features = {f.name: i for i, f in enumerate(spec.features)}
-        self.beams = {s.name: (features.get(s.feature, -1), s.max_range) for s in spec.sensors
-                      if s.kind == "distance"}
+        self.beams = {s.name: (features.get(getattr(s, "feature", None), -1), s.max_range) for s in spec.sensors
+                      if "max_range" in type(s).model_fields}
+        rays = list(self.beams)
         sig = (tuple((n, by_name[n].shape, by_name[n].truth.shape if by_name[n].truth else None) for n in ghosts),
                tuple(ellipsoids), tuple(rays), tuple(sorted(est_objects)))
         if sig == self._sig:

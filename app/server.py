@@ -37,11 +37,13 @@ import viser
 from taskspec.solver import load_task
 from taskspec.solver.inspect import SAVED_TASKS
 
+from .camera import framing
 from .diagnostics import Diagnostics
-from .scene import SharedScene, framing
+from .document import EMPTY_TEMPLATE
+from .scene import SharedScene
 from .session import STATUS_EVERY, Session
 from .simloop import SimLoop
-from .state import EMPTY_TEMPLATE, AppState, robots_signature
+from .state import AppState, robots_signature
 
 SCENE_HZ = 38.0
 """frames a second: the scene (and the simulation's wake-ups, which the frames follow). At least 30

@@ -16,23 +16,25 @@ from __future__ import annotations
 import time
 
 from .binding import Binder, set_options
+from .camera import DEFAULT_ASPECT, DEFAULT_FOV, framing
 from .client_js import script_html
 from .panels.analysis import AnalysisPanel
 from .panels.common import NONE
 from .panels.constraints import ConstraintsPanel, LiveTable, NewConstraintForm
+from .panels.estimators import SensingStatus
 from .panels.features import FeaturesPanel
 from .panels.json_view import JsonPanel
 from .panels.objects import ObjectsPanel
 from .panels.phases import PhaseLine, PhasesPanel
 from .panels.plots import PlotsPanel
 from .panels.robots import RobotsPanel
-from .panels.sensing import SensingPanels, SensingStatus
+from .panels.sensing import SensingPanels
 from .panels.settings import SettingsPanel
 from .panels.sim import SimPanel
 from .panels.task import TaskPanel
 from .panels.template_form import TemplateForm
 from .panels.view import ViewPanel
-from .scene import DEFAULT_ASPECT, DEFAULT_FOV, TabScene, framing
+from .scene_tab import TabScene
 
 STATUS_EVERY = 4
 """status line every 4th frame (9.5 Hz at server.SCENE_HZ = 38)"""

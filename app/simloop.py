@@ -56,9 +56,13 @@ class SimLoop:
         self.after_round: Callable[[bool], None] | None = None
         """called after each round of steps, outside the lock, with whether it caught up with the
         clock (the GUI draws its frame then: :meth:`app.server.TaskspecApp._after_round`)"""
+        self.clock: Callable[[], float] = time.perf_counter
+        """[s] the wall clock the schedule follows (a test gives one it moves itself)"""
+        self.anchor: tuple[float, float] | None = None
+        """(clock, t_sim) the schedule counts from: set at Play, a task swap, a reset or a re-anchor"""
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name="taskspec-sim", daemon=True)
-        self._rate_wall = time.perf_counter()
+        self._rate_wall = self.clock()
         self._rate_t = 0.0
 
     def start(self) -> None:
@@ -79,13 +83,14 @@ class SimLoop:
                     playing, speed, sim = state.playing, state.speed, state.sim
                     if state.epoch != epoch:
                         epoch = state.epoch
-                        anchor_wall, anchor_t = time.perf_counter(), sim.t
+                        anchor_wall, anchor_t = self.clock(), sim.t
+                        self.anchor = (anchor_wall, anchor_t)
                         self._rate_wall, self._rate_t = anchor_wall, sim.t
                 if not playing:
                     self.rate = None
                     self._stop.wait(PAUSED_WAIT)
                     continue
-                target = anchor_t + speed * (time.perf_counter() - anchor_wall)
+                target = anchor_t + speed * (self.clock() - anchor_wall)
                 stepped = self._step_until(target)
                 self._measure()
                 caught_up = state.sim.t + 0.5 * sim.task.dt > target
@@ -97,7 +102,7 @@ class SimLoop:
                     # next ones (the scene's frames follow them). A thread that wakes for every tick or
                     # two costs twice the CPU per tick (cold caches).
                     every = max(self.wake, BATCH * sim.task.dt / speed)
-                    now = time.perf_counter()
+                    now = self.clock()
                     due = anchor_wall + (math.floor((now - anchor_wall) / every) + 1) * every
                     self._stop.wait(min(IDLE_MAX, max(0.0, due - now)))
                 elif target - state.sim.t > MAX_LAG:
@@ -125,7 +130,7 @@ class SimLoop:
             return k > 0
 
     def _measure(self) -> None:
-        now = time.perf_counter()
+        now = self.clock()
         span = now - self._rate_wall
         if span >= RATE_WINDOW or (self.rate is None and span >= FIRST_RATE):
             t = self.state.sim.t

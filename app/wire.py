@@ -7,20 +7,30 @@ of a frame's scene cost. The scene already sends a pose only when it moved by
 its step (:data:`app.scene.MESH_STEP`), so here the value, a tuple of plain
 floats, is written into the node's state and its message queued directly:
 ~11 us per assignment, the same message on the wire, and the handle reads
-back what was sent. This reaches into viser's internals (``handle._impl``,
-``api._queue_scene_message``, ``_messages.Set{Orientation,Position}Message``);
-if they are not there (another viser), the public setter is used: slower,
-never wrong.
+back what was sent.
+
+This reaches into viser's internals: ``handle._impl``,
+``_messages.Set{Orientation,Position}Message`` and
+``SceneApi._queue_scene_message`` (which stamps the message with the scene's
+owner), which viser has from 1.1 on (1.0.x queued through
+``_websock_interface`` and had no owner stamp; pyproject.toml pins the
+range this is tested against). They are looked up once, here; if one is
+missing (another viser) every pose goes through the public setter: slower,
+never wrong. The check comes before anything is written: a node's state
+written in place and its message then not sent would make the public
+setter see "no change" and the mesh freeze.
 """
 
 from __future__ import annotations
 
 try:
     from viser import _messages as _msg
+    from viser._scene_api import SceneApi
 
     _ORIENT, _POS = _msg.SetOrientationMessage, _msg.SetPositionMessage
+    _QUEUE = SceneApi._queue_scene_message
 except (ImportError, AttributeError):  # another viser: the public setters
-    _ORIENT = _POS = None
+    _ORIENT = _POS = _QUEUE = None
 
 
 def _set(h, attr: str, message, value: tuple) -> None:
@@ -28,14 +38,11 @@ def _set(h, attr: str, message, value: tuple) -> None:
     class queued; viser's public setter if the internals are not there (or the node was removed:
     that setter raises as viser does)."""
     impl = getattr(h, "_impl", None)
-    if message is None or impl is None or getattr(impl, "removed", True):
+    if _QUEUE is None or message is None or impl is None or getattr(impl, "removed", True):
         setattr(h, attr, value)
         return
-    try:
-        getattr(impl, attr)[:] = value
-        impl.api._queue_scene_message(message(impl.name, value))
-    except AttributeError:
-        setattr(h, attr, value)
+    getattr(impl, attr)[:] = value
+    _QUEUE(impl.api, message(impl.name, value))
 
 
 def set_wxyz(h, wxyz: tuple[float, float, float, float]) -> None:

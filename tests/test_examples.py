@@ -44,6 +44,7 @@ def test_every_example_is_covered():
     assert {p.stem for p in EXAMPLES} >= set(KEY_FIGURES)
 
 
+@pytest.mark.slow  # each is a process of its own that imports everything and runs for seconds
 @pytest.mark.parametrize("path", EXAMPLES, ids=[p.stem for p in EXAMPLES])
 def test_example_runs(path: Path, tmp_path: Path):
     args = [sys.executable, str(path)]

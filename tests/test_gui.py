@@ -25,9 +25,8 @@ from viser._scene_handles import TransformControlsEvent
 from conftest import press
 from taskspec.app import TaskspecApp
 from taskspec.app.convert import pose_wxyz_xyz, rpy_degrees
-from taskspec.app.scene import error_color
-from taskspec.app.server import SCENE_HZ
-from taskspec.app.state import EMPTY_TEMPLATE
+from taskspec.app.scene_constraints import error_color
+from taskspec.app.document import EMPTY_TEMPLATE
 from taskspec.solver import api
 from taskspec.solver.api import Flag, Status, TaskSpec, load_task, simulate, to_dict
 from taskspec.solver.model import Pose
@@ -170,8 +169,9 @@ def message(app: TaskspecApp) -> str:
 
 # The force seam as a time-scheduled task (tests/data; the shipped seam_following.json is
 # written in phases, which the panels do not author yet) and the geometric seam of the library.
-@pytest.mark.parametrize("shipped, seconds", [("../tests/data/seam_following_timed.json", 11.0),
-                                              ("seam_following_geometric.json", 4.0)])
+@pytest.mark.parametrize("shipped, seconds", [
+    pytest.param("../tests/data/seam_following_timed.json", 11.0, marks=pytest.mark.slow),
+    ("seam_following_geometric.json", 4.0)])
 def test_author_shipped_task_from_empty_scene_runs_like_the_shipped_file(make_app, shipped, seconds):
     target = load_task(LIBRARY / shipped)
     app = make_app(file=None)
@@ -346,20 +346,49 @@ def test_buttons_play_pause_step_reset(make_app):
     assert app.state.sim.t == 0.0 and app.state.sim.n == 0
 
 
-def test_background_loop_keeps_real_time_and_scene_rate(make_app):
-    app = make_app(start=True)
+class _Clock:
+    """A wall clock the test moves: the loop's schedule follows it, whatever the machine's load."""
+
+    def __init__(self):
+        self.now = 1000.0
+
+    def __call__(self):
+        return self.now
+
+
+def _wait_until(predicate, what, limit=60.0):
+    """Wait on state (polling); the limit is only a backstop for a hung loop."""
+    end = time.monotonic() + limit
+    while not predicate():
+        assert time.monotonic() < end, f"never: {what}"
+        time.sleep(0.005)
+
+
+def test_background_loop_paces_simulated_time_by_the_clock(make_app):
+    """The loop steps until t_sim = t_anchor + speed * (clock - clock_anchor), and no further: it is
+    paced, not run as fast as possible; each round of steps draws a scene frame. With a clock the test
+    moves, this is checked exactly, on a loaded machine too (no wall-clock bound)."""
+    app = make_app()
+    clock = app.loop.clock = _Clock()
+    app.start()
     app.ui.sim.speed.value = 2.0
+    _wait_until(lambda: app.state.speed == 2.0, "speed 2")  # the widget's callback runs on viser's thread
     app.ui.sim.press("Play")
-    time.sleep(0.3)
-    t0, w0, u0 = app.state.sim.t, time.perf_counter(), app.scene.updates
-    time.sleep(1.5)
-    span = time.perf_counter() - w0
-    rate = (app.state.sim.t - t0) / span
-    assert 1.5 < rate < 2.5  # 2x real time, paced (not as fast as possible)
-    # the frames follow the simulation's rounds, about SCENE_HZ a second (the watchdog alone would
-    # draw 1 / WATCHDOG = 10): a bound a loaded machine keeps; the >= 30 Hz figure is the browser
-    # test's and bench/soak_gui.py's, measured alone
-    assert (app.scene.updates - u0) / span > 0.6 * SCENE_HZ
+    _wait_until(lambda: app.state.playing and app.loop.anchor is not None, "playing")
+    dt = app.state.task.dt
+
+    def scheduled():
+        wall, t = app.loop.anchor  # a late callback may re-anchor: the schedule counts from the last anchor
+        return t + 2.0 * (clock.now - wall)
+
+    frames0 = app.scene.updates
+    for _ in range(3):
+        clock.now += 0.05  # 50 ms of "wall time": 100 ms of sim at speed 2
+        _wait_until(lambda: app.state.sim.t >= scheduled() - 0.5 * dt, "t_sim reaches the schedule")
+        time.sleep(0.05)  # the clock stands still: the loop must not run on
+        assert app.state.sim.t <= scheduled() + 0.5 * dt
+    assert app.state.sim.t >= 0.1 - 0.5 * dt and app.scene.updates > frames0  # it moved, and drew frames
+    app.ui.sim.press("Pause")
 
 
 def test_scene_draws_robot_objects_features_constraints_and_forces(make_app):

@@ -26,7 +26,8 @@ import pytest
 from conftest import press
 from taskspec.app import TaskspecApp
 from taskspec.app.panels import phases as phases_module
-from taskspec.app.panels.monitors import SIDES, field_shape, is_combinator, monitor_models
+from taskspec.app.panels.fields import SIDES, field_shape
+from taskspec.app.panels.monitors import is_combinator, monitor_models
 from taskspec.app.panels.phases import Visit, phase_visits
 from taskspec.solver.api import instantiate as instantiate_file, load_template, template_parameters
 

@@ -18,20 +18,24 @@ import math
 import time
 from pathlib import Path
 
+from typing import Literal
+
 import numpy as np
 import pinocchio as pin
 import pytest
+from pydantic import Field
 
 from conftest import press
 from taskspec.app import TaskspecApp
 from taskspec.app.panels.constraints import MEASURED_BY_MODEL
-from taskspec.app.panels.sensing import BAND_FILL
+from taskspec.app.panels.estimate_plots import BAND_FILL
 from taskspec.app.scene import object_chain, object_path
 from taskspec.app.scene_sensing import ESTIMATED_OPACITY, HIT_COLOR, MIN_RADIUS, MISS_COLOR, STEP
-from taskspec.solver import api
-from taskspec.solver.inspect import feature_poses, object_poses, pose_to_se3, sensor_rays
+from taskspec.solver import api, register_estimator, register_process_model, register_sensor
+from taskspec.solver.inspect import feature_poses, kinds, object_poses, pose_to_se3, sensor_rays
 from taskspec.solver import model as S
 from taskspec.solver import model as SS
+from taskspec.solver.spec.registry import ESTIMATORS, PROCESS_MODELS, SENSORS  # to unregister the tests' kinds
 
 ROOT = Path(__file__).resolve().parent.parent
 LIBRARY = ROOT / "saved_tasks"
@@ -49,6 +53,11 @@ def refused(app, what: str, text: str) -> None:
     """The field ``what`` shows a refusal note with ``text`` (the schema's message)."""
     note = html.unescape(app.ui.binder.errors().get(what, ""))
     assert text in note, (what, note, message(app))
+
+
+def own(sp, kind: str, field: str):
+    """The widget of a field of a sensor kind's own (generated from the kind's model)."""
+    return sp.kind_fields[kind].handles[field]
 
 
 def settle(app) -> None:
@@ -90,7 +99,8 @@ def test_sensor_panel_edits_every_kind_and_refuses_bad_values(make_app):
     app = make_app(LIBRARY / "contour_following_laser.json")
     st, sp = app.state, app.ui.sensing.sensors
     sp.choose("laser")
-    assert sp.kind_.value == "distance" and sp.feature.visible and not sp.f1.visible and not sp.filter.visible
+    assert sp.kind_.value == "distance" and own(sp, "distance", "feature").visible
+    assert not own(sp, "pose", "f1").visible and not own(sp, "force", "filter_time_constant").visible
     sp.sigma.value = "0.001"
     assert st.spec.sensors[0].sigma == 0.001
     sp.sigma.value = "0"
@@ -111,36 +121,38 @@ def test_sensor_panel_edits_every_kind_and_refuses_bad_values(make_app):
     refused(app, "sensor delay", "sensors[0].delay")
     settle(app)
     assert sp.delay.value == 3 and st.spec.sensors[0].delay == 3
-    sp.max_range.value = 0.4
+    own(sp, "distance", "max_range").value = 0.4
     assert st.spec.sensors[0].max_range == 0.4
-    sp.min_range.value = 0.5
+    own(sp, "distance", "min_range").value = 0.5
     refused(app, "sensor min_range", "max_range (0.4) must be > min_range (0.5)")
     assert st.spec.sensors[0].min_range == 0.0
-    sp.targets.value = "barrel"
+    own(sp, "distance", "targets").value = "barrel"
     assert st.spec.sensors[0].targets == ["barrel"]
-    sp.targets.value = "barrel, drum"
+    own(sp, "distance", "targets").value = "barrel, drum"
     refused(app, "sensor targets", "sensors[0].targets[1]: 'drum' is not an object")
     assert st.spec.sensors[0].targets == ["barrel"]
-    sp.feature.value = "axis"
+    own(sp, "distance", "feature").value = "axis"
     assert st.spec.sensors[0].feature == "axis"
-    sp.feature.value = "beam"
+    own(sp, "distance", "feature").value = "beam"
 
     # a pose sensor: f1, f2, its coordinates with the sigma list carried along
     sp.new_kind.value = "pose"
     press(sp.add)
     assert sp.selected == "pose" and st.spec.sensors[1].kind == "pose"
-    assert sp.f1.visible and sp.coords_folder.visible and not sp.feature.visible
-    sp.f1.value, sp.f2.value = "beam", "axis"
+    assert own(sp, "pose", "f1").visible and own(sp, "pose", "coords").visible
+    assert not own(sp, "distance", "feature").visible
+    own(sp, "pose", "f1").value, own(sp, "pose", "f2").value = "beam", "axis"
     assert (st.spec.sensors[1].f1, st.spec.sensors[1].f2) == ("beam", "axis")
-    sp.f2.value = "beam"  # f1's feature: the two swap
+    own(sp, "pose", "f2").value = "beam"  # f1's feature: the two swap
     assert (st.spec.sensors[1].f1, st.spec.sensors[1].f2) == ("axis", "beam")
-    sp.f1.value = "no_such_feature"
+    own(sp, "pose", "f1").value = "no_such_feature"
     refused(app, "sensor f1", "sensors[1].f1: 'no_such_feature' is not a feature")
-    assert sp.f1.value == "axis"  # a dropdown reverts at once
+    assert own(sp, "pose", "f1").value == "axis"  # a dropdown reverts at once
     sp.sigma.value = "0.001, 0.002, 0.003"
-    sp.coords["y"].value = False
+    coords = sp.kind_fields["pose"].boxes["coords"]  # a checkbox per coordinate of the pose chart
+    coords["y"].value = False
     assert st.spec.sensors[1].coords == ["x", "z"] and st.spec.sensors[1].sigma == [0.001, 0.003]
-    sp.coords["gamma"].value = True
+    coords["gamma"].value = True
     assert st.spec.sensors[1].coords == ["x", "z", "gamma"] and st.spec.sensors[1].sigma == [0.001, 0.003, 0.001]
     # another kind under the same name keeps the noise, rate, delay and seed
     sp.seed.value = 5
@@ -173,10 +185,11 @@ def test_force_sensor_filter_and_sigma_per_row(make_app):
     app = make_app(LIBRARY / "seam_following_uncertain.json")
     st, sp = app.state, app.ui.sensing.sensors
     sp.choose("ft")
-    assert sp.filter.visible and not sp.feature.visible and not sp.coords_folder.visible
-    sp.filter.value = 0.005
+    flt = own(sp, "force", "filter_time_constant")
+    assert flt.visible and not own(sp, "distance", "feature").visible and not own(sp, "pose", "coords").visible
+    flt.value = 0.005
     assert st.spec.sensors[0].filter_time_constant == 0.005
-    sp.filter.value = -1.0
+    flt.value = -1.0
     refused(app, "sensor filter_time_constant", "sensors[0].filter_time_constant")
     assert st.spec.sensors[0].filter_time_constant == 0.005
     sp.sigma.value = "0.1, 0.2"  # one per force row: the seam has two
@@ -361,26 +374,90 @@ def test_measured_by_is_a_dropdown_of_the_sensors(make_app):
     assert cp.measured_by.value == MEASURED_BY_MODEL and st.spec.constraints[0].measured_by is None
 
 
-def test_every_field_of_the_sensing_models_has_a_widget(make_app):
-    """A field added to spec_sensing without a widget in the Sensing tab fails here."""
+class OffsetLaserSpec(S.DistanceSensorSpec):
+    """A range sensor with a calibrated offset: a sensor kind that only the tests below register."""
+
+    kind: Literal["offset_laser"]
+    offset: float = Field(0.0, description="[m] added to the range")
+    calibration: list[float] = Field(default_factory=list, description="[m] a table no widget type knows")
+
+
+class OffsetLaser(kinds("sensor")["distance"]):
+    kind = "offset_laser"
+    spec = OffsetLaserSpec
+
+
+class Drift(type(kinds("process_model")["constant_velocity"])):
+    name = "drift_test"
+    description = "a process model that only the tests below register"
+
+
+class SlowFilter(kinds("estimator")["ekf"]):
+    """A filter that only the tests below register."""
+
+    name = "slow_test"
+
+
+@pytest.fixture
+def registered():
+    """``registered(register, member)``: a kind registered for one test, unregistered after it."""
+    added = []
+
+    def register(how, member):
+        how(member)
+        added.append(member)
+
+    yield register
+    for registry, member in ((SENSORS, OffsetLaser), (PROCESS_MODELS, Drift), (ESTIMATORS, SlowFilter)):
+        if member in added:
+            registry.remove(getattr(member, "kind", getattr(member, "name", None)))
+
+
+def test_every_field_of_the_sensing_models_has_a_widget(make_app, registered):
+    """Every field of every registered sensor kind has a widget, and of the other sensing models; a kind
+    registered after the tab was built gets its widgets at the next refresh, and they edit the task."""
     app = make_app(LIBRARY / "contour_following_laser.json")
-    sp, up, ep, tp = (app.ui.sensing.sensors, app.ui.sensing.uncertainties, app.ui.sensing.estimators,
-                      app.ui.sensing.truth)
-    common = {"name": sp.rename, "kind": sp.kind_, "sigma": sp.sigma, "rate": sp.rate, "delay": sp.delay,
+    st, sp, up, ep, tp = (app.state, app.ui.sensing.sensors, app.ui.sensing.uncertainties,
+                          app.ui.sensing.estimators, app.ui.sensing.truth)
+    assert "offset_laser" not in sp.kind_fields
+    registered(register_sensor, OffsetLaser)
+    app.ui.refresh_all()
+    assert tuple(sp.new_kind.options) == tuple(sp.kind_.options) == tuple(kinds("sensor"))
+    shared = {"name": sp.rename, "kind": sp.kind_, "sigma": sp.sigma, "rate": sp.rate, "delay": sp.delay,
               "seed": sp.seed}
+    assert set(kinds("sensor")) >= {"force", "distance", "pose", "offset_laser"}
+    for kind, sensor in kinds("sensor").items():
+        fields = {**shared, **sp.kind_fields[kind].handles}
+        assert set(sensor.spec.model_fields) == set(fields), f"{kind}: fields without a widget"
+        assert all(v is not None for v in fields.values())
+    # the new kind's fields: a number for its offset, a JSON text field for the table
+    sp.new_kind.value = "offset_laser"
+    press(sp.add)
+    s = st.spec.sensors[-1]
+    assert (s.kind, s.feature, s.offset) == ("offset_laser", st.spec.features[0].name, 0.0)
+    assert own(sp, "offset_laser", "offset").visible and not own(sp, "distance", "feature").visible
+    own(sp, "offset_laser", "offset").value = 0.25
+    own(sp, "offset_laser", "calibration").value = "[0.001, 0.002]"
+    own(sp, "offset_laser", "feature").value = "axis"
+    s = st.spec.sensors[-1]
+    assert (s.offset, s.calibration, s.feature) == (0.25, [0.001, 0.002], "axis")
+    # unregistered (its sensor removed first): its widgets go at the next refresh
+    press(sp.remove)
+    gone = list(sp.kind_fields["offset_laser"].handles.values())
+    SENSORS.remove("offset_laser")
+    app.ui.refresh_all()
+    assert "offset_laser" not in sp.kind_fields and "offset_laser" not in sp.kind_.options
+    assert all(h._impl.removed for h in gone)
+    registered(register_sensor, OffsetLaser)  # (the fixture removes it again)
+
     widgets = {
-        SS.ForceSensorSpec: {**common, "filter_time_constant": sp.filter},
-        SS.DistanceSensorSpec: {**common, "feature": sp.feature, "min_range": sp.min_range,
-                                "max_range": sp.max_range, "targets": sp.targets},
-        SS.PoseSensorSpec: {**common, "f1": sp.f1, "f2": sp.f2, "coords": sp.coords},
         SS.UncertaintySpec: {"name": up.rename, "object": up.object, "coords": up.coords, "sigma": up.sigma,
                              "mean": up.mean, "model": up.model, "process_noise": up.process_noise,
                              "rate_sigma": up.rate_sigma, "rate_mean": up.rate_mean, **up.extra},
-        SS.EstimatorSpec: {"name": ep.rename, "uncertainties": ep.u_boxes, "sensors": ep.s_boxes,
-                           "feedforward": ep.feedforward, "enabled": ep.enabled, "rate": ep.rate,
-                           "force_gate": ep.force_gate, "innovation_gate": ep.innovation_gate,
-                           "max_sigma_factor": ep.max_sigma_factor,
-                           **({"iterations": ep.iterations} if hasattr(ep, "iterations") else {}), **ep.extra},
+        SS.EstimatorSpec: {"name": ep.rename, "algorithm": ep.algorithm, "uncertainties": ep.u_boxes,
+                           "sensors": ep.s_boxes, "feedforward": ep.feedforward, "enabled": ep.enabled,
+                           "rate": ep.rate, "force_gate": ep.force_gate, "innovation_gate": ep.innovation_gate,
+                           "max_sigma_factor": ep.max_sigma_factor, "iterations": ep.iterations, **ep.extra},
         SS.TruthSpec: {"offset": tp.offset, "motion": tp.motion, "shape": tp.real_shape},
         SS.ConstantVelocityMotion: {"type": tp.motion, **tp.cv},
         SS.SineMotion: {"type": tp.motion, **tp.sine},
@@ -395,6 +472,30 @@ def test_every_field_of_the_sensing_models_has_a_widget(make_app):
     for shape, fields in ((S.Box, [tp.size3]), (S.Plane, [tp.size2]), (S.Cylinder, [tp.radius, tp.length]),
                           (S.Sphere, [tp.radius]), (S.Mesh, [tp.mesh_file, tp.mesh_scale])):
         assert len(fields) == len(shape.model_fields) - 1, shape.__name__  # all but 'type'
+
+
+def test_process_models_and_estimator_algorithms_are_the_registries(make_app, registered):
+    """The dropdowns list the registered process models and algorithms, one registered later too;
+    whether the rate prior applies is the process model's ``has_rate``, not its name."""
+    app = make_app(LIBRARY / "contour_following_laser.json")
+    st, up, ep = app.state, app.ui.sensing.uncertainties, app.ui.sensing.estimators
+    registered(register_process_model, Drift)
+    registered(register_estimator, SlowFilter)
+    app.ui.refresh_all()
+    assert tuple(up.model.options) == tuple(kinds("process_model")) and "drift_test" in up.model.options
+    assert tuple(ep.algorithm.options) == tuple(kinds("estimator")) and "slow_test" in ep.algorithm.options
+    up.choose("barrel_geometry")
+    up.coords["radius"].value = False  # a radius does not move: drift_test refuses it, as constant_velocity does
+    assert not up.rate_sigma.visible
+    up.model.value = "drift_test"
+    assert st.spec.uncertainties[0].model == "drift_test" and up.rate_sigma.visible and up.rate_mean.visible
+    up.model.value = "random_walk"
+    assert not up.rate_sigma.visible and not up.rate_mean.visible
+    ep.choose("barrel_ekf")
+    assert ep.algorithm.value == "ekf"
+    ep.algorithm.value = "slow_test"
+    assert st.spec.estimators[0].algorithm == "slow_test"
+    assert type(st.sim.sensing.estimators[0].filter) is SlowFilter  # the running simulation uses it
 
 
 # ---------------------------------------------------------------------- scene
@@ -518,7 +619,7 @@ def test_ray_ends_at_the_hit_point_or_at_max_range(make_app):
     # a max range shorter than the stand-off: no return, the beam drawn to max range in grey
     sp = app.ui.sensing.sensors
     sp.choose("laser")
-    sp.max_range.value = 0.01
+    own(sp, "distance", "max_range").value = 0.01
     run(app, 10)  # the laser samples at 200 Hz: every 5th tick
     (origin, end), = np.asarray(ray.points)
     o_core, e_core, hit = sensor_rays(st.sim)["laser"]

@@ -29,9 +29,9 @@ from taskspec.app.diagnostics import Stall, stalled_rows
 from taskspec.app.panels.constraints import coordinate_choices, live_rows
 from taskspec.app.panels.features import add_feature_on_link, link_object_name
 from taskspec.app.panels.plots import label_width
-from taskspec.app.scene import framing, project
+from taskspec.app.camera import framing, project
 from taskspec.app.simloop import SimLoop
-from taskspec.app.state import EMPTY_TEMPLATE, UNDO_STEPS, check_file_name
+from taskspec.app.document import EMPTY_TEMPLATE, UNDO_STEPS, check_file_name
 from taskspec.solver.spec.taskfile import process_umask
 from taskspec.solver.api import dumps, load_task, parse_task
 
@@ -177,6 +177,7 @@ def test_save_as_over_an_existing_file_asks_and_saved_files_are_readable_by_othe
 # ---------------------------------------------------------------------- undo, redo
 
 
+@pytest.mark.slow
 def test_undo_and_redo_every_edit_a_drag_is_one_step_and_at_least_100_steps(make_app):
     app = make_app()
     ui, st = app.ui, app.state

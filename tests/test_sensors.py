@@ -237,7 +237,7 @@ def measurement_fd_errors(robot: str, nested: bool, kinds=None, seed: int = 8) -
     task = compile_task(spec)
     sim = Simulation(task)
     e = sim.sensing.estimators[0]
-    assert (e.blocks is None) == nested  # the batched placement for one object, the general tree otherwise
+    assert (e.world.blocks is None) == nested  # the batched placement for one object, the general tree otherwise
     rng = np.random.default_rng(seed)
     worst = {}
     for _ in range(5):
@@ -268,10 +268,11 @@ def test_feature_twists_against_finite_differences(robot):
     rng = np.random.default_rng(2)
     x = e.filter.x0 + rng.normal(scale=0.1, size=e.n_state)
     g = e.geometry(x)
-    blocks, e.blocks = e.blocks, None  # the general path, for comparison
-    e._geom_key = None
+    blocks, e.world.blocks = e.world.blocks, None  # the general path, for comparison
+    e.world.forget()
     g_tree = e.geometry(x)
-    e.blocks, e._geom_key = blocks, None
+    e.world.blocks = blocks
+    e.world.forget()
     for f in e.features:
         R, p = g.disp.features[f]
         Rt, pt = g_tree.disp.features[f]
@@ -280,9 +281,9 @@ def test_feature_twists_against_finite_differences(robot):
         for k in range(e.n_chi):
             dx = np.zeros(e.n_state)
             dx[e.chi_state[k]] = FD_STEP
-            e._geom_key = None
+            e.world.forget()
             Rp, pp = e.geometry(x + dx).disp.features[f]
-            e._geom_key = None
+            e.world.forget()
             Rm, pm = e.geometry(x - dx).disp.features[f]
             v = (pp - pm) / (2 * FD_STEP)
             W = (Rp - Rm) / (2 * FD_STEP) @ R.T  # skew(w)

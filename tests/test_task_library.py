@@ -13,6 +13,9 @@ from taskspec.solver.control.kinematics import Kinematics
 from taskspec.solver.run.runner import simulate
 from taskspec.solver.spec.taskfile import dumps, load_task, parse_task, shipped_tasks, to_dict
 
+pytestmark = pytest.mark.slow  # every shipped task for its claimed duration
+
+
 TASKS = Path(__file__).resolve().parent.parent / "saved_tasks"
 ALL = sorted(p.name for p in shipped_tasks(TASKS))  # the MANIFEST, not whatever lies in the folder
 

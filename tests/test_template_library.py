@@ -30,6 +30,9 @@ from taskspec.solver import api
 from taskspec.solver.inspect import Kinematics, compile_task, summarize
 from taskspec.solver.spec.templates import load_template, template_description, template_parameters
 
+pytestmark = pytest.mark.slow  # every template at two parameter sets for its claimed duration
+
+
 TEMPLATES = ROOT / "saved_tasks" / "templates"
 LIBRARY = ["peg_in_hole", "surface_polishing", "spray_painting", "hand_grasp", "cooperating_robots",
            "mobile_manipulation", "humanoid_reach"]

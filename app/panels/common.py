@@ -62,6 +62,10 @@ class ItemPanel:
     def item_dict(self, d: dict) -> dict:
         return find(d[self.key], self.selected)
 
+    def put(self, field: str, cast: Callable = lambda v: v) -> Callable[[dict, object], None]:
+        """A binding's write: ``cast(value)`` into the selected item's ``field``."""
+        return lambda d, v: self.item_dict(d).__setitem__(field, cast(v))
+
     def choose(self, name: str) -> None:
         """Select an item (e.g. the one just added, or the gizmo grabbed)."""
         with self.state.lock:
@@ -123,11 +127,11 @@ class ItemPanel:
             hint = (info.description or f"the {self.kind}'s '{name}'") + " (JSON; empty: the default)"
             self.extra[name] = self.binder.bind(
                 self.gui.add_text(name, "", hint=hint), f"{self.kind} {name}",
-                lambda s, name=name: _json_text(getattr(self.item(s), name)),
-                lambda d, v, name=name: _put_json(self.item_dict(d), name, v), same=_same_json_text)
+                lambda s, name=name: json_text(getattr(self.item(s), name)),
+                lambda d, v, name=name: put_json(self.item_dict(d), name, v), same=same_json_text)
 
 
-def _json_text(v) -> str:
+def json_text(v) -> str:
     if v is None:
         return ""
     if hasattr(v, "model_dump"):
@@ -135,7 +139,7 @@ def _json_text(v) -> str:
     return json.dumps(v)
 
 
-def _put_json(item: dict, name: str, text: str) -> None:
+def put_json(item: dict, name: str, text: str) -> None:
     if not text.strip():
         item.pop(name, None)
         return
@@ -145,7 +149,7 @@ def _put_json(item: dict, name: str, text: str) -> None:
         raise ValueError(f"{name}: not valid JSON ({e.msg})") from None
 
 
-def _same_json_text(a: str, b: str) -> bool:
+def same_json_text(a: str, b: str) -> bool:
     try:
         return (json.loads(a) if a.strip() else None) == (json.loads(b) if b.strip() else None)
     except ValueError:

@@ -27,6 +27,7 @@ from ..binding import is_syncing, set_markdown, set_options
 from ..convert import (format_json, format_opening, format_scalars, parse_float_list, parse_json, parse_opening,
                        parse_optional_number, parse_scalars)
 from .common import NONE, ItemPanel
+from .fields import SWAPPED
 
 PROFILE_TYPES = ("constant", "ramp", "sine", "waypoints")
 MEASURED_BY_MODEL = "(model)"
@@ -48,16 +49,50 @@ class ConstraintsPanel(ItemPanel):
         self.add = gui.add_button("Add constraint", hint="between the first two features; choose f1 and f2 below")
         self.add_rename_remove(edits.rename_constraint, edits.remove_constraint)
         gui.add_divider()
-        b = binder
-        item, cdict = self.item, self.item_dict
+        self._geometry_fields()
+        with gui.add_folder("profile z_d(t) (F_d(t) for force) [m, rad, N]"):
+            self._profile_fields()
+        with gui.add_folder("gains, weight, priority"):
+            self._gain_fields()
+        self.force_folder = gui.add_folder("force (kind force)")
+        with self.force_folder:
+            self._force_fields()
+        self.add_extra_fields({"name", "f1", "f2", "chart", "coords", "kind", "relation", "target",
+                               "lower", "upper", "gain", "gain_d", "weight", "priority", "max_rate",
+                               "force", "enabled", "measured_by"})
+        # z_m (F_m) from a sensor instead of the model: a dropdown of the task's sensors
+        self.measured_by = binder.bind(
+            gui.add_dropdown("measured by", (MEASURED_BY_MODEL,),
+                             hint=f"a sensor giving z_m (a range, a pose) or F_m (a force); {MEASURED_BY_MODEL}: z "
+                                  "from the model"),
+            "constraint measured_by", lambda s: self.item(s).measured_by or MEASURED_BY_MODEL,
+            self.put("measured_by", lambda v: None if v == MEASURED_BY_MODEL else v))
+        self.extra["measured_by"] = self.measured_by
 
-        def put(field, cast=lambda v: v):
-            return lambda d, v: cdict(d).__setitem__(field, cast(v))
+        def do_add(_):
+            feats = [f.name for f in state.spec.features]
+            name = edits.unique_name([c.name for c in state.spec.constraints], "constraint")
+            f1, f2 = (feats + ["", ""])[:2]
+            new = {"name": name, "f1": f1, "f2": f2, "coords": ["x", "y", "z"],
+                   "target": {"type": "constant", "value": 0.0}}
+            if binder.edit(f"add constraint {name}", lambda d: d["constraints"].append(new)):
+                self.choose(name)
+
+        self.add.on_click(do_add)
+
+    # ------------------------------------------------------------------ the sections' widgets
+
+    def _geometry_fields(self) -> None:
+        """f1, f2, the chart and its coordinates, kind, relation, enabled."""
+        gui, b, item, cdict = self.gui, self.binder, self.item, self.item_dict
+
+        def feature(key):
+            return lambda d, v: edits.swap_pair(cdict(d), SWAPPED, key, v)
 
         self.f1 = b.bind(gui.add_dropdown("f1", (NONE,), hint="reference feature: coordinates are of f2 in f1"),
-                         "constraint f1", lambda s: item(s).f1, lambda d, v: _set_feature(cdict(d), "f1", v))
+                         "constraint f1", lambda s: item(s).f1, feature("f1"))
         self.f2 = b.bind(gui.add_dropdown("f2", (NONE,), hint="choosing f1's feature swaps the two"),
-                         "constraint f2", lambda s: item(s).f2, lambda d, v: _set_feature(cdict(d), "f2", v))
+                         "constraint f2", lambda s: item(s).f2, feature("f2"))
         self.chart = b.bind(gui.add_dropdown("chart", chart_names(), initial_value=DEFAULT_CHART,
                                              hint=_chart_hint()),
                             "constraint chart", lambda s: item(s).chart, lambda d, v: edits.set_chart(cdict(d), v))
@@ -71,103 +106,75 @@ class ConstraintsPanel(ItemPanel):
         self.relation = b.bind(gui.add_dropdown("relation", ("=", "<=", ">=", "range")), "constraint relation",
                                lambda s: item(s).relation, lambda d, v: edits.set_relation(cdict(d), v))
         self.enabled = b.bind(gui.add_checkbox("enabled", True), "constraint enabled",
-                              lambda s: item(s).enabled, put("enabled", bool))
+                              lambda s: item(s).enabled, self.put("enabled", bool))
 
-        with gui.add_folder("profile z_d(t) (F_d(t) for force) [m, rad, N]"):
-            self.slot = gui.add_dropdown("profile", ("target",), hint="target; lower and upper for a range")
-            self.slot.on_update(lambda _: None if is_syncing() else refresh_all())
-            self.ptype = b.bind(gui.add_dropdown("type", PROFILE_TYPES), "profile type",
-                                lambda s: self.profile(s).type,
-                                lambda d, v: self._set_profile_type(cdict(d), v))
-            pf = self._profile_field
-            self.p = {}
-            self.p["value"] = b.bind_scalars(gui.add_text("value", "0"), "profile value", pf("value"), self._pput("value"))
-            self.p["start"] = b.bind_scalars(gui.add_text("start", "0"), "profile start", pf("start"), self._pput("start"))
-            self.p["end"] = b.bind_scalars(gui.add_text("end", "0"), "profile end", pf("end"), self._pput("end"))
-            self.p["offset"] = b.bind_scalars(gui.add_text("offset", "0"), "profile offset", pf("offset"),
-                                              self._pput("offset"))
-            self.p["amplitude"] = b.bind_scalars(gui.add_text("amplitude", "0"), "profile amplitude",
-                                                 pf("amplitude"), self._pput("amplitude"))
-            self.p["period"] = b.bind(gui.add_number("period [s]", 1.0, step=1e-3), "profile period",
-                                      pf("period"), self._pput("period", float))
-            self.p["phase"] = b.bind_scalars(gui.add_text("phase [rad]", "0"), "profile phase", pf("phase"),
-                                             self._pput("phase"))
-            self.p["t0"] = b.bind(gui.add_number("t0 [s]", 0.0, step=1e-3), "profile t0", pf("t0"),
-                                  self._pput("t0", float))
-            self.p["duration"] = b.bind(gui.add_number("duration [s]", 1.0, step=1e-3), "profile duration",
-                                        pf("duration"), self._pput("duration", float))
-            self.p["t1"] = b.bind(gui.add_text("t1 [s]", "", hint="end of the sine; empty: forever"), "profile t1",
-                                  lambda s: _opt(pf("t1")(s), self.profile(s).type == "sine"),
-                                  self._pput("t1", parse_optional_number), same=_same_opt)
-            self.p["times"] = b.bind(gui.add_text("times [s]", "0", hint="comma-separated"), "waypoint times",
-                                     lambda s: format_scalars(list(pf("times")(s))) if pf("times")(s) else None,
-                                     self._pput("times", parse_float_list),
-                                     same=lambda a, b_: _same_list(a, b_))
-            self.p["values"] = b.bind(gui.add_text("values", "[0]", hint="JSON list: one entry per time"),
-                                      "waypoint values",
-                                      lambda s: format_json(pf("values")(s)) if pf("values")(s) else None,
-                                      self._pput("values", lambda v: parse_json(v, list, "values")),
-                                      same=_same_json)
+    def _profile_fields(self) -> None:
+        """The profile slot (target, or lower and upper), its type and every type's parameters."""
+        gui, b, pf, pput = self.gui, self.binder, self._profile_field, self._pput
+        self.slot = gui.add_dropdown("profile", ("target",), hint="target; lower and upper for a range")
+        self.slot.on_update(lambda _: None if is_syncing() else self.refresh_all())
+        self.ptype = b.bind(gui.add_dropdown("type", PROFILE_TYPES), "profile type",
+                            lambda s: self.profile(s).type,
+                            lambda d, v: self._set_profile_type(self.item_dict(d), v))
+        self.p = {}
+        for name in ("value", "start", "end", "offset", "amplitude"):
+            self.p[name] = b.bind_scalars(gui.add_text(name, "0"), f"profile {name}", pf(name), pput(name))
+        self.p["period"] = b.bind(gui.add_number("period [s]", 1.0, step=1e-3), "profile period",
+                                  pf("period"), pput("period", float))
+        self.p["phase"] = b.bind_scalars(gui.add_text("phase [rad]", "0"), "profile phase", pf("phase"),
+                                         pput("phase"))
+        self.p["t0"] = b.bind(gui.add_number("t0 [s]", 0.0, step=1e-3), "profile t0", pf("t0"), pput("t0", float))
+        self.p["duration"] = b.bind(gui.add_number("duration [s]", 1.0, step=1e-3), "profile duration",
+                                    pf("duration"), pput("duration", float))
+        self.p["t1"] = b.bind(gui.add_text("t1 [s]", "", hint="end of the sine; empty: forever"), "profile t1",
+                              lambda s: _opt(pf("t1")(s), self.profile(s).type == "sine"),
+                              pput("t1", parse_optional_number), same=_same_opt)
+        self.p["times"] = b.bind(gui.add_text("times [s]", "0", hint="comma-separated"), "waypoint times",
+                                 lambda s: format_scalars(list(pf("times")(s))) if pf("times")(s) else None,
+                                 pput("times", parse_float_list), same=_same_list)
+        self.p["values"] = b.bind(gui.add_text("values", "[0]", hint="JSON list: one entry per time"),
+                                  "waypoint values",
+                                  lambda s: format_json(pf("values")(s)) if pf("values")(s) else None,
+                                  pput("values", lambda v: parse_json(v, list, "values")), same=_same_json)
 
-        with gui.add_folder("gains, weight, priority"):
-            self.gain = b.bind(gui.add_number("gain K_P [1/s]", 10.0, step=1e-3), "constraint gain",
-                               lambda s: item(s).gain, put("gain", float))
-            self.gain_d = b.bind(gui.add_text("gain K_D [1/s]", "", hint="acceleration mode; empty: 2 sqrt(K_P)"),
-                                 "constraint gain_d", lambda s: _opt(item(s).gain_d),
-                                 put("gain_d", parse_optional_number), same=_same_opt)
-            self.weight = b.bind_scalars(gui.add_text("weight", "1"), "constraint weight",
-                                         lambda s: item(s).weight, put("weight"))
-            self.priority = b.bind(gui.add_number("priority", 0, step=1, hint="0 is the highest"),
-                                   "constraint priority", lambda s: item(s).priority, put("priority", int))
-            self.max_rate = b.bind(gui.add_text("max rate", "", hint="clamp on |commanded zdot| [m/s, rad/s]; empty: none"),
-                                   "constraint max_rate", lambda s: _opt(item(s).max_rate),
-                                   put("max_rate", parse_optional_number), same=_same_opt)
+    def _gain_fields(self) -> None:
+        gui, b, item, put = self.gui, self.binder, self.item, self.put
+        self.gain = b.bind(gui.add_number("gain K_P [1/s]", 10.0, step=1e-3), "constraint gain",
+                           lambda s: item(s).gain, put("gain", float))
+        self.gain_d = b.bind(gui.add_text("gain K_D [1/s]", "", hint="acceleration mode; empty: 2 sqrt(K_P)"),
+                             "constraint gain_d", lambda s: _opt(item(s).gain_d),
+                             put("gain_d", parse_optional_number), same=_same_opt)
+        self.weight = b.bind_scalars(gui.add_text("weight", "1"), "constraint weight",
+                                     lambda s: item(s).weight, put("weight"))
+        self.priority = b.bind(gui.add_number("priority", 0, step=1, hint="0 is the highest"),
+                               "constraint priority", lambda s: item(s).priority, put("priority", int))
+        self.max_rate = b.bind(gui.add_text("max rate", "", hint="clamp on |commanded zdot| [m/s, rad/s]; empty: none"),
+                               "constraint max_rate", lambda s: _opt(item(s).max_rate),
+                               put("max_rate", parse_optional_number), same=_same_opt)
 
-        self.force_folder = gui.add_folder("force (kind force)")
-        with self.force_folder:
-            self.stiffness = b.bind_scalars(gui.add_text("stiffness k [N/m]", "1000"), "force stiffness",
-                                            lambda s: item(s).force.stiffness,
-                                            lambda d, v: cdict(d)["force"].__setitem__("stiffness", v))
-            self.sign = b.bind(gui.add_dropdown("sign", ("-1", "1"), hint="-1: pushing (decreasing z) increases F"),
-                               "force sign", lambda s: str(item(s).force.sign),
-                               lambda d, v: cdict(d)["force"].__setitem__("sign", int(v)))
-            self.k_real = b.bind(gui.add_text("simulated k_real [N/m]", "", hint="the real environment; empty: k"),
-                                 "contact stiffness",
-                                 lambda s: _opt(self._contact(s).stiffness if self._contact(s) else None),
-                                 lambda d, v: self._set_contact(d, "stiffness", parse_optional_number(v)),
-                                 same=_same_opt)
-            self.surface = b.bind(gui.add_number("simulated surface offset [m]", 0.0, step=1e-4), "contact offset",
-                                  lambda s: self._contact(s).offset if self._contact(s) else 0.0,
-                                  lambda d, v: self._set_contact(d, "offset", float(v)))
-            self.opening = b.bind(gui.add_text("simulated opening x y r [m]", "",
-                                               hint="a hole in the real surface (f1's x-y plane): no contact while "
-                                                    "f2 is within r of (x, y); for a force row on z alone. "
-                                                    "Empty: none"),
-                                  "contact opening",
-                                  lambda s: format_opening(self._contact(s).opening if self._contact(s) else None),
-                                  lambda d, v: self._set_contact(d, "opening", parse_opening(v)))
-
-        self.add_extra_fields({"name", "f1", "f2", "chart", "coords", "kind", "relation", "target",
-                                               "lower", "upper", "gain", "gain_d", "weight", "priority", "max_rate",
-                                               "force", "enabled", "measured_by"})
-        # z_m (F_m) from a sensor instead of the model: a dropdown of the task's sensors
-        self.measured_by = b.bind(gui.add_dropdown("measured by", (MEASURED_BY_MODEL,),
-                                                   hint="a sensor giving z_m (distance, pose) or F_m (force); "
-                                                        f"{MEASURED_BY_MODEL}: z from the model"),
-                                  "constraint measured_by", lambda s: item(s).measured_by or MEASURED_BY_MODEL,
-                                  put("measured_by", lambda v: None if v == MEASURED_BY_MODEL else v))
-        self.extra["measured_by"] = self.measured_by
-
-        def do_add(_):
-            feats = [f.name for f in state.spec.features]
-            name = edits.unique_name([c.name for c in state.spec.constraints], "constraint")
-            f1, f2 = (feats + ["", ""])[:2]
-            new = {"name": name, "f1": f1, "f2": f2, "coords": ["x", "y", "z"],
-                   "target": {"type": "constant", "value": 0.0}}
-            if binder.edit(f"add constraint {name}", lambda d: d["constraints"].append(new)):
-                self.choose(name)
-
-        self.add.on_click(do_add)
+    def _force_fields(self) -> None:
+        """The stiffness model (k, sign) and the simulated contact (k_real, surface offset, opening)."""
+        gui, b, item, cdict, contact = self.gui, self.binder, self.item, self.item_dict, self._contact
+        self.stiffness = b.bind_scalars(gui.add_text("stiffness k [N/m]", "1000"), "force stiffness",
+                                        lambda s: item(s).force.stiffness,
+                                        lambda d, v: cdict(d)["force"].__setitem__("stiffness", v))
+        self.sign = b.bind(gui.add_dropdown("sign", ("-1", "1"), hint="-1: pushing (decreasing z) increases F"),
+                           "force sign", lambda s: str(item(s).force.sign),
+                           lambda d, v: cdict(d)["force"].__setitem__("sign", int(v)))
+        self.k_real = b.bind(gui.add_text("simulated k_real [N/m]", "", hint="the real environment; empty: k"),
+                             "contact stiffness", lambda s: _opt(contact(s).stiffness if contact(s) else None),
+                             lambda d, v: self._set_contact(d, "stiffness", parse_optional_number(v)),
+                             same=_same_opt)
+        self.surface = b.bind(gui.add_number("simulated surface offset [m]", 0.0, step=1e-4), "contact offset",
+                              lambda s: contact(s).offset if contact(s) else 0.0,
+                              lambda d, v: self._set_contact(d, "offset", float(v)))
+        self.opening = b.bind(gui.add_text("simulated opening x y r [m]", "",
+                                           hint="a hole in the real surface (f1's x-y plane): no contact while "
+                                                "f2 is within r of (x, y); for a force row on z alone. "
+                                                "Empty: none"),
+                              "contact opening",
+                              lambda s: format_opening(contact(s).opening if contact(s) else None),
+                              lambda d, v: self._set_contact(d, "opening", parse_opening(v)))
 
     # ------------------------------------------------------------------ coordinates
 
@@ -278,15 +285,6 @@ def coordinate_hint(chart, coord: str) -> str:
 def _chart_hint() -> str:
     return "how the pose of f2 in f1 becomes coordinates (changing it starts again from its first coordinate): " \
         + "; ".join(f"{n}: {', '.join(kinds('chart')[n].coords)}" for n in chart_names())
-
-
-def _set_feature(c: dict, key: str, feature: str) -> None:
-    """Choosing for f1 the feature that is f2 (or the reverse) swaps them,
-    so f1 and f2 can be set one after the other in any order."""
-    other = "f2" if key == "f1" else "f1"
-    if c[other] == feature:
-        c[other] = c[key]
-    c[key] = feature
 
 
 def _opt(v, applicable: bool = True):

@@ -1,42 +1,30 @@
-"""Widgets generated from the task schema, for the Phases tab: the fields of
-a monitor (when a transition fires) and of a phase's constraint override.
+"""The monitor editor of the Phases tab: the ``when`` of a transition.
 
-The monitor kinds are read from the schema (the union under
-``Transition.when``), so a kind the core gains (a sensor reading, an
-estimator's sigma) gets its widgets without a change here. A kind whose
-model has a list of monitors (``all`` / ``any``) is a combinator: the
+The monitor kinds are the registered ones (``kinds("monitor")``), so a kind
+the core gains (a sensor reading, an estimator's sigma) gets its widgets
+(:class:`app.panels.fields.SchemaFields`) without a change here. A kind
+whose model has a list of monitors (``all`` / ``any``) is a combinator: the
 editor shows its conditions as a list (a dropdown of them, Add / Remove),
 each edited with the widgets of its own kind. Deeper nesting is edited in
 the JSON field of the whole monitor, which the schema validates like every
-other edit.
-
-Field widgets by type: a checkbox (bool), a number (float, int), a text
-field for optional numbers ("" = none), for "one number or one per
-coordinate", and for profiles (a number or list: a constant; or the profile
-as JSON). A ``constraint`` field is a dropdown of the task's constraints, a
-``signal`` a dropdown of the logged quantities; ``above`` / ``below`` (one
-of the two) are one side dropdown and one value, so switching sides is one
-edit, not two of which the first would be refused.
+other edit. A ``constraint`` field is a dropdown of the task's constraints,
+a threshold's ``signal`` a dropdown of the logged quantities.
 """
 
 from __future__ import annotations
 
 import json
-import re
-import types
 import typing
 from collections.abc import Callable
 
 from taskspec.solver import TaskSpec
 from taskspec.solver.inspect import SENSOR_SIGNALS, SIGNALS, UNCERTAINTY_SIGNALS, kinds
-from taskspec.solver.model import Transition
 
 from ..binding import Binder, is_syncing, set_options
-from ..convert import format_scalars, parse_optional_number, parse_scalars
+from ..convert import format_scalars
+from .fields import SIDES, SchemaFields, same_parsed, show, starting_value
 
 SINGLE = "single condition"
-SIDES = ("above", "below")
-"""fields of which a model takes exactly one (the threshold's side)"""
 FORCE_QUANTITIES = ("F", "F_d")
 """the quantities only a force constraint has"""
 
@@ -51,29 +39,6 @@ def monitor_models() -> dict[str, type]:
 
 def is_combinator(model) -> bool:
     return "of" in model.model_fields
-
-
-def field_shape(annotation) -> str:
-    """How a field is edited: bool, float, int, str, float?, int?, scalars, scalars?, json? or other."""
-    if annotation in (bool, float, int, str):
-        return annotation.__name__
-    if typing.get_origin(annotation) in (typing.Union, types.UnionType):
-        args = typing.get_args(annotation)
-        rest = [a for a in args if a is not type(None)]
-        opt = "?" if len(rest) < len(args) else ""
-        if rest == [float] or rest == [int]:
-            return rest[0].__name__ + opt
-        if float in rest and any(typing.get_origin(a) is list for a in rest) and len(rest) == 2:
-            return "scalars" + opt
-        if opt and len(rest) == 1:
-            return "json?"
-    return "other"
-
-
-def unit_of(description: str | None) -> str:
-    """'[s]' from a description that starts with its unit."""
-    m = re.match(r"^\s*(\[[^\]]+\])", description or "")
-    return m.group(1) if m else ""
 
 
 def signals(spec: TaskSpec) -> list[str]:
@@ -107,21 +72,14 @@ def default_condition(model, d: dict, like: dict | None = None) -> dict:
             continue
         if not info.is_required():
             continue
-        shape = field_shape(info.annotation)
         if name == "constraint":
             out[name] = names[0]
         elif name == "signal":
             out[name] = f"{names[0]}/error"
         elif name == "of":
             out[name] = [default_condition(monitor_models()["time"], d)]
-        elif shape.startswith("scalars"):
-            out[name] = 0.001
-        elif shape.startswith(("float", "int")):
-            out[name] = 1.0 if shape.startswith("float") else 0
-        elif shape == "bool":
-            out[name] = False
         else:
-            out[name] = ""
+            out[name] = starting_value(info.annotation)
     if all(s in model.model_fields for s in SIDES) and all(out.get(s) is None for s in SIDES):
         out[SIDES[0]] = 0.0
     return out
@@ -143,181 +101,6 @@ def describe(m) -> str:
         return f" {t} ".join(f"({describe(s)})" for s in m.of)
     fields = m.model_dump(mode="json", exclude_defaults=True)
     return f"{t}: " + ", ".join(f"{k} {v}" for k, v in fields.items() if k != "type")
-
-
-# ---------------------------------------------------------------------- field widgets
-
-
-def show(handle, visible: bool) -> None:
-    """Set a widget's visibility only if it changes (viser casts every assigned prop: 25 us each)."""
-    if handle.visible != visible:
-        handle.visible = visible
-
-
-def enable(handle, enabled: bool) -> None:
-    if handle.disabled == enabled:
-        handle.disabled = not enabled
-
-
-def _opt_text(v) -> str:
-    return "" if v is None else repr(float(v)) if not isinstance(v, int) or isinstance(v, bool) else str(v)
-
-
-def _parse_opt_int(text: str):
-    v = parse_optional_number(text)
-    if v is None:
-        return None
-    if not float(v).is_integer():
-        raise ValueError(f"'{text}' is not a whole number")
-    return int(v)
-
-
-def _parse_opt_scalars(text: str):
-    return None if not text.strip() else parse_scalars(text)
-
-
-def profile_text(p) -> str:
-    """A profile as the override field shows it: a constant as its number(s), others as JSON."""
-    if p is None:
-        return ""
-    if getattr(p, "type", None) == "constant":
-        return format_scalars(p.value)
-    return json.dumps(p.model_dump(mode="json", exclude_defaults=True, by_alias=True) | {"type": p.type})
-
-
-def parse_profile(text: str):
-    """'' -> None; '0.01' or '0.01, 0' -> a constant; '{...}' -> that profile (the schema checks it)."""
-    s = text.strip()
-    if not s:
-        return None
-    if s.startswith("{"):
-        try:
-            return json.loads(s)
-        except json.JSONDecodeError as e:
-            raise ValueError(f"not valid JSON ({e.msg}): a number, numbers per coordinate, or a profile "
-                             '{"type": "ramp", ...}') from None
-    return {"type": "constant", "value": parse_scalars(s)}
-
-
-def _same(parse):
-    def same(a, b) -> bool:
-        try:
-            return parse(a) == parse(b)
-        except ValueError:
-            return False
-    return same
-
-
-class SchemaFields:
-    """Widgets for the editable fields of one model, bound to one item of the
-    task: ``get(spec)`` is the item (None: absent, the widgets show empty /
-    defaults), ``item_dict(d)`` its dict in the task dict (made if absent),
-    ``done(d)`` runs after each write (e.g. to drop an item left empty)."""
-
-    def __init__(self, gui, binder: Binder, model, what: str, get: Callable[[TaskSpec], object],
-                 item_dict: Callable[[dict], dict], *, done: Callable[[dict], None] | None = None,
-                 choices: dict[str, Callable[[TaskSpec], list[str]]] | None = None, empty: str = "none",
-                 skip: tuple[str, ...] = ("type",)):
-        self.model = model
-        self.choices = choices or {}
-        self.handles: dict[str, object] = {}
-        fields = {k: v for k, v in model.model_fields.items() if k not in skip}
-        sides = all(s in fields for s in SIDES)
-
-        def write(d: dict, name: str, value) -> None:
-            item_dict(d)[name] = value
-            if done is not None:
-                done(d)
-
-        def getter(name, show, default):
-            def get_(spec):
-                item = get(spec)
-                return show(getattr(item, name)) if item is not None else default
-            return get_
-
-        for name, info in fields.items():
-            if sides and name in SIDES:
-                continue
-            shape = field_shape(info.annotation)
-            desc = (info.description or "").strip()
-            unit = unit_of(desc)
-            label = f"{name} {unit}".strip()
-            about = desc if desc != unit else ""
-            key = f"{what} {name}"
-            put = (lambda name: lambda d, v: write(d, name, v))(name)
-            default = None if info.is_required() else info.default
-            if name in self.choices:
-                h = binder.bind(gui.add_dropdown(label, ("—",), hint=about or None), key,
-                                getter(name, str, None), put)
-            elif shape == "bool":
-                h = binder.bind(gui.add_checkbox(label, bool(default), hint=about or None), key,
-                                getter(name, bool, bool(default)), lambda d, v, put=put: put(d, bool(v)))
-            elif shape in ("float", "int"):
-                cast = float if shape == "float" else int
-                h = binder.bind(gui.add_number(label, cast(default or 0), step=1e-3 if shape == "float" else 1,
-                                               hint=about or None), key, getter(name, cast, None),
-                                lambda d, v, put=put, cast=cast: put(d, cast(v)))
-            elif shape in _TEXT:
-                parse, show, how = _TEXT[shape]
-                hint = "; ".join(x for x in (about, how.format(empty=empty)) if x)
-                h = binder.bind(gui.add_text(label, "", hint=hint), key, getter(name, show, ""),
-                                lambda d, v, put=put, parse=parse: put(d, parse(v)), same=_same(parse))
-            elif shape == "str":
-                h = binder.bind(gui.add_text(label, "", hint=about or None), key, getter(name, str, ""), put)
-            else:
-                continue  # lists of monitors, nested models: the JSON field
-            self.handles[name] = h
-        if sides:
-            self._sides(gui, binder, what, get, item_dict, write)
-
-    def _sides(self, gui, binder: Binder, what: str, get, item_dict, write) -> None:
-        """One of ``above`` / ``below``: a side dropdown and one value."""
-        lo, hi = SIDES
-
-        def side(item) -> str:
-            return lo if getattr(item, lo) is not None else hi
-
-        def put_side(d, v):
-            it = item_dict(d)
-            value = it.get(lo) if it.get(lo) is not None else it.get(hi)
-            it[lo], it[hi] = (value, None) if v == lo else (None, value)
-            write(d, v, value)
-
-        def get_value(spec):
-            item = get(spec)
-            return None if item is None else float(getattr(item, side(item)))
-
-        self.handles["side"] = binder.bind(
-            gui.add_dropdown("fires when", SIDES, hint="the signal is above or below the threshold"),
-            f"{what} side", lambda s: None if get(s) is None else side(get(s)), put_side)
-        self.handles["value"] = binder.bind(
-            gui.add_number("threshold", 0.0, step=1e-3, hint="[m, rad, N] the value the signal crosses"),
-            f"{what} threshold", get_value,
-            lambda d, v: write(d, lo if item_dict(d).get(lo) is not None else hi, float(v)))
-
-    def refresh(self, spec: TaskSpec, visible: bool = True, hide: tuple[str, ...] = ()) -> None:
-        """Dropdown options from the task (the current value kept), and visibility (``hide``: fields
-        that do not apply)."""
-        for name, make in self.choices.items():
-            h = self.handles.get(name)
-            if h is not None and visible:
-                options = list(make(spec))
-                extra = [h.value] if h.value not in options and h.value != "—" else []
-                set_options(h, options + extra)
-        for name, h in self.handles.items():
-            show(h, visible and name not in hide)
-
-
-_TEXT = {
-    "float?": (parse_optional_number, _opt_text, "empty: {empty}"),
-    "int?": (_parse_opt_int, _opt_text, "a whole number; empty: {empty}"),
-    "scalars": (parse_scalars, format_scalars, "one number, or one per coordinate (comma-separated)"),
-    "scalars?": (_parse_opt_scalars, format_scalars, "one number, or one per coordinate; empty: {empty}"),
-    "json?": (parse_profile, profile_text,
-              'a number, or one per coordinate (a constant), or a profile as JSON {{"type": "ramp", ...}}; '
-              "empty: {empty}"),
-}
-"""text fields: (parse, show, what to type)"""
 
 
 # ---------------------------------------------------------------------- the monitor editor
@@ -361,7 +144,7 @@ class MonitorEditor:
                            "monitor JSON", lambda s: json.dumps(self.transition(s).when.model_dump(
                                mode="json", exclude_defaults=True) | {"type": self.transition(s).when.type}),
                            lambda d, v: self.tdict(d).__setitem__("when", _parse_object(v, "monitor")),
-                           same=_same(lambda t: _parse_object(t, "monitor")))
+                           same=same_parsed(lambda t: _parse_object(t, "monitor")))
         self.refresh_all = refresh_all
 
         def on_condition(_):

@@ -37,7 +37,8 @@ from .. import edits
 from ..binding import Binder, is_syncing, set_markdown, set_options
 from ..state import AppState
 from .common import NONE, ItemPanel
-from .monitors import MonitorEditor, SchemaFields, enable, show
+from .fields import SchemaFields, enable, show
+from .monitors import MonitorEditor
 from .monitors import label_index as _index
 
 PALETTE = ("#4263eb", "#f08c00", "#7048e8", "#0c8599", "#d6336c", "#5c940d", "#1864ab", "#e8590c")

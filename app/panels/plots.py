@@ -18,7 +18,7 @@ from taskspec.solver import TaskSpec
 
 from ..binding import is_syncing, set_options
 from ..state import AppState
-from .sensing import EstimatePlots
+from .estimate_plots import EstimatePlots
 
 COLORS = ("#e41a1c", "#377eb8", "#4daf4a", "#984ea3", "#ff7f00", "#a65628")
 MIN_SPAN = 1.0

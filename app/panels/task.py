@@ -13,7 +13,8 @@ from collections.abc import Callable
 from taskspec.solver import TaskSpec
 
 from ..binding import Binder, set_markdown, set_options, set_value
-from ..state import EMPTY_TEMPLATE, AppState
+from ..document import EMPTY_TEMPLATE
+from ..state import AppState
 
 
 def _set_name(d: dict, v: str) -> None:

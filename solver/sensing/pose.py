@@ -17,7 +17,7 @@ import numpy as np
 from pydantic import Field, field_validator
 
 from ..compile.charts import get_chart
-from ..spec.base import COORDINATES
+from ..spec.base import COORDINATES, coordinates
 from ..spec.errors import Issue
 from ..spec.sensing import SensorSpec
 from .base import SensorModel, register_sensor
@@ -38,12 +38,7 @@ class PoseSensorSpec(SensorSpec):
     @field_validator("coords")
     @classmethod
     def _coords(cls, v):
-        bad = [c for c in v if c not in COORDINATES]
-        if bad:
-            raise ValueError(f"unknown coordinates {bad}; a pose sensor measures {', '.join(COORDINATES)}")
-        if len(set(v)) != len(v):
-            raise ValueError(f"coordinates must be distinct, got {v}")
-        return v
+        return coordinates(v, COORDINATES, "a pose sensor measures")
 
     def readings(self, task):
         return list(self.coords)

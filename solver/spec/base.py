@@ -60,6 +60,16 @@ def short(text: str, n: int = 60) -> str:
     return text if len(text) <= n else text[: n - 3] + "..."
 
 
+def coordinates(v: list[str], known: tuple[str, ...], what: str = "known") -> list[str]:
+    """A field validator's check of a list of coordinate names: each one of ``known``, none twice."""
+    bad = [c for c in v if c not in known]
+    if bad:
+        raise ValueError(f"unknown coordinates {bad}; {what}: {', '.join(known)}")
+    if len(set(v)) != len(v):
+        raise ValueError(f"coordinates must be distinct, got {v}")
+    return v
+
+
 class _Model(BaseModel):
     model_config = ConfigDict(extra="forbid", validate_assignment=True, allow_inf_nan=False)
 

@@ -47,6 +47,12 @@ class Registry(dict):
         del self[name]
         self._notify()
 
+    def known(self, name: str) -> str:
+        """``name`` if a member has it, else ValueError naming the known ones (a field validator's check)."""
+        if name not in self:
+            raise ValueError(f"unknown {self.kind} '{name}'; known: {', '.join(sorted(self))}")
+        return name
+
     def lookup(self, name: str) -> Any:
         try:
             return self[name]

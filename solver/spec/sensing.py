@@ -30,7 +30,7 @@ from typing import TYPE_CHECKING, Annotated, ClassVar, Literal, Union
 
 from pydantic import Field, field_validator
 
-from .base import Name, Scalars, Vec3, _Model
+from .base import Name, Scalars, Vec3, _Model, coordinates
 from .errors import Issue
 from .geometry import Pose, Shape
 from .registry import ESTIMATORS, LAWS, PROCESS_MODELS
@@ -208,12 +208,7 @@ class UncertaintySpec(_Model):
     @field_validator("coords")
     @classmethod
     def _coords(cls, v):
-        bad = [c for c in v if c not in UNCERTAINTY_COORDS]
-        if bad:
-            raise ValueError(f"unknown coordinates {bad}; known: {', '.join(UNCERTAINTY_COORDS)}")
-        if len(set(v)) != len(v):
-            raise ValueError(f"coordinates must be distinct, got {v}")
-        return v
+        return coordinates(v, UNCERTAINTY_COORDS)
 
     @field_validator("sigma", "rate_sigma")
     @classmethod
@@ -228,9 +223,7 @@ class UncertaintySpec(_Model):
     @field_validator("model")
     @classmethod
     def _model(cls, v):
-        if v not in PROCESS_MODELS:
-            raise ValueError(f"unknown process model '{v}'; known: {', '.join(sorted(PROCESS_MODELS))}")
-        return v
+        return PROCESS_MODELS.known(v)
 
     @property
     def has_rate(self) -> bool:
@@ -271,9 +264,7 @@ class EstimatorSpec(_Model):
     @field_validator("algorithm")
     @classmethod
     def _algorithm(cls, v):
-        if v not in ESTIMATORS:
-            raise ValueError(f"unknown estimator algorithm '{v}'; known: {', '.join(sorted(ESTIMATORS))}")
-        return v
+        return ESTIMATORS.known(v)
 
 
 # --------------------------------------------------------------------------- reference checks

@@ -1,5 +1,5 @@
-"""``all``: fires when every monitor of ``of`` fires (each is evaluated
-every tick, so their dwell clocks run)."""
+"""``all``: fires when every monitor of ``of`` fires (each is evaluated every tick, so their
+dwell clocks run)."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ from typing import Literal
 from pydantic import Field
 
 from ....spec.phases import MonitorSpec
-from .base import MonitorKind, describe, register_monitor
+from .base import Combinator, register_monitor
 
 
 class AllOf(MonitorSpec):
@@ -19,27 +19,10 @@ class AllOf(MonitorSpec):
 
 
 @register_monitor
-class All(MonitorKind):
+class All(Combinator):
     type = "all"
     spec = AllOf
-    nested = ("of",)
-
-    def describe(self, m):
-        return " all ".join(f"({describe(s)})" for s in m.of)
-
-    def check(self, m, path, task):
-        return [i for j, s in enumerate(m.of) for i in task.check(s, f"{path}.of[{j}]")]
-
-    def build(self, m, env):
-        subs = [env.build(s) for s in m.of]
-
-        def check(ctx):
-            ok = True
-            for s in subs:  # every one evaluated (no short cut): their dwell clocks run
-                if not s(ctx):
-                    ok = False
-            return ok
-        return check
+    every = True
 
 
 __all__ = ["All", "AllOf"]

@@ -1,5 +1,5 @@
-"""``any``: fires when some monitor of ``of`` fires (each is evaluated every
-tick, so their dwell clocks run)."""
+"""``any``: fires when some monitor of ``of`` fires (each is evaluated every tick, so their
+dwell clocks run)."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ from typing import Literal
 from pydantic import Field
 
 from ....spec.phases import MonitorSpec
-from .base import MonitorKind, describe, register_monitor
+from .base import Combinator, register_monitor
 
 
 class AnyOf(MonitorSpec):
@@ -19,27 +19,10 @@ class AnyOf(MonitorSpec):
 
 
 @register_monitor
-class Any_(MonitorKind):
+class Any_(Combinator):
     type = "any"
     spec = AnyOf
-    nested = ("of",)
-
-    def describe(self, m):
-        return " any ".join(f"({describe(s)})" for s in m.of)
-
-    def check(self, m, path, task):
-        return [i for j, s in enumerate(m.of) for i in task.check(s, f"{path}.of[{j}]")]
-
-    def build(self, m, env):
-        subs = [env.build(s) for s in m.of]
-
-        def check(ctx):
-            ok = False
-            for s in subs:
-                if s(ctx):
-                    ok = True
-            return ok
-        return check
+    every = False
 
 
-__all__ = ["AnyOf", "Any_"]
+__all__ = ["Any_", "AnyOf"]

@@ -90,6 +90,38 @@ class MonitorKind:
         raise NotImplementedError
 
 
+class Combinator(MonitorKind):
+    """A monitor of monitors (``of``): it fires when every one (``every``) or some one fires. Each is
+    evaluated every tick, without a short cut, so their dwell clocks run."""
+
+    nested = ("of",)
+    every: ClassVar[bool]
+
+    def describe(self, m) -> str:
+        return f" {self.type} ".join(f"({describe(s)})" for s in m.of)
+
+    def check(self, m, path: str, task) -> list[Issue]:
+        return [i for j, s in enumerate(m.of) for i in task.check(s, f"{path}.of[{j}]")]
+
+    def build(self, m, env: MonitorEnv) -> Check:
+        subs = [env.build(s) for s in m.of]
+        if self.every:
+            def check(ctx):
+                ok = True
+                for s in subs:  # every one evaluated (no short cut): their dwell clocks run
+                    if not s(ctx):
+                        ok = False
+                return ok
+        else:
+            def check(ctx):
+                ok = False
+                for s in subs:
+                    if s(ctx):
+                        ok = True
+                return ok
+        return check
+
+
 def register_monitor(cls: type[MonitorKind]) -> type[MonitorKind]:
     """Make a monitor kind available to task files by its ``type`` (usable as a class decorator)."""
     spec = getattr(cls, "spec", None)
@@ -104,4 +136,4 @@ def describe(m) -> str:
     return MONITORS.lookup(m.type).describe(m)
 
 
-__all__ = ["Check", "EPS_T", "MONITORS", "MonitorEnv", "MonitorKind", "describe", "register_monitor"]
+__all__ = ["Check", "Combinator", "EPS_T", "MONITORS", "MonitorEnv", "MonitorKind", "describe", "register_monitor"]
