@@ -52,7 +52,7 @@ import numpy as np
 import pinocchio as pin
 
 from taskspec.solver.compile.task import compile_task
-from taskspec.solver.tick.simulation import Simulation
+from taskspec.solver.run.simulation import Simulation
 from taskspec.solver.control.status import Flag, Status
 from taskspec.solver.compile.robots import resolve_source
 from taskspec.solver.spec.base import COORDINATES

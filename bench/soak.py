@@ -51,7 +51,7 @@ def soak_one(path: str, sim_seconds: float) -> dict:
     """Soak one task file; the figures as a dict (see the module docstring)."""
     from taskspec.solver.compile.task import EQ, compile_task
     from taskspec.solver.run.recorder import Recorder
-    from taskspec.solver.tick.simulation import Simulation
+    from taskspec.solver.run.simulation import Simulation
     from taskspec.solver.control.status import Status
     from taskspec.solver.spec.taskfile import load_task
 

@@ -38,7 +38,12 @@ from .spec.task import TaskSpec
 from .spec.taskfile import dumps, load_task, parse_task, save_task, to_dict
 from .spec.templates import instantiate_file, instantiate as _instantiate, load_template, template_parameters
 from .tick.phases import MonitorKind, register_monitor
-from .tick.simulation import Simulation, TickRecord
+from .plants import Plant, register_plant
+from .run.simulation import Simulation
+from .sensing.readings import Reading, ReadingError, Wrench
+from .tick.command import Command
+from .tick.controller import Controller
+from .tick.record import TickRecord
 
 
 def validate(task: TaskSpec | dict | str | os.PathLike, *, compile: bool = True) -> list[Issue]:
@@ -89,6 +94,8 @@ __all__ = [
     "TaskspecError", "TaskError", "Issue", "SaveError", "RobotNotFound",
     # running and analysis
     "Simulation", "TickRecord", "Status", "Flag", "simulate", "run_task", "RunLog", "analyze", "SpecAnalysis",
+    # the controller on its own, for any robot loop
+    "Controller", "Command", "Reading", "Wrench", "ReadingError", "Plant", "register_plant",
     # extension points: a kind is a subclass of its base and one register_* call
     "Chart", "register_chart", "safe_radius", "Law", "register_law", "Mode", "register_mode", "SensorModel", "register_sensor",
     "ProcessModel", "register_process_model", "MonitorKind", "register_monitor", "Filter", "register_estimator",

@@ -31,7 +31,7 @@ from .spec.taskfile import MAX_DEPTH, parse_json, safe_task_path, shipped_tasks
 from .spec.templates import check_values, is_template, template_description
 from .tick.phases.monitors import describe as describe_monitor
 from .tick.phases.monitors.threshold import SENSOR_SIGNALS, SIGNALS, UNCERTAINTY_SIGNALS
-from .tick.simulation import feature_poses
+from .run.simulation import feature_poses
 
 _KINDS = {"chart": CHARTS, "law": LAWS, "mode": MODES, "sensor": SENSORS, "process_model": PROCESS_MODELS,
           "monitor": MONITORS, "estimator": ESTIMATORS, "plant": PLANTS}

@@ -20,7 +20,7 @@ from taskspec.solver.run.analysis import (CONFLICT, DEPENDENT, REDUNDANT, SpecAn
 from taskspec.solver.compile.task import compile_task
 from taskspec.solver.control.kinematics import Kinematics
 from taskspec.solver.run.runner import simulate
-from taskspec.solver.tick.simulation import Simulation
+from taskspec.solver.run.simulation import Simulation
 from taskspec.solver.spec.taskfile import dumps, load_task, parse_task, to_dict
 
 TASKS = Path(__file__).resolve().parent.parent / "saved_tasks"
@@ -45,7 +45,7 @@ def at(spec, t: float):
     sim = Simulation(spec)
     for _ in range(int(round(t / sim.task.dt)) + 1):
         sim.step()
-    return sim.task, sim.kin, sim.controller.out
+    return sim.task, sim.kin, sim.qp.out
 
 
 def rows_of(task, *names) -> np.ndarray:

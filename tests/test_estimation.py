@@ -24,7 +24,7 @@ from taskspec.solver.estimation.status import EstimatorStatus
 from taskspec.solver.run.runner import run_task, simulate
 from taskspec.solver.sensing.layout import has_sensing
 from taskspec.solver.run.report import integrated_autocorrelation, nees_statistics
-from taskspec.solver.tick.simulation import Simulation
+from taskspec.solver.run.simulation import Simulation
 from taskspec.solver.spec.taskfile import load_task, parse_task
 
 TASKS = ROOT / "saved_tasks"
@@ -298,7 +298,7 @@ def test_the_real_world_moves_children_with_their_parent():
         control={"duration": 0.01})
     log = simulate(parse_task(d), progress=False)
     sim = Simulation(parse_task(d))
-    view = sim.sensing.real_view(sim.kin, 0.0)
+    view = sim.plant.world.real_view(sim.kin, 0.0)
     f = sim.task.feature_index["f"]
     assert np.allclose(view.p[f], [0.4 + 0.1 * math.cos(0.5), 0.1 * math.sin(0.5), 0.2])
     assert "c/z_true" in log.arrays

@@ -156,7 +156,7 @@ def test_first_order_filter_time_constant():
 @pytest.mark.parametrize("with_truth", [False, True], ids=["model world", "real world"])
 def test_an_opening_in_the_contact_surface_removes_the_force_exactly_over_it(with_truth):
     """F_true = k max(0, -z) on the plate, 0 where the tip is within the opening's
-    radius of its centre (in f1's x-y plane): the environment stage gives the same
+    radius of its centre (in f1's x-y plane): the plant's world gives the same
     on the model's world (a format-1 task) and on a real world it builds (a truth)."""
     from taskspec.solver.api import Simulation
     d = task_dict(
@@ -171,8 +171,8 @@ def test_an_opening_in_the_contact_surface_removes_the_force_exactly_over_it(wit
         d["objects"][0]["truth"] = {"offset": {"xyz": [0.0, 0.0, 0.0]}}
     task = compile_task(parse_task(d))
     sim = Simulation(task)
-    stage = sim.stages["environment"]
-    assert sim.sensing.world_needed == with_truth
+    world = sim.plant.world
+    assert world.needed == with_truth
     kin = sim.kin
     i1, i2 = task.constraints[0].f1, task.constraints[0].f2
     R1, p1 = kin.R[i1].copy(), kin.p[i1].copy()
@@ -184,7 +184,7 @@ def test_an_opening_in_the_contact_surface_removes_the_force_exactly_over_it(wit
         kin.z[task.constraints[0].rows] = d_local[2]
         ctx = TickContext(0, 0.0, sim.q, sim.qdot)
         ctx.kin = kin
-        stage.step(ctx)
+        world.observe(kin, ctx)
         F = ctx.F_true
         inside = math.hypot(d_local[0] - 0.004, d_local[1] + 0.003) < 0.002
         assert F[0] == (0.0 if inside else pytest.approx(1e4 * max(0.0, -d_local[2])))

@@ -140,9 +140,9 @@ def test_jump_to_phase_switches_the_live_simulation(make_app):
     st.set_playing(True)
     for _ in range(200):
         st.step()
-    active = [c.name for c in st.sim.controller.task.constraints]
+    active = [c.name for c in st.sim.qp.task.constraints]
     assert "perpendicular" in active and st.sim.phases.phase == "approach"
-    assert next(c for c in st.sim.controller.task.constraints if c.name == "contact_a").max_rate == 0.01
+    assert next(c for c in st.sim.qp.task.constraints if c.name == "contact_a").max_rate == 0.01
 
     ui.phases.jump_to.value = "follow"
     press(ui.phases.jump)
@@ -150,8 +150,8 @@ def test_jump_to_phase_switches_the_live_simulation(make_app):
     assert st.sim.events[-1] == {"tick": 200, "t": pytest.approx(t_jump), "from": "approach", "to": "follow",
                                  "monitor": "user jump"}
     assert st.playing  # a jump is not a pause
-    assert [c.name for c in st.sim.controller.task.constraints] == ["contact_a", "contact_b", "along_seam_b"]
-    assert next(c for c in st.sim.controller.task.constraints if c.name == "contact_a").max_rate == math.inf
+    assert [c.name for c in st.sim.qp.task.constraints] == ["contact_a", "contact_b", "along_seam_b"]
+    assert next(c for c in st.sim.qp.task.constraints if c.name == "contact_a").max_rate == math.inf
     assert "jumped from phase 'approach' to 'follow'" in ui.sim.message.content
     assert "▶ follow" in ui.phases.timeline.content  # shown at once, also when paused
 

@@ -19,7 +19,7 @@ import pytest
 from conftest import task_dict
 from taskspec.solver.compile.poses import EULER_SINGULAR_COS
 from taskspec.solver.control.status import Flag, Status
-from taskspec.solver.tick.simulation import Simulation
+from taskspec.solver.run.simulation import Simulation
 from taskspec.solver.spec.taskfile import parse_task
 
 DT = 0.01

@@ -38,7 +38,7 @@ def _exported():
 def test_every_exported_name_exists_and_the_top_level_is_small():
     for surface, name, _ in _exported():
         assert hasattr(SURFACES[surface], name), f"{surface}.{name}"
-    assert len(ts.__all__) <= 45, len(ts.__all__)
+    assert len(ts.__all__) <= 50, len(ts.__all__)
     internals = {"QPBackend", "TickContext", "process_umask", "erd_robots_dir", "PairPlan", "Kinematics", "Stage"}
     assert not internals & set(ts.__all__), internals & set(ts.__all__)
 

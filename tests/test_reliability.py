@@ -295,7 +295,7 @@ def test_a_non_finite_target_stops_the_run_at_its_tick(tmp_path, monkeypatch):
 
 
 def test_ctrl_c_writes_a_valid_partial_log(tmp_path, capsys, monkeypatch):
-    from taskspec.solver.tick.simulation import Simulation
+    from taskspec.solver.run.simulation import Simulation
 
     original = Simulation.step
 

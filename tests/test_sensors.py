@@ -18,7 +18,7 @@ from taskspec.solver.compile.task import compile_task
 from taskspec.solver.run.runner import simulate
 from taskspec.solver.sensing.noise import SeededNoise
 from taskspec.solver.sensing.raycast import BoxShape, CylinderShape, MeshShape, PlaneShape, SphereShape, cast_world
-from taskspec.solver.tick.simulation import Simulation
+from taskspec.solver.run.simulation import Simulation
 from taskspec.solver.spec.registry import SENSORS
 from taskspec.solver.spec.taskfile import parse_task
 

@@ -39,8 +39,9 @@ def _rows_index(rows: list[int]):
     return np.array(rows, dtype=int)
 
 
-class Controller:
-    """Builds the QP levels of a compiled task each tick and solves them."""
+class QPController:
+    """The controller of one plan (a task, or one phase of it): its laws fill the row targets, then one QP
+    per priority level, solved lexicographically (see the module docstring)."""
 
     def __init__(self, task: CompiledTask, mode: Mode | None = None):
         self.task = task

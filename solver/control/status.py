@@ -42,13 +42,16 @@ class Flag(IntFlag):
     """a QP solver was called this tick (no closed-form shortcut)"""
     RETRY = 16
     """the QP solver failed on a level and a second solver was tried (see QPBackend)"""
+    READING = 32
+    """a sensor reading was missing when due, older than the one held, or unusable (a NaN): the last one was held"""
 
     @property
     def labels(self) -> list[str]:
-        return [FLAG_LABELS[f] for f in (Flag.LIMIT, Flag.SINGULAR, Flag.INFEASIBLE, Flag.QP, Flag.RETRY) if self & f]
+        return [label for f, label in FLAG_LABELS.items() if self & f]
 
 
 FLAG_LABELS = {Flag.LIMIT: "joint limit active", Flag.SINGULAR: "near singularity",
-               Flag.INFEASIBLE: "infeasible level", Flag.QP: "qp", Flag.RETRY: "solver retried"}
+               Flag.INFEASIBLE: "infeasible level", Flag.QP: "qp", Flag.RETRY: "solver retried",
+               Flag.READING: "sensor reading missing"}
 
 __all__ = ["FLAG_LABELS", "Flag", "Status"]

@@ -20,8 +20,8 @@ State: per uncertainty (spec order) its coordinates chi_u and, for
 
    which the controller subtracts: J_Z qdot = zdot_d + K_P (z_d - z) - J_u chi_hat'.
 
-Truth-based diagnostics: NEES = e^T P^-1 e with e = x_hat - x_true (angles
-wrapped), NIS of the update. A failing filter never raises: it reports an
+Diagnostics: the NIS of each update; against a truth, when one is known (a
+simulation), NEES = e^T P^-1 e with e = x_hat - x_true (angles wrapped). A failing filter never raises: it reports an
 :class:`~.status.EstimatorStatus` and holds its estimate.
 """
 
@@ -50,9 +50,9 @@ class Estimator:
     with rates), its algorithm (:attr:`filter`), the world it moves (:attr:`world`), the sensors it
     fuses, and the feedforward it gives the controller."""
 
-    def __init__(self, spec, index: int, task, scene: SceneGeometry, truth, sensors: list[SensorModel]):
+    def __init__(self, spec, index: int, task, scene: SceneGeometry, sensors: list[SensorModel]):
         self.spec, self.name, self.index = spec, spec.name, index
-        self.task, self.scene, self.truth = task, scene, truth
+        self.task, self.scene = task, scene
         self.dt = task.dt
         names = {u.name: i for i, u in enumerate(task.spec.uncertainties)}
         self.uncertainties: list[CompiledUncertainty] = []
@@ -90,12 +90,6 @@ class Estimator:
         self.status = _DISABLED if not self.enabled else _OK
         self.nis = math.nan
         self.rows = 0
-        self._truth_static = None
-        self.truth_moving = truth is not None and any(truth.by_object.get(u.object) is not None
-                                                      and truth.by_object[u.object].kind is not None
-                                                      for u in self.uncertainties)
-        if not self.truth_moving:
-            self._truth_static = self.truth_state(0.0)
 
     def _filter(self):
         """The algorithm on the prior, the process model and the divergence bound of the stacked state."""
@@ -289,24 +283,21 @@ class Estimator:
             plan.evaluate(kin.R, kin.p, vel, ang, z, J)
             out[rows] += J[rows, 0]
 
-    # ------------------------------------------------------------------ truth
+    # ------------------------------------------------------------------ against a truth
 
-    def truth_state(self, t: float) -> np.ndarray:
-        """The true state at t (coordinates, and rates for constant velocity)."""
-        if self._truth_static is not None:
-            return self._truth_static
+    def true_state(self, chi: dict[int, np.ndarray], rate: dict[int, np.ndarray], radius: dict[int, float]) -> np.ndarray:
+        """The state this estimator would have if it knew the world: per uncertain object j its true pose
+        coordinates ``chi[j]`` (6: x y z roll pitch yaw), their rates ``rate[j]`` (for a process model with
+        rates) and its true radius offset ``radius[j]`` (a cylinder or sphere: real minus modelled radius)."""
         xt = np.zeros(self.n_state)
         for u in self.uncertainties:
-            chi = self.truth.chi(u.object, t) if self.truth is not None else np.zeros(6)
-            vals = np.zeros(u.k)
-            rates = np.zeros(u.k)
-            rate6 = self.truth.rate(u.object, t) if (self.truth is not None and u.cv) else None
+            six, rate6 = chi[u.object], rate.get(u.object)
+            vals, rates = np.zeros(u.k), np.zeros(u.k)
             for i, c in enumerate(u.coords):
                 if c == "radius":
-                    real = self.truth.shapes[u.object] if self.truth is not None else None
-                    vals[i] = (getattr(real, "radius", u.model_radius) or 0.0) - (u.model_radius or 0.0)
+                    vals[i] = radius.get(u.object, 0.0)
                 else:
-                    vals[i] = chi[POSE_COORDS.index(c)]
+                    vals[i] = six[POSE_COORDS.index(c)]
                     if rate6 is not None:
                         rates[i] = rate6[POSE_COORDS.index(c)]
             xt[u.state_pos] = vals
@@ -314,8 +305,9 @@ class Estimator:
                 xt[u.state_rate] = rates
         return xt
 
-    def nees(self, t: float, x_true: np.ndarray | None = None) -> float:
-        e = self.filter.x - (self.truth_state(t) if x_true is None else x_true)
+    def nees(self, x_true: np.ndarray) -> float:
+        """e^T P^-1 e with e = x_hat - x_true (angles wrapped): the normalised estimation error squared."""
+        e = self.filter.x - x_true
         if self.angular_state.any():
             e = np.where(self.angular_state, wrap_angle(e), e)
         return self.filter.nees(e)

@@ -110,12 +110,11 @@ import numpy as np
 from ..compile.task import CompiledTask, Level
 from ..spec.relations import EQ
 from ..spec.taskfile import load_task
-from ..tick.simulation import Simulation
+from .simulation import Simulation
 
 if TYPE_CHECKING:
     from ..control.kinematics import Kinematics
     from ..control.laws import RowTargets
-    from ..tick.simulation import Simulation
     from ..spec.task import TaskSpec
 
 RTOL = 1e-6
@@ -481,7 +480,7 @@ def analyze(task: CompiledTask, kin: Kinematics, *, rtol: float = RTOL, out: Row
             levels: Sequence[Level] | None = None) -> SpecAnalysis:
     """Analyse ``task`` at the configuration ``kin`` was last updated at (see the module docstring).
 
-    ``out``: the controller's :class:`RowTargets` of the same tick (``Simulation.controller.out`` after a
+    ``out``: the controller's :class:`RowTargets` of the same tick (``Simulation.qp.out`` after a
     step): with it, active inequalities are analysed and dependent rows are classified redundant or
     conflicting. ``t`` is only recorded. Reads kin.J, kin.z and ``out`` once, at the start (call it
     between ticks: from the simulation's thread, or under the lock that guards its steps). ``levels``:
@@ -562,7 +561,7 @@ def analyze_simulation(sim: Simulation, **kw) -> SpecAnalysis:
         t = 0.0
     else:
         t = (sim.n - 1) * sim.task.dt
-    return analyze(sim.task, sim.kin, out=sim.controller.out, t=t, **kw)
+    return analyze(sim.task, sim.kin, out=sim.qp.out, t=t, **kw)
 
 
 def analyze_at(spec_or_task: TaskSpec | CompiledTask | str | Path, t: float | None = None, **kw) -> SpecAnalysis:
@@ -579,7 +578,7 @@ def analyze_at(spec_or_task: TaskSpec | CompiledTask | str | Path, t: float | No
     n = int(round(t / sim.task.dt))
     for _ in range(n + 1):  # the last tick is the one at n dt: its kinematics and targets are analysed
         sim.step()
-    return analyze(sim.task, sim.kin, out=sim.controller.out, t=n * sim.task.dt, **kw)
+    return analyze(sim.task, sim.kin, out=sim.qp.out, t=n * sim.task.dt, **kw)
 
 
 __all__ = ["ACTIVE_TOL", "CONFLICT", "DEPENDENT", "DependentRow", "ETOL", "LevelAnalysis", "NEAR", "REDUNDANT", "RTOL",

@@ -60,8 +60,9 @@ def object_poses(sim, world: str = "estimate") -> dict[str, ObjectPose]:
     scene = system.scene
     if world == "model":
         view = None
-    elif world == "truth":
-        view = system.real_view(kin, sim.t)
+    elif world == "truth":  # the plant's world (a plant that simulates none: the model's)
+        real = getattr(sim.plant, "world", None)
+        view = real.real_view(kin, sim.t) if real is not None and real.scene is not None else None
     else:
         view = system.estimated_view(kin)
     out = {}
@@ -103,7 +104,7 @@ def estimate_ellipsoids(sim) -> list[Ellipsoid]:
 def sensor_rays(sim) -> dict[str, tuple[np.ndarray, np.ndarray, bool]]:
     """Per distance sensor: (origin, end, hit) of its real beam at the last
     tick; end is the hit point, or max_range along the beam when nothing was hit."""
-    system = sim.sensing
+    system = sim.sensing  # the plant writes the real beams into the record the controller keeps
     if system is None or system.record is None:
         return {}
     return dict(system.record.rays)

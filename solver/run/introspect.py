@@ -138,8 +138,7 @@ def binding_limits(sim, rec) -> list[LimitHit]:
     control loop. Call it right after the tick, before the next one (under
     the lock that guards the simulation's steps): it reads the simulation's
     kinematics and the controller's targets of that tick."""
-    phases = getattr(sim, "phases", None)
-    ctl = phases.controller if phases is not None else sim.controller
+    ctl = sim.qp
     task, mode = sim.task, sim.mode
     ctx = SimpleNamespace(kin=sim.kin, q=np.asarray(rec.q), qdot=np.asarray(rec.qdot), n=rec.n, t=rec.t)
     x = np.asarray(rec.qdot if mode.order == 1 else rec.qddot)

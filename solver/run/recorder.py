@@ -16,7 +16,7 @@ import numpy as np
 
 from ..compile.task import CompiledTask
 from .sensing_log import SensingLog
-from ..tick.simulation import TickRecord
+from ..tick.record import TickRecord
 
 
 class Recorder:

@@ -39,7 +39,7 @@ from ..compile.task import CompiledTask, compile_task
 from ..spec.errors import Issue, TaskError
 from .report import csv_columns, estimator_plots, summarize_sensing
 from .recorder import Recorder
-from ..tick.simulation import Simulation
+from .simulation import Simulation
 from ..spec.task import TaskSpec
 from ..control.status import Flag, Status
 

@@ -3,10 +3,13 @@ two functions an estimator needs.
 
 A sensor with ``rate`` f [Hz] samples every P = (1/dt) / f ticks (at the
 ticks n with n mod P = 0); a sample taken at tick n is delivered at tick
-n + ``delay``. A sample is ``y = read(real world) + noise(n)`` with the
-noise of :mod:`.noise`; NaN entries mean "no reading" (a range sensor that
-saw nothing). With a delay, the sample keeps a snapshot of the robot-carried
-feature poses of its tick, so an estimator can predict it as it was taken.
+n + ``delay``. A simulated sample is ``y = read(real world) + noise(n)``
+with the noise of :mod:`.noise`; NaN entries mean "no reading" (a range
+sensor that saw nothing). The same class serves both sides of the loop: a
+plant's instance samples its world (:meth:`SensorModel.tick`), the
+controller's checks what a loop hands it (:meth:`SensorModel.accept`) and
+predicts it in the estimated world (:meth:`SensorModel.predict`); a delayed
+sample is predicted with the robot poses of the tick it was taken at.
 
 A sensor kind is one file: its task-file model (a subclass of
 :class:`~taskspec.solver.spec.sensing.SensorSpec` with ``kind:
@@ -33,6 +36,7 @@ from ..compile.task import CompiledTask
 from ..spec.registry import SENSORS
 from ..spec.sensing import SensorSpec
 from .noise import SeededNoise
+from .readings import ReadingError, Wrench
 from .view import View
 
 
@@ -78,7 +82,7 @@ class SensorModel:
         """readings that are angles (innovations wrap)"""
         self.any_angular = False
         self.noise = SeededNoise(spec.seed, spec.name, self.sigma)
-        self._pending: deque[Sample] = deque()
+        self._pending: deque[tuple[int, np.ndarray]] = deque()
 
     @property
     def robot_features(self) -> list[int]:
@@ -101,6 +105,27 @@ class SensorModel:
         chi columns (dim x n_chi), from the twist closure of the uncertainty coordinates."""
         raise NotImplementedError
 
+    no_return: ClassVar[bool] = False
+    """NaN readings mean "nothing seen" (a range sensor's no return), not a broken sample"""
+
+    def due(self, n: int) -> bool:
+        """A sample is to be delivered at tick n (one taken at tick n - delay, a multiple of the period)."""
+        return n >= self.delay and (n - self.delay) % self.period == 0
+
+    def accept(self, reading, kin) -> np.ndarray | None:
+        """The values of a loop's ``reading`` (:class:`~.readings.Reading`) as this sensor's ``dim`` readings;
+        None if unusable (a NaN the kind does not allow, an infinity). ReadingError for a wrong shape or type."""
+        if isinstance(reading, Wrench):
+            raise ReadingError(f"reading '{self.name}': a {self.kind} sensor reads {self.dim} value(s), not a wrench")
+        y = np.array(reading.value, dtype=float).reshape(-1)
+        if y.shape != (self.dim,):
+            raise ReadingError(f"reading '{self.name}': {self.dim} value(s) expected "
+                               f"({', '.join(self.spec.readings(self.task.spec)) if self.task else ''}), got {y.size}")
+        finite = np.isfinite(y)
+        if not finite.all() and (not self.no_return or np.isinf(y).any()):
+            return None
+        return y
+
     def record_truth(self, world: View, ctx, record, rows: slice) -> None:
         """Log the noise-free reading of the real world at this tick (``S/<name>/y_true``) into
         ``record.y_true[rows]`` (a kind with more to show, a beam, adds it to the record)."""
@@ -122,16 +147,15 @@ class SensorModel:
         """The noisy reading of tick n (subclasses may filter it)."""
         return self.read(world, ctx) + self.noise.at(n)
 
-    def tick(self, n: int, world: View, ctx) -> Sample | None:
-        """Sample if n is a sample tick; return the sample delivered at n, if any."""
+    def tick(self, n: int, world: View, ctx) -> tuple[int, np.ndarray] | None:
+        """The simulated sensor at tick n: sample ``world`` if n is a sample tick; return the sample
+        delivered at n, if any, as (the tick it was taken at, its noisy value)."""
         if n % self.period == 0:
             y = self.raw(n, world, ctx)
             if self.delay == 0:
-                return Sample(n, y, None)
-            kin = ctx.kin
-            snap = {f: (kin.R[f].copy(), kin.p[f].copy()) for f in self.robot_features}
-            self._pending.append(Sample(n, y, snap))
-        if self._pending and self._pending[0].n + self.delay <= n:
+                return n, y
+            self._pending.append((n, y))
+        if self._pending and self._pending[0][0] + self.delay <= n:
             return self._pending.popleft()
         return None
 

@@ -81,6 +81,7 @@ class DistanceSensorSpec(SensorSpec):
 class DistanceSensorModel(SensorModel):
     kind = "distance"
     spec = DistanceSensorSpec
+    no_return = True  # NaN: the beam saw nothing within its range
 
     def __init__(self, spec, index, task):
         self.feature = task.feature_index[spec.feature]

@@ -23,12 +23,14 @@ from __future__ import annotations
 from typing import Literal
 
 import numpy as np
+import pinocchio as pin
 from pydantic import Field
 
 from ..spec.errors import Issue
 from ..spec.sensing import SensorSpec, force_rows
 from .base import SensorModel, register_sensor
 from .noise import FormatOneNoise
+from .readings import ReadingError, Wrench
 
 
 class ForceSensorSpec(SensorSpec):
@@ -40,6 +42,9 @@ class ForceSensorSpec(SensorSpec):
 
     kind: Literal["force"]
     filter_time_constant: float = Field(0.0, ge=0, description="first-order filter [s]; 0 = none")
+    frame: str | None = Field(None, description="where a force/torque sensor measures the wrench on the tool: a "
+                                                "feature or '<robot>/<frame>' (a physics plant reads it there); "
+                                                "default the frame the force rows' tool features hang from")
 
     measures_force = True
 
@@ -74,6 +79,7 @@ class ForceSensorModel(SensorModel):
 
     def __init__(self, spec, index, task):
         cs = [c for c in task.constraints if c.force_slice is not None]
+        self._constraints = cs
         self.dim = task.n_force
         self.features = sorted({f for c in cs for f in (c.f1, c.f2)})
         super().__init__(spec, index, task)
@@ -88,6 +94,47 @@ class ForceSensorModel(SensorModel):
         Ts = self.period * task.dt
         self.alpha = Ts / (spec.filter_time_constant + Ts)
         self._filtered: np.ndarray | None = None
+
+    def accept(self, reading, kin):
+        """A force reading per force row [N], or a :class:`~.readings.Wrench` on the tool, resolved into them."""
+        if isinstance(reading, Wrench):
+            return self.resolve(reading, kin)
+        return super().accept(reading, kin)
+
+    def resolve(self, wrench: Wrench, kin) -> np.ndarray | None:
+        """The force rows F that best explain a wrench w on the tool at its frame S (least squares):
+
+            w = sum_i F_i g_i,   g_i = (R_S^T f_i, R_S^T (tau_i + (p2 - p_S) x f_i))
+
+        where f_i, tau_i = -sign_i (R1 D_p,i, R1 D_w,i) is the force and torque on f2 of a unit F_i (the
+        gradient of the contact's energy along the row's coordinate, from the chart's D_p, D_w at f1's
+        axes R1). Exact when the contacts alone load the sensor and their directions are independent.
+        None if the wrench is not finite. ReadingError names a frame that is not there."""
+        w = np.concatenate([np.asarray(wrench.force, dtype=float).reshape(3), np.asarray(wrench.torque, dtype=float).reshape(3)])
+        if not np.isfinite(w).all():
+            return None
+        RS, pS = self._frame_pose(wrench.frame, kin)
+        G = np.zeros((6, self.dim))
+        for c in self._constraints:
+            R1, p1, R2, p2 = kin.R[c.f1], kin.p[c.f1], kin.R[c.f2], kin.p[c.f2]
+            _, Dp, Dw, _ = c.chart.local(R1.T @ (p2 - p1), R1.T @ R2)
+            for j, (row, sign) in enumerate(zip(range(c.force_slice.start, c.force_slice.stop), c.sign)):
+                f = -sign * (R1 @ Dp[c.sel[j]])
+                tau = -sign * (R1 @ Dw[c.sel[j]])
+                G[:3, row] = RS.T @ f
+                G[3:, row] = RS.T @ (tau + np.cross(p2 - pS, f))
+        return np.linalg.lstsq(G, w, rcond=None)[0]
+
+    def _frame_pose(self, frame: str, kin) -> tuple[np.ndarray, np.ndarray]:
+        i = self.task.feature_index.get(frame)
+        if i is not None:
+            return kin.R[i], kin.p[i]
+        model = kin.model
+        if not model.existFrame(frame):
+            raise ReadingError(f"reading '{self.name}': the wrench's frame '{frame}' is neither a feature nor a robot "
+                               "frame")
+        M = pin.updateFramePlacement(model, kin.data, model.getFrameId(frame))
+        return M.rotation, M.translation
 
     @classmethod
     def implicit(cls, task, index: int) -> ForceSensorModel:

@@ -1,4 +1,5 @@
-"""One control tick as a pipeline of stages (the paper's Fig. 1 loop).
+"""The controller's side of one tick as a pipeline of stages (the paper's
+Fig. 1 loop, less the robot and its world, which are the plant's).
 
 Each stage has ``reset()`` (back to t = 0) and ``step(ctx)``; they run in
 this order and meet in one :class:`TickContext`:
@@ -7,32 +8,31 @@ this order and meet in one :class:`TickContext`:
 stage          reads                                       writes
 =============  ==========================================  ===========================================
 sense          q, qdot                                     kin (feature poses, z, J_Z), zdot, drift, flags
-environment    kin, t                                      real (the simulated truth), F_true (contacts)
-sensors        real, F_true, n                             F_m, samples, z_m (seeded noise, rate, delay)
+(readings)     the plant's samples of this tick            F_m, samples, z_m (held between samples)
 estimators     samples, kin                                placed features (z, J_Z), zdot_u (feedforward)
 phases         t, errors, forces, readings, estimates      phase (a pending transition applied)
 controller     kin, zdot, drift, F_m, t                    x, tau, status, flags, message
-integrate      q, qdot, x, tau                             q_next, qdot_next, qdot_log, qddot
-record         everything above                            the TickRecord, every attached recorder
 =============  ==========================================  ===========================================
 
-A stage with nothing to do is not in the list (a task without force rows
-or sensing has no environment and sensors stage; one without estimators no
-estimators stage), so it costs nothing. Environment, sensors and
-estimators are :mod:`.sensing_stages`, over the task's one
-:class:`~.sensing_system.SensingSystem`. The tick is a pure function of
-(compiled task, state, t): no wall clock and no unseeded randomness enter it.
+The readings are delivered between sense and the estimators by the
+:class:`~.controller.Controller` (checked when they come from a loop,
+as they are when they come from a plant in the same process); the plant then
+carries out the command. A stage with nothing to do is not in the list (a
+task without estimators has no estimators stage, one without phases no
+phases stage), so it costs nothing. The tick is a pure function of
+(compiled task, state, t, readings): no wall clock and no unseeded randomness
+enter it.
 """
 
 from __future__ import annotations
 
 from ..compile.task import CompiledTask
-from ..control.controller import Controller
+from ..control.controller import QPController
 from ..control.kinematics import Kinematics
 from ..control.modes import Mode
 from .context import Stage, TickContext
-from .sensing_stages import sensing_stages
-from .sensing_system import SensingSystem
+from .sensing_stages import EstimatorsStage
+from .sensing_system import ControllerSensing
 
 
 class SenseStage(Stage):
@@ -89,32 +89,21 @@ class PhasedControllerStage(Stage):
 class ControllerStage(Stage):
     name = "controller"
 
-    def __init__(self, controller: Controller):
+    def __init__(self, controller: QPController):
         self.controller = controller
         self.step = controller.step  # one call less per tick
 
 
-class IntegrateStage(Stage):
-    name = "integrate"
-
-    def __init__(self, mode: Mode):
-        self.mode = mode
-
-    def step(self, ctx):
-        ctx.q_next, ctx.qdot_next, ctx.qdot_log, ctx.qddot = self.mode.integrate(ctx.q, ctx.qdot, ctx.x, ctx.tau)
-
-
-def build_stages(task: CompiledTask, kin: Kinematics, mode: Mode, controller: Controller | None,
-                 phases=None, sensing: SensingSystem | None = None) -> dict[str, Stage]:
-    """The stages this task needs, in tick order (record is the simulation's own).
-    ``sensing`` (the task's :class:`~.sensing_system.SensingSystem`, None when it
-    senses nothing) adds environment, sensors and estimators; ``phases`` (a
-    :class:`~.phases.PhaseMachine`) the phases stage, whose active plan the
-    controller stage runs."""
+def build_stages(task: CompiledTask, kin: Kinematics, mode: Mode, controller: QPController | None,
+                 phases=None, sensing: ControllerSensing | None = None) -> dict[str, Stage]:
+    """The controller's stages this task needs, in tick order. ``sensing`` (the task's
+    :class:`~.sensing_system.ControllerSensing`, None when it senses nothing) adds the estimators,
+    if it has any; ``phases`` (a :class:`~.phases.PhaseMachine`) the phases stage, whose active plan
+    the controller stage runs."""
     stages: dict[str, Stage] = {"sense": SenseStage(kin, mode)}
-    if sensing is not None:
-        stages.update(sensing_stages(sensing, kin, mode.order))
-        if "estimators" in stages and mode.order == 1:  # it places the estimated features, then evaluates their rows
+    if sensing is not None and sensing.estimators:
+        stages["estimators"] = EstimatorsStage(sensing, kin, mode.order)
+        if mode.order == 1:  # it places the estimated features, then evaluates their rows
             kin.defer(sensing.estimated_features)
             stages["sense"].update = kin.update_partial
     if phases is not None:
@@ -122,11 +111,10 @@ def build_stages(task: CompiledTask, kin: Kinematics, mode: Mode, controller: Co
         stages["controller"] = PhasedControllerStage(phases)
     else:
         stages["controller"] = ControllerStage(controller)
-    stages["integrate"] = IntegrateStage(mode)
     return stages
 
 
-STAGE_ORDER = ("sense", "environment", "sensors", "estimators", "phases", "controller", "integrate", "record")
+STAGE_ORDER = ("sense", "estimators", "phases", "controller")
 
-__all__ = ["STAGE_ORDER", "ControllerStage", "IntegrateStage", "PhasedControllerStage", "PhasesStage", "SenseStage",
+__all__ = ["STAGE_ORDER", "ControllerStage", "PhasedControllerStage", "PhasesStage", "SenseStage",
            "Stage", "TickContext", "build_stages"]

@@ -1,7 +1,7 @@
 """Task phases: a state machine of constraint sets, switched by monitors.
 
 Every phase's plan is compiled up front (its active constraints with their
-overrides, their priority levels, its laws: one :class:`Controller` each),
+overrides, their priority levels, its laws: one :class:`QPController` each),
 so a transition swaps the plan index inside one tick and costs no more than
 computing the blend offsets of the new plan's targets.
 
@@ -35,7 +35,7 @@ from ...compile.gains import default_kd
 from ...compile.poses import wrap_angle
 from ...compile.profiles import CompiledProfile, compile_profile
 from ...compile.task import CompiledConstraint, CompiledTask, build_levels
-from ...control.controller import Controller
+from ...control.controller import QPController
 from ...control.modes import Mode
 from ...spec.relations import EQ, RANGE
 from .monitors import Check, MonitorEnv, describe
@@ -89,7 +89,7 @@ class PhaseProfile(CompiledProfile):
 class PhasePlan:
     index: int
     name: str
-    controller: Controller
+    controller: QPController
     constraints: list[CompiledConstraint]
     blended: list[tuple[CompiledConstraint, PhaseProfile, bool]]
     """equality constraints whose target may blend: (constraint, its phase profile, jump)"""
@@ -167,7 +167,7 @@ class PhaseMachine:
             if pc.relation == EQ and ph.blend > 0:
                 blended.append((pc, pc.target, bool(ov is not None and ov.jump)))
         view = dataclasses.replace(task, constraints=cs, levels=build_levels(cs, task.spec.posture.priority))
-        return PhasePlan(i, ph.name, Controller(view, mode), cs, blended, ph.final, ph.error, ph.message)
+        return PhasePlan(i, ph.name, QPController(view, mode), cs, blended, ph.final, ph.error, ph.message)
 
     # ---------------------------------------------------------------- running
 
@@ -187,7 +187,7 @@ class PhaseMachine:
                 state[:] = [None] * len(state)
 
     @property
-    def controller(self) -> Controller:
+    def controller(self) -> QPController:
         return self.plans[self.index].controller
 
     @property
