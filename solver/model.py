@@ -27,6 +27,8 @@ from __future__ import annotations
 from .sensing.distance import DistanceSensorSpec
 from .sensing.force import ForceSensorSpec
 from .sensing.pose import PoseSensorSpec
+from .plants.mujoco.spec import MujocoPlantSpec
+from .spec.plant import KinematicPlantSpec, PlantSpec
 from .spec.geometry import Box, Cylinder, Mesh, Plane, Pose, Shape, Sphere
 from .spec.phases import ConstraintOverride, MonitorSpec, Phase, Transition
 from .spec.profiles import Constant, Profile, Ramp, Sine, Waypoints
@@ -53,4 +55,6 @@ __all__ = [
     # sensing and estimation
     "SensorSpec", "ForceSensorSpec", "DistanceSensorSpec", "PoseSensorSpec", "TruthSpec", "Motion",
     "ConstantVelocityMotion", "SineMotion", "UncertaintySpec", "EstimatorSpec",
+    # the robot side a task runs on (task.plant)
+    "PlantSpec", "KinematicPlantSpec", "MujocoPlantSpec",
 ]

@@ -29,6 +29,7 @@ from .gains import default_kd
 from .poses import pose_to_se3
 from .profiles import CompiledProfile, compile_profile
 from .robots import RobotSystem, build_system, joint_limits
+from .robots.catalog import located_robots
 from ..spec.task import TaskSpec
 from ..spec.checks import check_references
 
@@ -302,10 +303,11 @@ def compile_task(spec: TaskSpec) -> CompiledTask:
     if issues:
         raise TaskError(issues)
     _check_solver(spec.control.solver)
-    system = build_system(spec.robots)
+    located = spec.model_copy(update={"robots": located_robots(spec)})  # URDF paths made absolute: the cache key
+    system = build_system(located.robots)
     model = system.model
     mode = MODES[spec.control.mode]  # check_references refused an unknown mode
-    issues = mode.check_system(spec)
+    issues = mode.check_system(located)
     if issues:
         raise TaskError(issues)
     features, feature_index = compile_features(spec, model)

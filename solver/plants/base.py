@@ -9,9 +9,10 @@ where it is and what its sensors read.
         command = controller.step(n * dt, q, qdot, plant.readings())
         plant.apply(command, dt)
 
-A plant is one file: subclass :class:`Plant` with a ``name``,
-:func:`register_plant`, and a task file's ``plant.type`` (or ``taskspec run
---plant``) can name it. The built-in ones: ``kinematic`` (the task's model
+A plant is one file: subclass :class:`Plant` with a ``name`` and a ``spec``
+(its task-file model, a :class:`~taskspec.solver.spec.plant.PlantSpec` with
+``type: Literal["<name>"]`` and its settings), :func:`register_plant`, and a
+task file's ``plant`` (or ``taskspec run --plant``) can name it. The built-in ones: ``kinematic`` (the task's model
 as the world: an ideal velocity loop or forward dynamics, the contacts
 through the task's stiffness, the simulated sensors), ``mujoco`` (rigid-body
 dynamics with friction, contacts and joint stops).
@@ -24,6 +25,7 @@ from typing import ClassVar
 import numpy as np
 
 from ..compile.task import CompiledTask
+from ..spec.plant import PlantSpec
 from ..spec.registry import PLANTS
 
 
@@ -32,9 +34,15 @@ class Plant:
     realises; its state is the model's configuration and velocity (``task.model``: nq, nv)."""
 
     name: ClassVar[str]
+    spec: ClassVar[type[PlantSpec]]
+    """its task-file model (``plant`` of a task file: ``type`` and the plant's settings)"""
 
-    def __init__(self, task: CompiledTask):
+    def __init__(self, task: CompiledTask, settings: PlantSpec | None = None):
         self.task = task
+        own = task.spec.plant if task.spec.plant is not None and task.spec.plant.type == self.name else None
+        self.settings = settings if settings is not None else own if own is not None else \
+            type(self).spec(type=self.name)
+        """the plant's settings: those given, else the task file's ``plant`` if it is this plant, else the defaults"""
 
     def reset(self, q: np.ndarray | None = None) -> None:
         """Back to the task's initial state (or configuration ``q``), at rest, at t = 0."""
@@ -58,6 +66,12 @@ def register_plant(cls: type[Plant]) -> type[Plant]:
     """Make a plant available to task files by its ``name`` (usable as a class decorator)."""
     if not (isinstance(cls, type) and issubclass(cls, Plant)):
         raise TypeError(f"{cls!r} is not a Plant")
+    spec = getattr(cls, "spec", None)
+    if not (isinstance(spec, type) and issubclass(spec, PlantSpec)):
+        raise TypeError(f"{cls.__name__}.spec must be a subclass of PlantSpec")
+    field = spec.model_fields.get("type")
+    if field is None or getattr(field.annotation, "__args__", None) != (cls.name,):
+        raise TypeError(f"{spec.__name__} needs type: Literal[{cls.name!r}]")
     PLANTS.add(cls.name, cls)
     return cls
 

@@ -24,6 +24,7 @@ import numpy as np
 from ..compile.task import CompiledTask
 from ..control.kinematics import Kinematics
 from ..sensing.readings import Reading
+from ..spec.plant import KinematicPlantSpec, PlantSpec
 from ..tick.context import TickContext
 from .base import Plant, register_plant
 from .world import RealWorld
@@ -34,11 +35,12 @@ class KinematicPlant(Plant):
     """The task's model as the world (see the module docstring)."""
 
     name = "kinematic"
+    spec = KinematicPlantSpec
     shares_kinematics = True
     """a simulation hands it the controller's kinematics of its own state (:meth:`observe`)"""
 
-    def __init__(self, task: CompiledTask):
-        super().__init__(task)
+    def __init__(self, task: CompiledTask, settings: PlantSpec | None = None):
+        super().__init__(task, settings)
         self.mode = task.mode(task)
         self.world = RealWorld(task)
         self._kin: Kinematics | None = None

@@ -143,15 +143,16 @@ class SensorModel:
         object), force rows on the tool's ``tip``. The test checks every registered kind with it."""
         raise NotImplementedError(f"sensor kind '{cls.kind}' gives no example (SensorModel.example)")
 
-    def raw(self, n: int, world: View, ctx) -> np.ndarray:
-        """The noisy reading of tick n (subclasses may filter it)."""
-        return self.read(world, ctx) + self.noise.at(n)
+    def raw(self, n: int, world: View, ctx, clean: np.ndarray | None = None) -> np.ndarray:
+        """The noisy reading of tick n: ``clean`` (the noise-free reading a plant measured itself, e.g. by
+        MuJoCo's ray casting) or :meth:`read` of ``world``, plus the seeded noise (subclasses may filter it)."""
+        return (self.read(world, ctx) if clean is None else clean) + self.noise.at(n)
 
-    def tick(self, n: int, world: View, ctx) -> tuple[int, np.ndarray] | None:
-        """The simulated sensor at tick n: sample ``world`` if n is a sample tick; return the sample
-        delivered at n, if any, as (the tick it was taken at, its noisy value)."""
+    def tick(self, n: int, world: View, ctx, clean: np.ndarray | None = None) -> tuple[int, np.ndarray] | None:
+        """The simulated sensor at tick n: sample ``world`` (or take the plant's ``clean`` reading) if n is a sample
+        tick; return the sample delivered at n, if any, as (the tick it was taken at, its noisy value)."""
         if n % self.period == 0:
-            y = self.raw(n, world, ctx)
+            y = self.raw(n, world, ctx) if clean is None else self.raw(n, world, ctx, clean)
             if self.delay == 0:
                 return n, y
             self._pending.append((n, y))

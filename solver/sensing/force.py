@@ -43,8 +43,9 @@ class ForceSensorSpec(SensorSpec):
     kind: Literal["force"]
     filter_time_constant: float = Field(0.0, ge=0, description="first-order filter [s]; 0 = none")
     frame: str | None = Field(None, description="where a force/torque sensor measures the wrench on the tool: a "
-                                                "feature or '<robot>/<frame>' (a physics plant reads it there); "
-                                                "default the frame the force rows' tool features hang from")
+                                                "feature or '<robot>/<frame>' (a physics plant then delivers that "
+                                                "wrench, which the controller resolves into the force rows); "
+                                                "default none: the force of each contact (a tactile reading)")
 
     measures_force = True
 
@@ -58,6 +59,10 @@ class ForceSensorSpec(SensorSpec):
             issues.append(Issue(f"{path}.kind", "a force sensor needs force constraints"))
         if isinstance(self.sigma, list) and len(self.sigma) != n:
             issues.append(Issue(f"{path}.sigma", f"has {len(self.sigma)} entries for {n} force rows"))
+        if self.frame is not None and self.frame not in {f.name for f in task.features} and \
+                (self.frame.count("/") != 1 or self.frame.partition("/")[0] not in {r.name for r in task.robots}):
+            issues.append(Issue(f"{path}.frame", f"'{self.frame}' is neither a feature nor '<robot>/<frame>' of a "
+                                                 "robot of the task"))
         first = next(i for i, s in enumerate(task.sensors) if s.kind == "force")
         if task.sensors[first] is not self:
             issues.append(Issue(f"{path}.kind", f"one force sensor measures every force row; sensors[{first}] "
@@ -171,7 +176,7 @@ class ForceSensorModel(SensorModel):
     def example(cls, name):
         return {"name": name, "kind": "force", "sigma": 0.1}
 
-    def raw(self, n, world, ctx):
+    def raw(self, n, world, ctx, clean=None):
         y = ctx.F_true + self.noise.at(n)  # read() + noise, without the call (F_true is a float array)
         if self._filtered is not None and self.alpha < 1.0:
             y = self._filtered + self.alpha * (y - self._filtered)

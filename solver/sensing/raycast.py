@@ -167,8 +167,10 @@ class MeshShape(RayShape):
         return float(t[k]), self.normals[k].copy(), 0.0
 
 
-def compile_shape(shape) -> RayShape | None:
-    """The ray-castable form of a spec shape (None: no shape); a mesh from its file under assets/."""
+def compile_shape(shape, folder=None) -> RayShape | None:
+    """The ray-castable form of a spec shape (None: no shape); a mesh from its
+    file, looked up like every file a task names (``spec.assets.asset_file``:
+    ``folder``, the task file's, first; then TASKSPEC_ROBOT_PATH, assets/)."""
     if shape is None:
         return None
     if shape.type == "box":
@@ -180,7 +182,7 @@ def compile_shape(shape) -> RayShape | None:
     if shape.type == "sphere":
         return SphereShape(shape.radius)
     if shape.type == "mesh":
-        return MeshShape.load(asset_file(shape.file, "mesh"), shape.scale)
+        return MeshShape.load(asset_file(shape.file, "mesh", folder), shape.scale)
     raise ValueError(f"unknown shape type {shape.type!r}")
 
 

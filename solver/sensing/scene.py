@@ -30,6 +30,7 @@ from ..compile.task import CompiledTask, com_root, resolve_frame
 from ..compile.poses import pose_to_se3
 from .frames import delta
 from .raycast import RayShape, compile_shape
+from ..spec.assets import task_folder
 
 
 _IDENTITY = np.eye(3)
@@ -72,6 +73,7 @@ class Displaced:
 class SceneGeometry:
     def __init__(self, task: CompiledTask):
         spec, model = task.spec, task.model
+        folder = task_folder(spec)  # where the task's mesh files are looked up first
         self.task = task
         index = {o.name: i for i, o in enumerate(spec.objects)}
         self.index = index
@@ -81,16 +83,16 @@ class SceneGeometry:
             if o.parent in index:
                 parent = self.objects[index[o.parent]]
                 so = SceneObject(o.name, i, parent.index, parent.joint, parent.anchor, M.rotation.copy(),
-                                 M.translation.copy(), compile_shape(o.shape), parent.world,
+                                 M.translation.copy(), compile_shape(o.shape, folder), parent.world,
                                  com_root=parent.com_root)
                 parent.children.append(i)
             elif (root := com_root(model, o.parent)) is not None:
                 so = SceneObject(o.name, i, None, 0, pin.SE3.Identity(), M.rotation.copy(), M.translation.copy(),
-                                 compile_shape(o.shape), False, com_root=root)
+                                 compile_shape(o.shape, folder), False, com_root=root)
             else:
                 joint, anchor = resolve_frame(model, o.parent)
                 so = SceneObject(o.name, i, None, joint, anchor, M.rotation.copy(), M.translation.copy(),
-                                 compile_shape(o.shape), o.parent == "world")
+                                 compile_shape(o.shape, folder), o.parent == "world")
             self.objects.append(so)
         self.feature_object = [index[f.object] for f in spec.features]
         self.feature_local = []

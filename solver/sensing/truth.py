@@ -31,6 +31,7 @@ import numpy as np
 from ..compile.task import CompiledTask
 from .frames import matrix_rpy
 from .raycast import RayShape, compile_shape
+from ..spec.assets import task_folder
 from .scene import Displaced, SceneGeometry
 from ..compile.poses import pose_to_se3
 
@@ -133,7 +134,7 @@ class Truth:
         self.shapes: list[RayShape | None] = []
         for i, o in enumerate(spec.objects):
             real = o.truth.shape if o.truth is not None and o.truth.shape is not None else None
-            self.shapes.append(compile_shape(real) if real is not None else scene.objects[i].shape)
+            self.shapes.append(compile_shape(real, task_folder(spec)) if real is not None else scene.objects[i].shape)
         self.objects, self.features = scene.below(self.by_object)
         self.moving = any(tr.moving for tr in self.by_object.values())
         self.on_robot = any(not scene.objects[j].world for j in self.objects)

@@ -17,19 +17,24 @@ UNKNOWN_KIND = "unknown_kind"
 """the error type of a member name no registered kind has (its context names the key)"""
 
 
-def tagged_union(members: dict[str, type], key: str, tag: str, what: str) -> Any:
+def tagged_union(members: dict[str, type], key: str, tag: str, what: str, optional: bool = False) -> Any:
     """A discriminated union of ``members`` (name -> model) on the field ``key``; the
     member named n has the tag ``tag.format(n)`` (what JSON paths of its errors go through).
-    An unknown or missing ``key`` is refused with the known names."""
+    An unknown or missing ``key`` is refused with the known names. ``optional``: None is
+    a member too (a field that may be left out or null)."""
     tags = {name: tag.format(name) for name in members}
 
     def discriminate(v):
+        if v is None and optional:
+            return "none"
         name = v.get(key) if isinstance(v, dict) else getattr(v, key, None)
         return tags.get(name) if isinstance(name, str) else None
 
-    if len(members) == 1:  # a union of one is its member (pydantic needs two for a discriminator)
+    if len(members) == 1 and not optional:  # a union of one is its member (pydantic needs two for a discriminator)
         return next(iter(members.values()))
     options = tuple(Annotated[model, Tag(tags[name])] for name, model in members.items())
+    if optional:
+        options += (Annotated[None, Tag("none")],)
     return Annotated[Union[options], Discriminator(discriminate, custom_error_type=UNKNOWN_KIND,
                                                    custom_error_message=f"'{key}' must be one of "
                                                                         f"{', '.join(members)}",

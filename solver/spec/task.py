@@ -34,7 +34,8 @@ from .geometry import IDENTITY, Pose, Shape
 from .phases import Phase, Transition
 from .profiles import Profile
 from .kinds import retype, tagged_union
-from .registry import MONITORS, SENSORS
+from .plant import PlantSpec
+from .registry import MONITORS, PLANTS, SENSORS
 from .sensing import EstimatorSpec, SensorSpec, TruthSpec, UncertaintySpec
 
 _ROBOT_NAME = re.compile(r"[A-Za-z0-9_.\-]{1,128}")
@@ -93,6 +94,11 @@ class ObjectSpec(_Model):
     shape: Shape | None = None
     color: tuple[Colour, Colour, Colour] = (0.6, 0.6, 0.65)
     truth: TruthSpec | None = Field(None, description="the simulated real pose and shape (spec_sensing)")
+    solid: bool = Field(False, description="a rigid body on a physics plant (MuJoCo): the robots collide with its "
+                                           "shape; false (the default): a marker, drawn and seen by sensors only")
+    friction: float = Field(0.3, ge=0, le=10, description="Coulomb friction coefficient of its surface on a physics "
+                                                          "plant (the contacted surface of a force constraint on f1's "
+                                                          "object, a solid)")
 
 
 # --------------------------------------------------------------------------- features
@@ -301,6 +307,9 @@ class TaskSpec(_Model):
                                                                       "sensor kind")
     uncertainties: list[UncertaintySpec] = Field(default_factory=list, description="uncertainty coordinates chi_u")
     estimators: list[EstimatorSpec] = Field(default_factory=list, description="EKFs over uncertainties")
+    plant: PlantSpec | None = Field(None, description="what runs the task: 'kinematic' (the default: the model as "
+                                                      "the world), 'mujoco' (rigid-body physics), or any registered "
+                                                      "plant")
 
     @field_validator("format")
     @classmethod
@@ -327,5 +336,13 @@ def _monitor_kinds() -> None:
     retype(nested + [(Transition, "when", union)], dependents=(TaskSpec,))
 
 
+def _plant_kinds() -> None:
+    """plant: one of the registered plants' models (or none: the kinematic plant)."""
+    union = tagged_union({name: plant.spec for name, plant in PLANTS.items()}, "type", "{}_plant", "plant",
+                         optional=True)
+    retype([(TaskSpec, "plant", union)])
+
+
 SENSORS.on_change(_sensor_kinds)
+PLANTS.on_change(_plant_kinds)
 MONITORS.on_change(_monitor_kinds)

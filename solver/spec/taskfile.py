@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 from pydantic import ValidationError
 
-from .assets import SAVED_TASKS
+from .assets import SAVED_TASKS, reading_from, set_task_folder
 from .checks import check_references
 from .errors import Issue, SaveError, TaskError
 from .base import FORMAT_VERSION
@@ -26,7 +26,7 @@ from .geometry import SHAPE_TAGS
 from .task import TaskSpec
 
 from .kinds import UNKNOWN_KIND
-from .registry import MONITORS, SENSORS
+from .registry import MONITORS, PLANTS, SENSORS
 from .sensing import MOTION_TAGS
 
 
@@ -34,7 +34,8 @@ from .sensing import MOTION_TAGS
 def _tags() -> frozenset[str]:
     """The tags of the document's discriminated unions, which pydantic puts in an error's location
     and a JSON path leaves out (the registered monitor and sensor kinds among them)."""
-    return PROFILE_TAGS | SHAPE_TAGS | MOTION_TAGS | frozenset(MONITORS) | frozenset(f"{k}_sensor" for k in SENSORS)
+    return PROFILE_TAGS | SHAPE_TAGS | MOTION_TAGS | frozenset(MONITORS) | frozenset(f"{k}_sensor" for k in SENSORS) \
+        | frozenset(f"{k}_plant" for k in PLANTS) | {"none"}
 
 
 MAX_FILE_BYTES = 16 * 2**20
@@ -234,10 +235,15 @@ def decode(data: bytes, *, source: str | None = None) -> str:
                                    f"(offset {e.start})")], source=source) from None
 
 
-def parse_task(data: dict | str | bytes, *, source: str | None = None, max_ticks: int | None = None) -> TaskSpec:
+def parse_task(data: dict | str | bytes, *, source: str | None = None, max_ticks: int | None = None,
+               folder: str | os.PathLike | None = None) -> TaskSpec:
     """Build and check a :class:`TaskSpec` from JSON text (str or UTF-8
     bytes) or a dict. ``max_ticks`` overrides the file's control.max_ticks
-    (``taskspec run --max-ticks``).
+    (``taskspec run --max-ticks``). ``folder`` is the folder the task's
+    relative URDF and mesh paths are looked up in first (:func:`load_task`
+    passes the task file's; None: the task has no folder, only
+    ``TASKSPEC_ROBOT_PATH`` and the shipped assets/ are searched); the spec
+    remembers it (``spec.assets.task_folder``) without saving it.
 
     Raises :class:`TaskError` listing every problem with its JSON path."""
     if isinstance(data, bytes):
@@ -254,13 +260,16 @@ def parse_task(data: dict | str | bytes, *, source: str | None = None, max_ticks
         control = data.get("control", {})
         if isinstance(control, dict):
             data = {**data, "control": {**control, "max_ticks": max_ticks}}
+    where = Path(os.path.abspath(folder)) if folder is not None else None
     try:
-        spec = TaskSpec.model_validate(data)
+        with reading_from(where):
+            spec = TaskSpec.model_validate(data)
     except ValidationError as e:
         raise TaskError(_issues_from_validation(e, data), source=source) from None
     except RecursionError:  # pragma: no cover - parse_json refuses deep nesting first
         raise TaskError([Issue("", f"nested too deeply (a task nests at most {MAX_DEPTH} levels)")],
                         source=source) from None
+    set_task_folder(spec, where)
     issues = check_references(spec)
     if issues:
         raise TaskError(issues, source=source)
@@ -268,7 +277,11 @@ def parse_task(data: dict | str | bytes, *, source: str | None = None, max_ticks
 
 
 def load_task(path: str | os.PathLike, *, max_ticks: int | None = None) -> TaskSpec:
-    """Read, parse and check a task file (see :func:`parse_task`)."""
+    """Read, parse and check a task file (see :func:`parse_task`). Its
+    relative URDF and mesh paths are looked up in the file's folder first,
+    then in ``TASKSPEC_ROBOT_PATH`` and the shipped assets/; the spec
+    remembers that folder (``spec.assets.task_folder``), the JSON it saves
+    to does not hold it."""
     path = Path(path)
     try:
         with open(path, "rb") as f:
@@ -279,7 +292,7 @@ def load_task(path: str | os.PathLike, *, max_ticks: int | None = None) -> TaskS
         raise TaskError([Issue("", f"cannot read: {e}")], source=ascii(str(path))) from None
     if len(data) > MAX_FILE_BYTES:
         raise TaskError([Issue("", f"larger than {MAX_FILE_BYTES // 2**20} MiB: not a task file")], source=str(path))
-    return parse_task(data, source=str(path), max_ticks=max_ticks)
+    return parse_task(data, source=str(path), max_ticks=max_ticks, folder=path.parent)
 
 
 def shipped_tasks(folder: str | os.PathLike | None = None) -> list[Path]:

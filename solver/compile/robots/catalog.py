@@ -75,6 +75,7 @@ import functools
 import os
 import re
 import sys
+import threading
 import xml.etree.ElementTree as ET
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
@@ -84,7 +85,8 @@ import numpy as np
 import pinocchio as pin
 
 from ...spec.errors import Issue, RobotNotFound, TaskError
-from ...spec.assets import ASSETS, PACKAGE_ROOT, asset_file
+from ...spec.assets import PACKAGE_ROOT, locate_file, package_dirs, task_folder
+from ...spec.task import RobotSpec, TaskSpec
 
 PROJECT_ROOT = PACKAGE_ROOT
 """the folder holding assets/ and saved_tasks/ (the checkout, or the installed package)"""
@@ -420,27 +422,95 @@ def _lookup(key: str) -> CatalogEntry:
     raise RobotNotFound(f"unknown example-robot-data robot '{key}'; {hint}")
 
 
-def resolve_source(source: str) -> tuple[Path, Path | None, list[str], CatalogEntry | None]:
-    """(urdf, srdf or None, package_dirs, catalog entry) for a robot source."""
-    if source.startswith("example-robot-data:"):
+ERD_PREFIX = "example-robot-data:"
+"""a robot source naming a robot of the catalogue; any other source is a relative URDF path"""
+
+_LOCATED: dict[str, list[str]] = {}
+"""absolute URDF path -> its package_dirs, for every source :func:`located_robots`
+rewrote: the only absolute sources :func:`resolve_source` accepts"""
+_LOCATED_LOCK = threading.Lock()
+
+
+def resolve_source(source: str, folder: str | os.PathLike | None = None
+                   ) -> tuple[Path, Path | None, list[str], CatalogEntry | None]:
+    """(urdf, srdf or None, package_dirs, catalog entry) of a robot source.
+
+    ``example-robot-data:<name>``: the catalogue's robot (its URDF, SRDF and
+    entry; package_dirs let its ``package://example-robot-data/...`` meshes
+    resolve). Anything else is a URDF path relative to the task file's
+    ``folder`` (None: the task was not read from a file), a
+    ``TASKSPEC_ROBOT_PATH`` folder or the project (``assets/...``), looked up
+    in that order (``spec.assets.locate_file``); package_dirs are the URDF's
+    folder and its parents up to the folder it was found in, every
+    ``TASKSPEC_ROBOT_PATH`` folder and the shipped assets/, so that
+    ``package://<pkg>/...`` resolves to ``<folder>/<pkg>/...`` as in ROS.
+    An absolute path is accepted only as :func:`located_robots` wrote it.
+
+    Raises :class:`RobotNotFound`: an unknown robot (with close names), a
+    path that is absolute, has '..' or leads out of its folder, or a file
+    found nowhere (every folder searched is named)."""
+    if source.startswith(ERD_PREFIX):
         key = source.split(":", 1)[1]
         entry = _lookup(key)
         root = erd_robots_dir()
         srdf = root / entry.srdf if entry.srdf else None
         # URDFs say package://example-robot-data/robots/...: the package dir is share/.
         return root / entry.urdf, srdf, [str(root.parent.parent), str(root)], entry
-    path = project_file(source, "URDF")
-    return path, None, [str(path.parent), str(ASSETS.resolve())], None
+    with _LOCATED_LOCK:
+        dirs = _LOCATED.get(source)
+    if dirs is not None:
+        path = Path(source)
+        if not path.is_file():
+            raise RobotNotFound(f"URDF '{source}' is gone (deleted since the task was compiled?)")
+        return path, None, list(dirs), None
+    found = _find(source, "URDF", folder)
+    return found.path, None, package_dirs(found), None
 
 
-def project_file(relative: str, what: str = "file") -> Path:
-    """The absolute path of a file a task names (a URDF, a mesh) under assets/
-    (:func:`~taskspec.solver.spec.assets.asset_file`); :class:`RobotNotFound` says why not."""
+def _find(relative: str, what: str, folder: str | os.PathLike | None):
     try:
-        return asset_file(relative, what)
+        return locate_file(relative, what, folder)
     except ValueError as e:
         raise RobotNotFound(str(e)) from None
 
 
-__all__ = ["ALIASES", "CATALOG", "CatalogEntry", "EXTRA_ALIASES", "PROJECT_ROOT", "catalog", "catalog_problems",
-           "erd_robots_dir", "project_file", "resolve_source"]
+def located_robots(spec: TaskSpec) -> list[RobotSpec]:
+    """``spec.robots`` with every URDF path source replaced by the absolute
+    path it resolves to now (:func:`resolve_source` with the task's folder,
+    ``spec.assets.task_folder``), for :func:`build_system`: the model cache
+    is keyed on the source, and the same relative path means another URDF
+    for a task in another folder or under another ``TASKSPEC_ROBOT_PATH``.
+    The spec itself keeps the source as written (it is what is saved);
+    example-robot-data sources pass unchanged.
+
+    Raises :class:`RobotNotFound` with an issue at ``robots[i].source`` per
+    source that does not resolve."""
+    folder = task_folder(spec)
+    out: list[RobotSpec] = []
+    issues: list[Issue] = []
+    for i, robot in enumerate(spec.robots):
+        if robot.source.startswith(ERD_PREFIX):
+            out.append(robot)
+            continue
+        try:
+            urdf, _, dirs, _ = resolve_source(robot.source, folder)
+        except RobotNotFound as e:
+            issues.extend(Issue(f"robots[{i}].source", x.message) for x in e.issues)
+            continue
+        with _LOCATED_LOCK:
+            _LOCATED[str(urdf)] = dirs
+        out.append(robot.model_copy(update={"source": str(urdf)}))
+    if issues:
+        raise RobotNotFound(issues)
+    return out
+
+
+def project_file(relative: str, what: str = "file", folder: str | os.PathLike | None = None) -> Path:
+    """The absolute path of a file a task names (a URDF, a mesh): in the task
+    file's ``folder``, a ``TASKSPEC_ROBOT_PATH`` folder or the shipped assets/
+    (``spec.assets.asset_file``); :class:`RobotNotFound` says why not."""
+    return _find(relative, what, folder).path
+
+
+__all__ = ["ALIASES", "CATALOG", "CatalogEntry", "ERD_PREFIX", "EXTRA_ALIASES", "PROJECT_ROOT", "catalog",
+           "catalog_problems", "erd_robots_dir", "located_robots", "project_file", "resolve_source"]

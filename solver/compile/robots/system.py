@@ -21,7 +21,7 @@ from __future__ import annotations
 import json
 import threading
 from collections import OrderedDict
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -30,6 +30,7 @@ import pinocchio as pin
 from ...spec.errors import Issue, RobotNotFound, TaskError
 from ...spec.task import RobotSpec
 from ..poses import pose_to_se3
+from .assembly import collision_geometry, mount_of, prefix_names
 from .catalog import CatalogEntry, resolve_source
 
 @dataclass
@@ -40,26 +41,17 @@ class RobotSystem:
     q0: np.ndarray
     robot_names: list[str]
     urdfs: dict[str, tuple[Path, list[str]]]
+    _cached: _CachedSystem | None = field(default=None, repr=False, compare=False)
 
-
-def _prefix(model: pin.Model, prefix: str) -> None:
-    """Rename joints and frames '<prefix>/<name>'. Some URDFs (z1) give a joint
-    and a link the same name; a later duplicate becomes '<name>~2' so that every
-    frame name is unique (appendModel and task files look frames up by name)."""
-    for i in range(1, model.njoints):
-        model.names[i] = f"{prefix}/{model.names[i]}"
-    names = [f.name for f in model.frames]
-    body = pin.FrameType.BODY
-    order = sorted(range(len(names)), key=lambda i: model.frames[i].type != body)  # links keep their name
-    seen: dict[str, int] = {}
-    for i in order:
-        f = model.frames[i]
-        if f.name == "universe":
-            continue
-        name = f"{prefix}/{f.name}"
-        seen[name] = seen.get(name, 0) + 1
-        f.name = name if seen[name] == 1 else f"{name}~{seen[name]}"
-        model.frames[i] = f
+    def collision_model(self) -> pin.GeometryModel:
+        """The robots' collision geometry (their URDFs' ``<collision>`` elements, meshes through the
+        package folders), aligned with ``model``: each object's ``parentJoint`` and ``placement`` refer to
+        this model's joints, names are ``<robot>/<name>``. Built on first use and cached with the model.
+        RobotNotFound names a mesh that does not load."""
+        cached = self._cached
+        if cached.geometry is None:
+            cached.geometry = collision_geometry(cached.specs, cached.robots, cached.urdfs)
+        return cached.geometry
 
 
 @dataclass
@@ -72,6 +64,8 @@ class _Robot:
     """after locking joints (None: nothing locked)"""
     srdf: Path | None
     entry: CatalogEntry | None
+    lock: tuple[list[int], np.ndarray] | None = None
+    """(the locked joints, the configuration they are locked at), to reduce the collision geometry alike"""
 
 
 def _reference(spec: RobotSpec, entry: CatalogEntry | None) -> str | None:
@@ -128,6 +122,7 @@ def _load_one(spec: RobotSpec, path: str) -> tuple[_Robot, tuple[Path, list[str]
         lock_ids.append(model.getJointId(jname))
     if lock_ids:
         robot.reduced = pin.buildReducedModel(model, lock_ids, q)
+        robot.lock = (lock_ids, q)
     return robot, (urdf, package_dirs)
 
 
@@ -181,6 +176,8 @@ class _CachedSystem:
     model: pin.Model
     urdfs: dict[str, tuple[Path, list[str]]]
     robots: list[_Robot]
+    specs: list[RobotSpec]
+    geometry: pin.GeometryModel | None = None
 
 
 CACHE_SIZE = 16
@@ -219,23 +216,17 @@ def _build(robots: list[RobotSpec]) -> _CachedSystem:
     urdfs: dict[str, tuple[Path, list[str]]] = {}
     for i, spec in enumerate(robots):
         robot, src = _load_one(spec, f"robots[{i}]")
-        # a copy: _prefix renames in place, and _robot_q needs the unprefixed names
+        # a copy: prefix_names renames in place, and _robot_q needs the unprefixed names
         m = pin.Model(robot.reduced if robot.reduced is not None else robot.full)
-        _prefix(m, spec.name)
+        prefix_names(m, spec.name)
         urdfs[spec.name] = src
-        if spec.mount == "world":
-            parent = 0
-        else:
-            if not model.existFrame(spec.mount):
-                raise TaskError([Issue(f"robots[{i}].mount", f"no frame '{spec.mount}'")])
-            parent = model.getFrameId(spec.mount)
-        placement = pin.SE3.Identity() if spec.base == "free-flyer" else pose_to_se3(spec.base_pose)
+        parent, placement = mount_of(model, spec, i)
         try:
             model = pin.appendModel(model, m, parent, placement)
         except (ValueError, RuntimeError) as e:
             raise TaskError([Issue(f"robots[{i}].source", f"cannot append '{spec.name}': {e}")]) from None
         loaded.append(robot)
-    return _CachedSystem(model, urdfs, loaded)
+    return _CachedSystem(model, urdfs, loaded, list(robots))
 
 
 def build_system(robots: list[RobotSpec]) -> RobotSystem:
@@ -259,7 +250,7 @@ def build_system(robots: list[RobotSpec]) -> RobotSystem:
                 _CACHE.popitem(last=False)
     qs = [_robot_q(spec, f"robots[{i}]", r) for i, (spec, r) in enumerate(zip(robots, cached.robots))]
     q0 = np.concatenate(qs) if qs else np.zeros(0)
-    return RobotSystem(cached.model, q0, [r.name for r in robots], cached.urdfs)
+    return RobotSystem(cached.model, q0, [r.name for r in robots], cached.urdfs, cached)
 
 
 def cache_info() -> dict[str, int]:

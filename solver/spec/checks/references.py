@@ -12,7 +12,7 @@ built-in one.
 
 from __future__ import annotations
 
-from ..assets import asset_file
+from ..assets import asset_file, task_folder
 from ..errors import Issue, unique_names
 from ..registry import CHARTS, LAWS, MODES
 from ..task import TaskSpec
@@ -57,11 +57,12 @@ def _check_frames(spec: TaskSpec, names: _Names) -> list[Issue]:
     for i, f in enumerate(spec.features):
         if f.object not in names.objects:
             issues.append(Issue(f"features[{i}].object", f"'{f.object}' is not an object"))
-    for i, o in enumerate(spec.objects):  # a mesh the ray casts and the GUI load: it must be there, under assets/
+    folder = task_folder(spec)
+    for i, o in enumerate(spec.objects):  # a mesh the ray casts and the GUI load: it must be there (spec.assets)
         for path, shape in ((f"objects[{i}].shape", o.shape), (f"objects[{i}].truth.shape", o.truth and o.truth.shape)):
             if shape is not None and shape.type == "mesh":
                 try:
-                    asset_file(shape.file, "mesh")
+                    asset_file(shape.file, "mesh", folder)
                 except ValueError as e:
                     issues.append(Issue(f"{path}.file", str(e)))
     return issues

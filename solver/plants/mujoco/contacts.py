@@ -1,0 +1,104 @@
+"""What MuJoCo's contacts say: the force of every force row (the normal force
+between its probe and its surface, what a tactile sensor at the contact
+reads), the wrench a force/torque sensor at a robot frame feels (every
+contact force on the robot's bodies below that frame, about its origin, in
+its axes), and the contact points and forces for viewers.
+
+MuJoCo's contact frame has its first axis along the normal from geom1 to
+geom2, and ``mj_contactForce`` gives the force geom1 exerts on geom2 in that
+frame (normal first); the force on geom1 is its opposite.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from .model import MujocoSystem
+
+
+@dataclass
+class ContactPoint:
+    """One active contact: where [m, world], the force on the robot-side geom [N, world], the two geoms' names."""
+
+    position: np.ndarray
+    force: np.ndarray
+    geoms: tuple[str, str]
+
+
+class ContactReader:
+    """Reads the contacts of one MuJoCo model after a step (see the module docstring)."""
+
+    def __init__(self, system: MujocoSystem):
+        self.system = system
+        m = system.model
+        self._f6 = np.zeros(6)
+        self._probe_row = {int(g): k for k, g in enumerate(system.probe_geoms)}
+        self.n_force = max((s.row for s in system.surfaces), default=-1) + 1
+        self._robot_body = set(int(b) for b in system.robot_bodies[1:])
+        self._m = m
+
+    def _force(self, data, i: int) -> np.ndarray:
+        mujoco.mj_contactForce(self._m, data, i, self._f6)
+        return self._f6
+
+    def row_forces(self, data: mujoco.MjData) -> np.ndarray:
+        """[N] per force row: the normal force between its probe and its surface (0 out of contact)."""
+        F = np.zeros(self.n_force)
+        surf, probe_row, rows = self.system.surface_geoms, self._probe_row, self.system.surfaces
+        for i in range(data.ncon):
+            c = data.contact[i]
+            g1, g2 = int(c.geom1), int(c.geom2)
+            k = surf.get(g1)
+            if k is None or probe_row.get(g2) != k:
+                continue
+            F[rows[k].row] += self._force(data, i)[0]
+        return F
+
+    def wrench(self, data: mujoco.MjData, body: int, R: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(force [N], torque [N m]) on the robot's bodies at or below MuJoCo body ``body``, from every contact,
+        about the point p [world] and in the axes R (a frame's world pose)."""
+        m = self._m
+        below = self._subtree(body)
+        f_sum, t_sum = np.zeros(3), np.zeros(3)
+        for i in range(data.ncon):
+            c = data.contact[i]
+            b1, b2 = int(m.geom_bodyid[c.geom1]), int(m.geom_bodyid[c.geom2])
+            on2, on1 = b2 in below, b1 in below
+            if on1 == on2:
+                continue
+            frame = np.asarray(c.frame).reshape(3, 3)
+            f = frame.T @ self._force(data, i)[:3]
+            if on1:
+                f = -f
+            f_sum += f
+            t_sum += np.cross(np.asarray(c.pos) - p, f)
+        return R.T @ f_sum, R.T @ t_sum
+
+    def _subtree(self, body: int) -> set[int]:
+        m = self._m
+        out = {body}
+        for b in range(body + 1, m.nbody):
+            if int(m.body_parentid[b]) in out:
+                out.add(b)
+        return out
+
+    def points(self, data: mujoco.MjData) -> list[ContactPoint]:
+        """Every active contact, with the force on its robot-side geom (a probe or a robot body; else geom2's)."""
+        m = self._m
+        out = []
+        for i in range(data.ncon):
+            c = data.contact[i]
+            g1, g2 = int(c.geom1), int(c.geom2)
+            f = np.asarray(c.frame).reshape(3, 3).T @ self._force(data, i)[:3]
+            robot1 = g1 in self._probe_row or int(m.geom_bodyid[g1]) in self._robot_body
+            if robot1:
+                f = -f
+            name = lambda g: mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, g) or f"geom {g}"  # noqa: E731
+            out.append(ContactPoint(np.array(c.pos, dtype=float), f, (name(g1), name(g2))))
+        return out
+
+
+__all__ = ["ContactPoint", "ContactReader"]
