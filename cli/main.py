@@ -19,7 +19,7 @@ import tempfile
 from pathlib import Path
 
 from taskspec.solver import TaskError, TaskSpec, TaskspecError, instantiate, load_task, simulate, validate
-from taskspec.solver.inspect import check_run_length, compile_task, write_outputs
+from taskspec.solver.inspect import check_run_length, compile_task, kinds, make_plant, write_outputs
 
 EXIT_OK, EXIT_INTERNAL, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
 
@@ -96,6 +96,7 @@ def cmd_run(args) -> int:
                                   else "control.duration")
         if issues:
             raise TaskError(issues)
+        plant = make_plant(task, args.plant)  # built here: a task this plant cannot realise is bad input
     except TaskError as e:
         if e.source is None:
             e.source = args.file
@@ -106,7 +107,7 @@ def cmd_run(args) -> int:
     if problem:
         print(f"error: --out: {problem}", file=sys.stderr)
         return EXIT_BAD_INPUT
-    log = simulate(task, duration=args.duration, progress=None if not args.quiet else False)
+    log = simulate(task, duration=args.duration, progress=None if not args.quiet else False, plant=plant)
     try:
         summary = write_outputs(log, out, plots=not args.no_plots and log.outcome == "ok")
     except OSError as e:
@@ -119,7 +120,7 @@ def cmd_run(args) -> int:
               f"{', '.join(summary['files'])}, summary.json", file=sys.stderr)
         return EXIT_BAD_INPUT if log.outcome == "error" else EXIT_INTERRUPTED
     s = summary["solver"]
-    print(f"{spec.name}: {summary['duration_s']:.3f} s simulated in {summary['wall_s']:.2f} s "
+    print(f"{spec.name} on the {log.plant} plant: {summary['duration_s']:.3f} s simulated in {summary['wall_s']:.2f} s "
           f"({summary['realtime_factor']:.1f}x real time); tick median {s['tick_us_median']:.0f} us, "
           f"p99 {s['tick_us_p99']:.0f} us; non-optimal ticks: {s['non_optimal_ticks']}")
     for name, c in summary["constraints"].items():
@@ -176,6 +177,8 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--max-ticks", type=_ticks, help="the longest run allowed, in ticks (default: the task's "
                                                       "control.max_ticks, 10 million unless it says otherwise)")
     r.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    r.add_argument("--plant", choices=sorted(kinds("plant")), help="the robot side to run on: kinematic (the task's model "
+                   "as the world), mujoco (rigid-body physics); default: the task file's plant, else kinematic")
     r.add_argument("--quiet", action="store_true", help="no progress bar")
     r.set_defaults(func=cmd_run)
 

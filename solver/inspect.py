@@ -31,7 +31,7 @@ from .spec.taskfile import MAX_DEPTH, parse_json, safe_task_path, shipped_tasks
 from .spec.templates import check_values, is_template, template_description
 from .tick.phases.monitors import describe as describe_monitor
 from .tick.phases.monitors.threshold import SENSOR_SIGNALS, SIGNALS, UNCERTAINTY_SIGNALS
-from .run.simulation import feature_poses
+from .run.simulation import feature_poses, make_plant
 
 _KINDS = {"chart": CHARTS, "law": LAWS, "mode": MODES, "sensor": SENSORS, "process_model": PROCESS_MODELS,
           "monitor": MONITORS, "estimator": ESTIMATORS, "plant": PLANTS}
@@ -70,4 +70,5 @@ __all__ = [
     "pose_to_se3", "euler_zyx", "wrap_angle",
     # the compiled task and the runner's pieces
     "CompiledTask", "compile_task", "Kinematics", "Recorder", "check_run_length", "summarize", "write_outputs",
+    "make_plant",
 ]

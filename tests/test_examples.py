@@ -34,6 +34,9 @@ KEY_FIGURES = {
     "02_custom_chart": [(rf"J_Z vs central finite differences: max abs error {NUMBER}", lambda x: x <= 1e-6),
                         (rf"final max \|error\|: {NUMBER}", lambda x: x < 1e-5)],
     "03_custom_law": [(rf"max \|measured rate - v_d\| while cruising: {NUMBER} m/s", lambda x: x < 1e-6)],
+    "04_external_loop": [(rf"final max \|error\|: {NUMBER} m", lambda x: x < 1e-3),
+                         (rf"deadline misses: {NUMBER} of 4000 ticks", lambda x: 0 <= x <= 4000),
+                         (rf"tick jitter \(start - due\): p50 {NUMBER} us", lambda x: math.isfinite(x))],
     "05_custom_sensor": [(rf"final \|estimate - truth\|: {NUMBER} mm", lambda x: x < 1.0),
                          (rf"readings: {NUMBER} of 4000 ticks", lambda x: x == 4000)],
 }
@@ -50,6 +53,8 @@ def test_example_runs(path: Path, tmp_path: Path):
     args = [sys.executable, str(path)]
     if path.stem == "00_run_a_task":
         args += ["--duration", "3", "--out", str(tmp_path / "out")]
+    if path.stem == "04_external_loop":
+        args += ["--seconds", "4"]  # shortened; on a loaded machine ticks start late, which it reports
     # Run from elsewhere: the examples find the repo from __file__.
     proc = subprocess.run(args, cwd=tmp_path, capture_output=True, text=True, timeout=60)
     assert proc.returncode == 0, f"{path.name} exited {proc.returncode}\n{proc.stdout}\n{proc.stderr}"

@@ -40,6 +40,7 @@ from ..spec.errors import Issue, TaskError
 from .report import csv_columns, estimator_plots, summarize_sensing
 from .recorder import Recorder
 from .simulation import Simulation
+from ..plants.base import Plant
 from ..spec.task import TaskSpec
 from ..control.status import Flag, Status
 
@@ -61,6 +62,8 @@ class RunLog:
     the arrays hold the ticks done before it stopped, all finite"""
     reason: str = ""
     """why the run stopped early: the tick, t and the cause"""
+    plant: str = "kinematic"
+    """the name of the plant it ran on"""
 
     def __getitem__(self, key: str) -> np.ndarray:
         return self.arrays[key]
@@ -154,8 +157,10 @@ def _labels(task: CompiledTask) -> dict[str, list[str]]:
             "F_true": forces, "F_d": forces}
 
 
-def simulate(task: CompiledTask | TaskSpec, *, duration: float | None = None, progress: bool | None = None) -> RunLog:
-    """Run ``duration`` seconds (default: the task's) and collect the log.
+def simulate(task: CompiledTask | TaskSpec, *, duration: float | None = None, progress: bool | None = None,
+             plant: str | Plant | None = None) -> RunLog:
+    """Run ``duration`` seconds (default: the task's) on ``plant`` (a Plant, the name of a registered one, or
+    None: the task file's ``plant``, default kinematic) and collect the log.
 
     Every tick's next state (q, qdot) is checked for finiteness, and the
     logged rows (commands, coordinates, forces) every few hundred ticks: a
@@ -168,7 +173,7 @@ def simulate(task: CompiledTask | TaskSpec, *, duration: float | None = None, pr
     issues = check_run_length(task, duration)
     if issues:
         raise TaskError(issues)
-    sim = Simulation(task)
+    sim = Simulation(task, plant=plant)
     dt = task.dt
     T = run_ticks(task, duration)
     rec = Recorder(task, T)
@@ -222,7 +227,8 @@ def simulate(task: CompiledTask | TaskSpec, *, duration: float | None = None, pr
     arrays = rec.arrays()
     if keep is not None and keep < len(arrays["t"]):
         arrays = {k: v[:keep] for k, v in arrays.items()}
-    return RunLog(task, arrays, wall, list(rec.messages), list(sim.events), sim.finished, outcome, reason)
+    return RunLog(task, arrays, wall, list(rec.messages), list(sim.events), sim.finished, outcome, reason,
+                  sim.plant.name)
 
 
 def _diverged(task: CompiledTask, rec: Recorder, checked: int, n: int, q, v, r) -> tuple[int, str]:
@@ -257,7 +263,7 @@ def summarize(log: RunLog) -> dict:
     task = log.task
     a = log.arrays
     T = len(a["t"])
-    out: dict = {"task": task.spec.name, "outcome": log.outcome, "duration_s": float(T * task.dt), "dt": task.dt,
+    out: dict = {"task": task.spec.name, "plant": log.plant, "outcome": log.outcome, "duration_s": float(T * task.dt), "dt": task.dt,
                  "ticks": int(T), "constraints": {}}
     if log.reason:
         out["reason"] = log.reason
@@ -490,7 +496,7 @@ def write_outputs(log: RunLog, out_dir: str | Path, *, plots: bool = True) -> di
 
 
 def run_task(task: TaskSpec | CompiledTask, out_dir: str | Path, *, duration: float | None = None,
-             progress: bool | None = None, plots: bool = True) -> dict:
-    """Simulate and write every output; returns the summary."""
-    log = simulate(task, duration=duration, progress=progress)
+             progress: bool | None = None, plots: bool = True, plant: str | Plant | None = None) -> dict:
+    """Simulate (on ``plant``, see :func:`simulate`) and write every output; returns the summary."""
+    log = simulate(task, duration=duration, progress=progress, plant=plant)
     return write_outputs(log, out_dir, plots=plots)

@@ -51,8 +51,8 @@ class ContactReader:
         for i in range(data.ncon):
             c = data.contact[i]
             g1, g2 = int(c.geom1), int(c.geom2)
-            k = surf.get(g1)
-            if k is None or probe_row.get(g2) != k:
+            k = surf.get(g1, surf.get(g2))  # MuJoCo may order a pair's geoms either way
+            if k is None or probe_row.get(g2, probe_row.get(g1)) != k:
                 continue
             F[rows[k].row] += self._force(data, i)[0]
         return F

@@ -98,7 +98,7 @@ def build(task: CompiledTask, settings: MujocoPlantSpec) -> MujocoSystem:
             real_f1[c.f1] = world.features[c.f1] if world is not None and c.f1 in world.features else (f.R_off, f.p_off)
     surfaces = add_surfaces(spec, task, bodies, real_f1, settings, _friction(task))
     mocap = add_objects(spec, task, bodies, scene, truth, data)
-    weld_names = settings.welds if settings.welds is not None else default_welds(task)
+    weld_names = settings.welds if settings.welds is not None else default_welds(task, data)
     welds = add_welds(spec, task, weld_names, data, "plant.welds")
     try:
         mj = spec.compile()

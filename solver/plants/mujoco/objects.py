@@ -101,16 +101,24 @@ def add_objects(spec: mujoco.MjSpec, task: CompiledTask, bodies: dict, scene: Sc
     return mocap
 
 
-def default_welds(task: CompiledTask) -> list[str]:
-    """The frames a free-flyer robot is held by when the plant's ``welds`` is not given: the robot frames the task
-    keeps fixed in the world in all six pose coordinates with a constant target (the soles of a standing humanoid),
-    else the robot's root body."""
+WELD_SOLIMP = (0.9999, 0.9999, 1e-3, 0.5, 2.0)
+"""a weld as hard as MuJoCo's soft constraints go: with the default impedance (0.9-0.95) 5-10 % of the
+legs' unsupported acceleration leaks through the welds of a standing humanoid every step, and it folds"""
+SUPPORT_BAND = 0.05
+"""[m] held frames this close above the lowest one stand on the ground (welded by default)"""
+
+
+def default_welds(task: CompiledTask, data: pin.Data) -> list[str]:
+    """The frames a free-flyer robot is held by when the plant's ``welds`` is not given: of the robot frames the
+    task keeps fixed in the world in all six pose coordinates with a constant target, the lowest ones at the
+    initial configuration ``data`` (within :data:`SUPPORT_BAND` of the lowest: the soles of a standing humanoid,
+    not a hand it holds still), else the robot's root body."""
     spec, model = task.spec, task.model
     out = []
     for r in spec.robots:
         if r.base != "free-flyer":
             continue
-        held = []
+        held: dict[str, float] = {}
         for c in task.constraints:
             if c.chart.name != "pose" or sorted(c.coords) != sorted(c.chart.coords) or c.kind != "geometric" or \
                     c.target is None or not getattr(c.target, "constant", False):
@@ -119,9 +127,13 @@ def default_welds(task: CompiledTask) -> list[str]:
             robot_side = f2 if f1.joint == 0 else f1 if f2.joint == 0 else None
             if robot_side is None or not model.names[robot_side.joint].startswith(r.name + "/"):
                 continue
-            held.append(model.names[robot_side.joint])
-        out += sorted(set(held)) or [next(model.names[j] for j in range(1, model.njoints)
-                                           if model.names[j].startswith(r.name + "/"))]
+            held[model.names[robot_side.joint]] = float((data.oMi[robot_side.joint] * pin.SE3(
+                robot_side.R_off, robot_side.p_off)).translation[2])
+        if held:
+            low = min(held.values())
+            out += sorted(n for n, z in held.items() if z <= low + SUPPORT_BAND)
+        else:
+            out.append(next(model.names[j] for j in range(1, model.njoints) if model.names[j].startswith(r.name + "/")))
     return out
 
 
@@ -142,8 +154,8 @@ def add_welds(spec: mujoco.MjSpec, task: CompiledTask, names: list[str], data: p
         M = data.oMi[j].inverse()  # the world's pose in the body (MuJoCo's relpose: body2 in body1)
         q = quat_wxyz(M.rotation)
         spec.add_equality(name=f"weld:{name}", type=mujoco.mjtEq.mjEQ_WELD, objtype=mujoco.mjtObj.mjOBJ_BODY,
-                          name1=model.names[j], data=[0, 0, 0, *M.translation, *q, 1.0],
-                          solref=(2.0 * float(spec.option.timestep), 1.0))
+                          name1=model.names[j], data=[0, 0, 0, *M.translation, *q, 1.0, 0.0],  # anchor, relpose, torquescale
+                          solref=(2.0 * float(spec.option.timestep), 1.0), solimp=WELD_SOLIMP)
         bodies.append(model.names[j])
     return bodies
 

@@ -74,6 +74,8 @@ class MujocoPlant(Plant):
                                                             f"object:{task.spec.objects[j].name}") for j in s.targets}
             if s.spec.measures_force and getattr(s.spec, "frame", None):
                 self._frames[s.index] = s.spec.frame
+        self._needs_kin = self.world.needed or bool(self._frames) or any(s.kind != "force" for s in self.world.sensors)
+        """whether the readings need the robot's kinematics (feature poses): not for contact forces alone"""
         self.reset()
 
     # ------------------------------------------------------------------ state
@@ -105,7 +107,8 @@ class MujocoPlant(Plant):
     def readings(self) -> dict:
         q, v = self.state()
         kin, world, n, dt = self.kin, self.world, self.n, self.task.dt
-        kin.update(q)
+        if self._needs_kin:
+            kin.update(q)
         ctx = TickContext(n, n * dt, q, v)
         ctx.kin = kin
         ctx.F_true = self.F_true = self.contacts.row_forces(self.data)

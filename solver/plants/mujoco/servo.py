@@ -16,7 +16,12 @@ settings (ζ = kd / (2 sqrt(kp)): 1 by default, ω = 60 rad/s). The
 reference is kept within ``tracking_limit`` of the measured joint, so a
 joint held at a stop or by a contact does not wind up a torque that would
 throw it when released. A floating base has no motor: the accelerations of
-its coordinates are taken as zero in M qddot (the welds carry it).
+its coordinates are taken as zero in M qddot, and the welds carry it: the
+motors' torques are the whole-body statics of the supported robot,
+``tau = (M a + h)_joints - J_c,joints^T lambda`` with the welds' wrenches
+``lambda`` the least-norm solution of ``J_c,base^T lambda = (M a + h)_base``
+(the base needs no motor because the feet push it), not the free-floating
+``h`` that would leave the legs' load to the servo's error.
 """
 
 from __future__ import annotations
@@ -43,6 +48,11 @@ class Servo:
         self._Ma = np.zeros(m.nv)
         self._qpos = np.zeros(m.nq)
         self._qvel = np.zeros(m.nv)
+        free = [j for j in range(m.njnt) if m.jnt_type[j] == mujoco.mjtJoint.mjJNT_FREE]
+        self.base = np.array([m.jnt_dofadr[j] + i for j in free for i in range(6)], dtype=int)
+        """the dofs of the floating bases (no motor)"""
+        self.welds = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, n) for n in system.welds] if len(self.base) else []
+        self._jac = np.zeros((6 * len(self.welds), m.nv))
         self.reset()
 
     def reset(self) -> None:
@@ -81,9 +91,27 @@ class Servo:
                 ff = x
             self.q_ref = np.clip(self.q_ref + self.v_ref * h, qa - band, qa + band)
             a[act] = ff + kp * (self.q_ref - qa) + kd * (self.v_ref - va)
-            mujoco.mj_mulM(model, data, Ma, a)
-            data.ctrl[:] = Ma[act] + data.qfrc_bias[act]
+            if self.welds:
+                data.ctrl[:] = self._supported(model, data, a)
+            else:
+                mujoco.mj_mulM(model, data, Ma, a)
+                data.ctrl[:] = Ma[act] + data.qfrc_bias[act]
             mujoco.mj_step2(model, data)
+
+    def _supported(self, model, data, a: np.ndarray) -> np.ndarray:
+        """The motors' torques for joint accelerations a[dof] when the welds hold the floating base: the base's
+        acceleration the welds allow (J_c a = 0), the generalized force f = M a + h, the welds' wrenches lambda
+        from the base's rows of f, and the joints' share of f less theirs (module docstring)."""
+        J, base, act = self._jac, self.base, self.dof
+        for k, b in enumerate(self.welds):
+            mujoco.mj_jacBody(model, data, J[6 * k:6 * k + 3], J[6 * k + 3:6 * k + 6], b)
+        a[base] = -np.linalg.lstsq(J[:, base], J[:, act] @ a[act], rcond=None)[0]
+        f = self._Ma
+        mujoco.mj_mulM(model, data, f, a)
+        f += data.qfrc_bias
+        lam = np.linalg.lstsq(J[:, base].T, f[base], rcond=None)[0]
+        a[base] = 0.0
+        return f[act] - J[:, act].T @ lam
 
 
 __all__ = ["Servo"]

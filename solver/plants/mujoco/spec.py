@@ -21,13 +21,16 @@ class MujocoPlantSpec(PlantSpec):
     type: Literal["mujoco"]
     timestep: float = Field(1e-3, gt=0, le=0.01, description="longest physics step [s]: control.dt is split into "
                                                             "equal steps no longer than this")
-    servo_kp: float = Field(3600.0, gt=0, le=1e6, description="joint servo stiffness [1/s^2] (velocity and "
+    servo_kp: float = Field(1e4, gt=0, le=1e6, description="joint servo stiffness [1/s^2] (velocity and "
                                                              "acceleration modes: tau = M (qddot_ref + kp e + kd "
                                                              "edot) + h)")
-    servo_kd: float = Field(120.0, ge=0, le=1e4, description="joint servo damping [1/s]")
+    servo_kd: float = Field(200.0, ge=0, le=1e4, description="joint servo damping [1/s]")
     tracking_limit: float = Field(0.05, gt=0, le=1.0, description="[rad, m] the servo's reference stays within "
                                                                  "this of the measured joint (no wind-up at a stop)")
-    surface_mass: float = Field(1.0, gt=0, le=1e3, description="[kg] mass of each spring-mounted contact surface")
+    surface_mass: float = Field(0.2, gt=0, le=1e3, description="[kg] mass of each spring-mounted contact surface")
+    contact_timeconst: float = Field(0.01, gt=0, le=0.1, description="[s] time constant of the probe-surface "
+                                                                      "contacts (MuJoCo's solref; at least two "
+                                                                      "physics steps)")
     surface_damping: float = Field(0.7, ge=0, le=10, description="damping ratio of each surface's spring "
                                                                 "(c = 2 zeta sqrt(k m))")
     surface_extent: float = Field(0.5, gt=0, le=10, description="[m] half-size of a flat contact surface around "

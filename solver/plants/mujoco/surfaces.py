@@ -42,6 +42,9 @@ from .robots import quat_wxyz
 GROUP_SURFACE, GROUP_PROBE = 3, 4
 THICKNESS = 0.04
 """[m] of a flat surface (the probe cannot cross it in one step)"""
+CONTACT_SOLIMP = (0.9, 0.95, 1e-3, 0.5, 2.0)
+"""MuJoCo's default contact impedance: a probe resting on its surface stays in contact (a rigid one, penetrating
+1e-8 m, opens at every micrometre of servo jitter and chatters)"""
 HOLE_SECTORS = 32
 """convex pieces around an opening (a multiple of 8: the square's corners are sector boundaries)"""
 
@@ -134,6 +137,7 @@ def add_surfaces(spec: mujoco.MjSpec, task: CompiledTask, bodies: dict, real_f1:
             body.explicitinertial = True
             body.mass, body.ipos = m, (0.0, 0.0, 0.0)
             body.fullinertia = [m * 1e-3, m * 1e-3, m * 1e-3, 0.0, 0.0, 0.0]
+            body.gravcomp = 1.0  # the spring's rest length carries the surface's weight: F = k z from z = 0
             damping = 2.0 * settings.surface_damping * math.sqrt(k * m)
             kw = dict(group=GROUP_SURFACE, contype=0, conaffinity=0, rgba=(0.5, 0.6, 0.8, 0.6))
             if key in _PLANE:
@@ -182,8 +186,8 @@ def add_surfaces(spec: mujoco.MjSpec, task: CompiledTask, bodies: dict, real_f1:
                                       group=GROUP_PROBE, contype=0, conaffinity=0, rgba=(0.9, 0.3, 0.2, 1.0))
             for g in geoms:
                 spec.add_pair(name=f"{g}|{probe}", geomname1=g, geomname2=probe, condim=3,
-                              friction=(mu, mu, 0.005, 1e-4, 1e-4), solref=(2.0 * settings_step(spec), 1.0),
-                              solimp=(0.99, 0.999, 1e-4, 0.5, 2.0))
+                              friction=(mu, mu, 0.005, 1e-4, 1e-4), solref=(settings.contact_timeconst, 1.0),
+                              solimp=CONTACT_SOLIMP)
             out.append(SurfaceRow(frow, c.name, base, geoms, probe, joints))
     return out
 
