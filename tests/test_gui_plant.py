@@ -1,5 +1,5 @@
 """The GUI's plant chooser and what it draws of the plant (issue 17), without a browser: the
-simulation panel's dropdown edits the task's ``plant`` (saved, undone like any edit), the
+settings panel's plant dropdown edits the task's ``plant`` (saved, undone like any edit), the
 simulation is rebuilt on the chosen plant, and the scene draws the plant's real state, its
 contact points and contact forces. A plant that cannot run the task is refused with the reason
 and the old simulation runs on. Every wait is on state (ticks), never on the clock."""
@@ -23,7 +23,7 @@ MAX_TICKS = 6000
 
 def choose_plant(app, name: str) -> None:
     """What picking ``name`` in the dropdown does (viser sets the handle's value, which runs on_update)."""
-    app.ui.sim.plant.value = name
+    app.ui.settings.plant.value = name
 
 
 def step_until_contact(app, min_force: float = 0.1) -> list:
@@ -39,9 +39,9 @@ def step_until_contact(app, min_force: float = 0.1) -> list:
 
 def test_the_chooser_lists_the_registered_plants_default_first(make_app):
     app = make_app(LIBRARY / "seam_following.json")
-    options = tuple(app.ui.sim.plant.options)
+    options = tuple(app.ui.settings.plant.options)
     assert set(options) == set(kinds("plant")) and options[0] == "kinematic" and "mujoco" in options
-    assert app.ui.sim.plant.value == "kinematic" and app.state.sim.plant.name == "kinematic"
+    assert app.ui.settings.plant.value == "kinematic" and app.state.sim.plant.name == "kinematic"
 
 
 def test_mujoco_rebuilds_the_simulation_and_the_scene_draws_its_contacts_and_real_state(make_app):
@@ -90,7 +90,7 @@ def test_the_plant_is_saved_reopened_and_undone_like_any_edit(make_app):
     path = st.save("seam_on_mujoco.json")
     assert path is not None and load_task(path).plant.type == "mujoco"
     assert st.open(path.name)
-    assert st.sim.plant.name == "mujoco" and app.ui.sim.plant.value == "mujoco" and not st.dirty
+    assert st.sim.plant.name == "mujoco" and app.ui.settings.plant.value == "mujoco" and not st.dirty
 
     step_until_contact(app)
     app.step_once()
@@ -103,9 +103,9 @@ def test_the_plant_is_saved_reopened_and_undone_like_any_edit(make_app):
 
     assert st.undo()
     assert st.sim.plant.name == "mujoco" and st.spec.plant.type == "mujoco" and not st.dirty
-    assert app.ui.sim.plant.value == "mujoco"
+    assert app.ui.settings.plant.value == "mujoco"
     assert st.redo()
-    assert st.sim.plant.name == "kinematic" and app.ui.sim.plant.value == "kinematic"
+    assert st.sim.plant.name == "kinematic" and app.ui.settings.plant.value == "kinematic"
 
 
 def test_a_plant_that_cannot_run_the_task_is_refused_and_the_run_goes_on(make_app):
@@ -120,7 +120,7 @@ def test_a_plant_that_cannot_run_the_task_is_refused_and_the_run_goes_on(make_ap
     assert st.sim is sim and sim.plant.name == "kinematic" and st.sim.t == t
     assert st.spec == spec and st.spec.plant is None and not st.dirty
     assert st.revision == revision and len(st.undo_stack) == undo
-    assert app.ui.sim.plant.value == "kinematic"  # the chooser is reverted
+    assert app.ui.settings.plant.value == "kinematic"  # the chooser is reverted
     msg = st.message_for(app.ui)
     robot = spec.robots[0].name
     assert msg is not None and msg.error and "mujoco" in msg.text and "collision" in msg.text

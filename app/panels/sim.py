@@ -1,7 +1,5 @@
 """Simulation panel: Play, Pause, Step, Reset, Undo, Redo, speed, control
-mode, the plant (what carries out the commands: a registered plant's name,
-written to the task's ``plant``; a new plant starts the run again, one that
-cannot run the task is refused and the run goes on where it was), and the status line (simulated time as ``t = 12.345 s``, the
+mode, and the status line (simulated time as ``t = 12.345 s``, the
 solver's tick time and status, warnings that name the joint or constraint
 they are about, what changed in the specification analysis) plus the
 message line where this tab's actions explain themselves. Messages go away
@@ -18,24 +16,10 @@ from taskspec.solver.inspect import kinds
 from taskspec.solver.model import ControlSpec
 
 from ..binding import Binder, is_syncing, set_markdown, set_value
-from ..runstate import DEFAULT_PLANT, plant_name
 from ..state import AppState
 
 INFO_SECONDS = 8.0
 ERROR_SECONDS = 30.0
-
-
-def plant_names() -> tuple[str, ...]:
-    """The registered plants, the default (kinematic) first."""
-    return tuple(sorted(kinds("plant"), key=lambda p: (p != DEFAULT_PLANT, p))) or (DEFAULT_PLANT,)
-
-
-def _put_plant(d: dict, name: str) -> None:
-    """The task's ``plant`` for a choice: the default is no ``plant`` at all; the plant it has
-    already keeps its settings."""
-    current = d.get("plant") or {"type": DEFAULT_PLANT}
-    if current.get("type") != name:
-        d["plant"] = None if name == DEFAULT_PLANT else {"type": name}
 
 
 def control_modes() -> tuple[str, ...]:
@@ -63,11 +47,6 @@ class SimPanel:
         self.speed = gui.add_slider("speed x real time", min=0.05, max=4.0, step=0.05, initial_value=1.0)
         self.mode = binder.bind(gui.add_dropdown("control mode", control_modes()), "control.mode",
                                 lambda s: s.control.mode, lambda d, v: d["control"].__setitem__("mode", v))
-        self.plant = binder.bind(gui.add_dropdown("plant", plant_names(), initial_value=plant_name(state.spec),
-                                                  hint="what carries out the commands: the task's model (kinematic) "
-                                                       "or rigid-body physics (mujoco); a new plant starts the run "
-                                                       "again at t = 0"),
-                                 "plant", plant_name, _put_plant)
 
         actions = {
             "Play": lambda: state.set_playing(True, origin=origin),
