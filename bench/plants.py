@@ -45,9 +45,8 @@ def _timed(obj, name: str, box: list) -> None:
 
 
 def run_one(path: str, plant: str, duration: float | None = None) -> dict:
-    from taskspec.solver import TaskError, load_task, instantiate
+    from taskspec.solver import TaskError, instantiate, load_task, simulate
     from taskspec.solver.inspect import compile_task, make_plant
-    from taskspec.solver.run.simulation import Simulation
 
     row = {"file": str(Path(path).relative_to(ROOT)), "plant": plant}
     try:
@@ -60,48 +59,37 @@ def run_one(path: str, plant: str, duration: float | None = None) -> dict:
     except Exception as e:  # a bench reports a crash as a row, and goes on
         row.update(outcome="refused", reason=f"crashed: {type(e).__name__}: {e}"[:300])
         return row
-    sim = Simulation(task, plant=p)
     box = [0.0]
     if plant != "kinematic":
         _timed(p, "readings", box)
         _timed(p, "apply", box)
-    geo = np.array([i for c in task.constraints if c.force_slice is None for i in range(c.rows.start, c.rows.stop)],
-                   dtype=int)
-    T = int(round((duration or spec.control.duration) / task.dt))
-    Fs, Fd, err, ph = [], [], None, []
-    t0 = time.perf_counter()
-    outcome = "ran"
-    n = 0
-    for n in range(T):
-        r = sim.step()
-        if not (np.all(np.isfinite(r.q)) and np.all(np.isfinite(r.qdot))):
-            outcome = f"diverged at t = {r.t:.3f} s"
-            break
-        Fs.append(r.F_true.copy()); Fd.append(r.F_d.copy()); ph.append(r.phase)
-        err = r.error.copy()
-        if sim.finished is not None:
-            outcome = f"{sim.finished[0]} ({spec.phases[r.phase].name})" if spec.phases else sim.finished[0]
-            break
-    wall = time.perf_counter() - t0
-    ticks = n + 1
-    F, Fd = np.array(Fs), np.array(Fd)
-    row.update(outcome=outcome, ticks=ticks, sim_s=ticks * task.dt, wall_s=wall,
-               us_per_tick=1e6 * wall / ticks, plant_us_per_tick=1e6 * box[0] / ticks,
-               realtime=ticks * task.dt / wall)
-    if err is not None:
-        row["final_max_abs_error"] = float(np.max(np.abs(err[geo]))) if len(geo) else 0.0
-    if F.size:
+    log = simulate(task, duration=duration, progress=False, plant=p)  # the runner's loop, checks and stop
+    a, ticks = log.arrays, len(log.arrays["t"])
+    if log.outcome != "ok":
+        outcome = f"{log.outcome}: {log.reason}"[:120]
+    elif log.finished is not None:
+        outcome = f"{log.finished[0]} ({spec.phases[int(a['phase'][-1])].name})"
+    else:
+        outcome = "ran"
+    row.update(outcome=outcome, ticks=ticks, sim_s=ticks * task.dt, wall_s=log.wall_s,
+               us_per_tick=1e6 * log.wall_s / ticks, plant_us_per_tick=1e6 * box[0] / ticks,
+               realtime=ticks * task.dt / log.wall_s)
+    geometric = [c for c in task.constraints if c.force_slice is None]
+    row["final_max_abs_error"] = max((float(np.max(np.abs(a[f"{c.name}/error"][-1]))) for c in geometric),
+                                     default=0.0)
+    forced = [c for c in task.constraints if c.force_slice is not None]
+    if forced:
+        F = np.hstack([a[f"{c.name}/F_true"] for c in forced])
+        Fd = np.hstack([a[f"{c.name}/F_d"] for c in forced])
         row["peak_force"] = float(F.max())
         touched = np.flatnonzero(F.max(axis=1) > 0.5)
         if len(touched):
-            k = touched[0]
-            row["max_abs_force_error_after_contact"] = float(np.max(np.abs(F[k:] - Fd[k:])))
-        if spec.phases:
-            names = [p.name for p in spec.phases]
-            if "follow" in names:
-                f = F[np.array(ph) == names.index("follow")]
-                if len(f):
-                    row["follow_force_range"] = [float(f.min()), float(f.max())]
+            row["max_abs_force_error_after_contact"] = float(np.max(np.abs(F[touched[0]:] - Fd[touched[0]:])))
+        names = [ph.name for ph in spec.phases]
+        if "follow" in names:
+            f = F[a["phase"] == names.index("follow")]
+            if len(f):
+                row["follow_force_range"] = [float(f.min()), float(f.max())]
     return row
 
 

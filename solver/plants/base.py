@@ -26,7 +26,7 @@ import numpy as np
 
 from ..compile.task import CompiledTask
 from ..spec.plant import PlantSpec
-from ..spec.registry import PLANTS
+from ..spec.registry import PLANTS, check_tagged_model
 
 
 class Plant:
@@ -66,12 +66,7 @@ def register_plant(cls: type[Plant]) -> type[Plant]:
     """Make a plant available to task files by its ``name`` (usable as a class decorator)."""
     if not (isinstance(cls, type) and issubclass(cls, Plant)):
         raise TypeError(f"{cls!r} is not a Plant")
-    spec = getattr(cls, "spec", None)
-    if not (isinstance(spec, type) and issubclass(spec, PlantSpec)):
-        raise TypeError(f"{cls.__name__}.spec must be a subclass of PlantSpec")
-    field = spec.model_fields.get("type")
-    if field is None or getattr(field.annotation, "__args__", None) != (cls.name,):
-        raise TypeError(f"{spec.__name__} needs type: Literal[{cls.name!r}]")
+    check_tagged_model(cls.__name__, getattr(cls, "spec", None), PlantSpec, "type", cls.name)
     PLANTS.add(cls.name, cls)
     return cls
 

@@ -190,7 +190,6 @@ class Simulation:
                 ctx.flags |= _READING
             controller.finish(ctx)
             elapsed = (time.perf_counter() - t0) * 1e6
-            plant.apply(controller.command(ctx, elapsed), self.task.dt)
             qdot_log = ctx.qdot if self.mode.order == 2 else ctx.x
             qddot = getattr(plant, "qddot", ctx.x if self.mode.order == 2 else None)
             ctx.F_true = getattr(plant, "F_true", ctx.F_true)
@@ -200,6 +199,8 @@ class Simulation:
         rec = TickRecord(n, t, ctx.q, qdot_log, kin.z if ctx.z_m is None else ctx.z_m, out.z_d, out.err, ctx.F_m,
                          ctx.F_true, out.F_d, STATUS[ctx.status], FLAGS[ctx.flags], elapsed, ctx.message, list(kin.R),
                          list(kin.p), qddot, ctx.tau, ctx.phase, self._sensing_rec)
+        if not self._fast:  # the plant carries out the command after the tick's record is built (once)
+            plant.apply(controller.command(ctx, elapsed, rec), self.task.dt)
         self.n = n + 1
         for r in self.recorders:
             r(rec)

@@ -33,7 +33,7 @@ from typing import ClassVar
 import numpy as np
 
 from ..compile.task import CompiledTask
-from ..spec.registry import SENSORS
+from ..spec.registry import SENSORS, check_tagged_model
 from ..spec.sensing import SensorSpec
 from .noise import SeededNoise
 from .readings import ReadingError, Wrench
@@ -165,12 +165,7 @@ def register_sensor(model: type[SensorModel]) -> type[SensorModel]:
     """Make a sensor kind available to task files (usable as a class decorator): ``model.kind`` is
     what ``sensors[].kind`` says, ``model.spec`` its task-file model. Registering a kind again
     replaces it."""
-    spec = getattr(model, "spec", None)
-    if not (isinstance(spec, type) and issubclass(spec, SensorSpec)):
-        raise TypeError(f"{model.__name__}.spec must be a subclass of SensorSpec")
-    field = spec.model_fields.get("kind")
-    if field is None or getattr(field.annotation, "__args__", None) != (model.kind,):
-        raise TypeError(f"{spec.__name__} needs kind: Literal[{model.kind!r}]")
+    check_tagged_model(model.__name__, getattr(model, "spec", None), SensorSpec, "kind", model.kind)
     SENSORS.add(model.kind, model)
     return model
 

@@ -22,6 +22,17 @@ from typing import Any, TypeVar
 T = TypeVar("T")
 
 
+def check_tagged_model(owner: str, spec: Any, base: type, tag: str, value: str) -> None:
+    """A kind's task-file model is a subclass of ``base`` whose field ``tag`` is ``Literal[value]`` (what tells
+    the task document's union its members apart); TypeError naming ``owner`` (the kind's class) says which
+    part is wrong."""
+    if not (isinstance(spec, type) and issubclass(spec, base)):
+        raise TypeError(f"{owner}.spec must be a subclass of {base.__name__}")
+    field = spec.model_fields.get(tag)
+    if field is None or getattr(field.annotation, "__args__", None) != (value,):
+        raise TypeError(f"{spec.__name__} needs {tag}: Literal[{value!r}]")
+
+
 class Registry(dict):
     """name -> member of one kind. ``lookup(name)`` raises KeyError naming the known members."""
 

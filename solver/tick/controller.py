@@ -127,11 +127,12 @@ class Controller:
             self.phases.monitor(ctx)
         self.n = ctx.n + 1
 
-    def command(self, ctx: TickContext, time_us: float = 0.0) -> Command:
-        """The Command of a finished tick, with its record (what the controller knows of it)."""
+    def command(self, ctx: TickContext, time_us: float = 0.0, record: TickRecord | None = None) -> Command:
+        """The Command of a finished tick, with its record: what the controller knows of it, or ``record`` (a
+        simulation's, which adds what only it knows, built once)."""
         out, kin = self.qp.out, self.kin
         second = self.mode.order == 2
-        rec = TickRecord(ctx.n, ctx.t, ctx.q, ctx.qdot if second else ctx.x, kin.z if ctx.z_m is None else ctx.z_m,
+        rec = record if record is not None else TickRecord(ctx.n, ctx.t, ctx.q, ctx.qdot if second else ctx.x, kin.z if ctx.z_m is None else ctx.z_m,
                          out.z_d, out.err, ctx.F_m, ctx.F_true, out.F_d, STATUS[ctx.status], FLAGS[ctx.flags],
                          time_us, ctx.message, list(kin.R), list(kin.p), ctx.x if second else None, ctx.tau,
                          ctx.phase, self.sensing.record if self.sensing is not None else None)

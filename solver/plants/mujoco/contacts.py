@@ -39,6 +39,7 @@ class ContactReader:
         self.n_force = max((s.row for s in system.surfaces), default=-1) + 1
         self._robot_body = set(int(b) for b in system.robot_bodies[1:])
         self._m = m
+        self._below: dict[int, set[int]] = {}
 
     def _force(self, data, i: int) -> np.ndarray:
         mujoco.mj_contactForce(self._m, data, i, self._f6)
@@ -78,11 +79,15 @@ class ContactReader:
         return R.T @ f_sum, R.T @ t_sum
 
     def _subtree(self, body: int) -> set[int]:
-        m = self._m
-        out = {body}
-        for b in range(body + 1, m.nbody):
-            if int(m.body_parentid[b]) in out:
-                out.add(b)
+        """``body`` and every body below it (bodies come after their parents in MuJoCo's order), once per body."""
+        out = self._below.get(body)
+        if out is None:
+            m = self._m
+            out = {body}
+            for b in range(body + 1, m.nbody):
+                if int(m.body_parentid[b]) in out:
+                    out.add(b)
+            self._below[body] = out
         return out
 
     def points(self, data: mujoco.MjData) -> list[ContactPoint]:
