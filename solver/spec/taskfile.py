@@ -1,4 +1,5 @@
-"""Reading, checking and writing task files (one parser, one writer).
+"""Reading, checking and writing task files (one parser, one writer; the parser
+and its guards are in :mod:`.reading`, shared with templates).
 
 The writer is canonical: ``dumps(loads(dumps(spec))) == dumps(spec)``, and a
 file written by it reads back to an equal :class:`TaskSpec`. Defaults are not
@@ -9,271 +10,16 @@ from __future__ import annotations
 
 import json
 import os
-import re
 import tempfile
 from pathlib import Path
-from typing import Any
 
-import numpy as np
-from pydantic import ValidationError
-
-from .assets import SAVED_TASKS, reading_from, set_task_folder
-from .checks import check_references
-from .errors import Issue, SaveError, TaskError
+from .assets import SAVED_TASKS
+from .errors import SaveError
 from .base import FORMAT_VERSION
-from .profiles import PROFILE_TAGS
-from .geometry import SHAPE_TAGS
+from .reading import (MAX_DEPTH, MAX_FILE_BYTES, decode, json_path, parse_json, parse_task, read_document,
+                      read_file)
 from .task import TaskSpec
-
-from .kinds import UNKNOWN_KIND
-from .registry import MONITORS, PLANTS, SENSORS
-from .sensing import MOTION_TAGS
-
-
-
-def _tags() -> frozenset[str]:
-    """The tags of the document's discriminated unions, which pydantic puts in an error's location
-    and a JSON path leaves out (the registered monitor and sensor kinds among them)."""
-    return PROFILE_TAGS | SHAPE_TAGS | MOTION_TAGS | frozenset(MONITORS) | frozenset(f"{k}_sensor" for k in SENSORS) \
-        | frozenset(f"{k}_plant" for k in PLANTS) | {"none"}
-
-
-MAX_FILE_BYTES = 16 * 2**20
-"""a task file is at most 16 MiB"""
-MAX_DEPTH = 32
-"""a task file nests objects and arrays at most this deep (the shipped ones: 6)"""
-
-_BRANCH = re.compile(r"(constrained-)?(float|int|str|bool|none)|[a-z\-]*\[.*\]")
-"""a member of a plain union in a pydantic location (``float``, ``list[constrained-float]``): not a key of the file"""
-
-
-def _short(text: str, n: int = 60) -> str:
-    return text if len(text) <= n else text[: n - 3] + "..."
-
-
-_MISSING = object()
-
-
-def json_path(loc: tuple[Any, ...], data: Any = _MISSING) -> str:
-    """('constraints', 2, 'target', 'sine', 'period') -> 'constraints[2].target.period'.
-
-    Pydantic inserts the tag of a discriminated union (and the member of a
-    plain union, ``float`` or ``list[float]``) into the location; the file
-    has no such key, so it is dropped. Given the validated ``data``, a part
-    that is a key of the file there is kept even if it reads like a tag
-    (``simulation.force_sensor``). Very long keys are shortened."""
-    out = ""
-    node = data
-    tags = _tags()
-    for part in loc:
-        if isinstance(part, int):
-            out += f"[{part}]"
-            node = node[part] if isinstance(node, list) and 0 <= part < len(node) else _MISSING
-            continue
-        if isinstance(node, dict) and part in node:
-            node = node[part]
-        elif part in tags or str(part).startswith(("function-", "union[", "tagged-union[")) \
-                or _BRANCH.fullmatch(str(part)):
-            continue
-        else:
-            node = _MISSING
-        out += ("." if out else "") + _short(str(part))
-    return out
-
-
-def _union_member(loc: tuple[Any, ...], data: Any = _MISSING) -> tuple[str, bool] | None:
-    """(JSON path of the union's value, whether the member is the list one) if loc goes through a plain union."""
-    for i, part in enumerate(loc):
-        if isinstance(part, str) and _BRANCH.fullmatch(part):
-            return json_path(loc[:i], data), part.startswith(("list[", "tuple["))
-    return None
-
-
-def _issues_from_validation(err: ValidationError, data: Any = _MISSING) -> list[Issue]:
-    errors = err.errors()
-    # A number-or-list field (Scalars) reports one error per union member;
-    # keep the member's that matches what the file holds: the list member's
-    # if the value is a list, else the number member's.
-    scalar_given = set()
-    for e in errors:
-        m = _union_member(tuple(e["loc"]), data)
-        if m is not None and m[1] and e["type"] == "list_type" and not isinstance(e.get("input"), list):
-            scalar_given.add(m[0])
-    issues = []
-    for e in errors:
-        loc = tuple(e["loc"])
-        m = _union_member(loc, data)
-        if m is not None and m[1] == (m[0] in scalar_given):
-            continue  # the other member's complaint
-        msg = e["msg"]
-        if msg.startswith("Value error, "):
-            msg = msg[len("Value error, ") :]
-        if "input" in e and e["type"] not in ("missing",) and not isinstance(e["input"], (dict, list)):
-            msg = f"{msg} (got {_short(repr(e['input']))})"
-        elif e["type"] == UNKNOWN_KIND and isinstance(e.get("input"), dict):  # the kind's name, not the whole item
-            key = e["ctx"]["key"]
-            msg = f"{msg} (got {_short(repr(e['input'][key]))})" if key in e["input"] else f"{msg} (no '{key}')"
-        issue = Issue(json_path(loc, data), msg)
-        if issue not in issues:
-            issues.append(issue)
-    return issues
-
-
-class _NotJSON:
-    """What the parser puts where the text holds something a task cannot
-    hold (NaN, Infinity, an integer of hundreds of digits); reported with its
-    JSON path before validation."""
-
-    __slots__ = ("why",)
-
-    def __init__(self, why: str):
-        self.why = why
-
-
-def _parse_int(text: str):
-    if len(text.lstrip("-")) > 20:
-        return _NotJSON(f"an integer of {len(text.lstrip('-'))} digits is out of range")
-    return int(text)
-
-
-def _parse_constant(name: str):
-    return _NotJSON(f"{name} is not a JSON number (numbers in a task are finite)")
-
-
-def _position(text: str, i: int) -> str:
-    line = text.count("\n", 0, i) + 1
-    col = i - (text.rfind("\n", 0, i) + 1) + 1
-    return f"line {line} column {col}"
-
-
-def _too_deep(text: str) -> Issue | None:
-    """Nesting deeper than MAX_DEPTH, found without recursion (the json
-    module would raise RecursionError on thousands of levels)."""
-    if text.count("[") + text.count("{") <= MAX_DEPTH:
-        return None
-    codes = np.frombuffer(text.encode("utf-32-le", "surrogatepass"), dtype=np.uint32)
-    idx = np.arange(len(codes))
-    # a quote opens or closes a string unless an odd number of backslashes precede it
-    backslash = codes == ord("\\")
-    last_other = np.maximum.accumulate(np.where(backslash, -1, idx))
-    run = idx - 1 - np.concatenate(([-1], last_other[:-1]))  # backslashes right before each character
-    quote = (codes == ord('"')) & (run % 2 == 0)
-    inside = (np.cumsum(quote) - quote) % 2 == 1  # in a string (its opening quote excluded, closing included)
-    step = np.zeros(len(codes), dtype=np.int32)
-    step[(codes == ord("[")) | (codes == ord("{"))] = 1
-    step[(codes == ord("]")) | (codes == ord("}"))] = -1
-    step[inside] = 0
-    depth = np.cumsum(step)
-    deep = np.flatnonzero(depth > MAX_DEPTH)
-    if not len(deep):
-        return None
-    return Issue("", f"nested {int(depth.max())} levels deep at {_position(text, int(deep[0]))} (a task nests at "
-                     f"most {MAX_DEPTH} levels)")
-
-
-def _check_tree(data: Any) -> list[Issue]:
-    """Values the parser marked (NaN, huge integers) and strings that are
-    not valid Unicode (lone surrogates from \\ud800 escapes), with their
-    JSON paths; iterative, so any depth is safe."""
-    issues: list[Issue] = []
-    stack: list[tuple[str, Any]] = [("", data)]
-    while stack and len(issues) < 20:
-        path, v = stack.pop()
-        if isinstance(v, dict):
-            for k, x in v.items():
-                k = k if isinstance(k, str) else str(k)
-                p = f"{path}.{_short(k)}" if path else _short(k)
-                if _bad_unicode(k):
-                    issues.append(Issue(path, f"the key {_short(ascii(k))} is not valid Unicode (a lone surrogate)"))
-                stack.append((p, x))
-        elif isinstance(v, list):
-            stack.extend((f"{path}[{i}]", x) for i, x in enumerate(v))
-        elif isinstance(v, _NotJSON):
-            issues.append(Issue(path, v.why))
-        elif isinstance(v, str) and _bad_unicode(v):
-            issues.append(Issue(path, f"{_short(ascii(v))} is not valid Unicode (a lone surrogate)"))
-    return sorted(issues, key=lambda i: i.path)
-
-
-def _bad_unicode(s: str) -> bool:
-    try:
-        s.encode("utf-8")
-    except UnicodeEncodeError:
-        return True
-    return False
-
-
-def parse_json(text: str, *, source: str | None = None) -> Any:
-    """The JSON value of a task file's text; raises :class:`TaskError` saying
-    where the text is not a task's JSON (syntax, nesting, NaN, huge integers)."""
-    deep = _too_deep(text)
-    if deep is not None:
-        raise TaskError([deep], source=source)
-    try:
-        data = json.loads(text, parse_int=_parse_int, parse_constant=_parse_constant)
-    except json.JSONDecodeError as e:
-        raise TaskError([Issue("", f"not valid JSON: {e.msg} at line {e.lineno} column {e.colno}")],
-                        source=source) from None
-    except (RecursionError, ValueError) as e:  # pragma: no cover - _too_deep and _parse_int come first
-        raise TaskError([Issue("", f"not a task's JSON: {_short(str(e), 120)}")], source=source) from None
-    issues = _check_tree(data)
-    if issues:
-        raise TaskError(issues, source=source)
-    return data
-
-
-def decode(data: bytes, *, source: str | None = None) -> str:
-    """UTF-8 text of a task file (a leading BOM is allowed); raises
-    :class:`TaskError` with the position of the first byte that is not UTF-8."""
-    try:
-        return data.decode("utf-8-sig")
-    except UnicodeDecodeError as e:
-        head = data[: e.start]
-        line = head.count(b"\n") + 1
-        col = e.start - (head.rfind(b"\n") + 1) + 1
-        raise TaskError([Issue("", f"not UTF-8 text: byte 0x{data[e.start]:02x} at line {line} column {col} "
-                                   f"(offset {e.start})")], source=source) from None
-
-
-def parse_task(data: dict | str | bytes, *, source: str | None = None, max_ticks: int | None = None,
-               folder: str | os.PathLike | None = None) -> TaskSpec:
-    """Build and check a :class:`TaskSpec` from JSON text (str or UTF-8
-    bytes) or a dict. ``max_ticks`` overrides the file's control.max_ticks
-    (``taskspec run --max-ticks``). ``folder`` is the folder the task's
-    relative URDF and mesh paths are looked up in first (:func:`load_task`
-    passes the task file's; None: the task has no folder, only
-    ``TASKSPEC_ROBOT_PATH`` and the shipped assets/ are searched); the spec
-    remembers it (``spec.assets.task_folder``) without saving it.
-
-    Raises :class:`TaskError` listing every problem with its JSON path."""
-    if isinstance(data, bytes):
-        data = decode(data, source=source)
-    if isinstance(data, str):
-        data = parse_json(data, source=source)
-    elif isinstance(data, dict):
-        issues = _check_tree(data)
-        if issues:
-            raise TaskError(issues, source=source)
-    if not isinstance(data, dict):
-        raise TaskError([Issue("", f"a task is a JSON object, got {type(data).__name__}")], source=source)
-    if max_ticks is not None:
-        control = data.get("control", {})
-        if isinstance(control, dict):
-            data = {**data, "control": {**control, "max_ticks": max_ticks}}
-    where = Path(os.path.abspath(folder)) if folder is not None else None
-    try:
-        with reading_from(where):
-            spec = TaskSpec.model_validate(data)
-    except ValidationError as e:
-        raise TaskError(_issues_from_validation(e, data), source=source) from None
-    except RecursionError:  # pragma: no cover - parse_json refuses deep nesting first
-        raise TaskError([Issue("", f"nested too deeply (a task nests at most {MAX_DEPTH} levels)")],
-                        source=source) from None
-    set_task_folder(spec, where)
-    issues = check_references(spec)
-    if issues:
-        raise TaskError(issues, source=source)
-    return spec
+from .templates import instantiate, is_template
 
 
 def load_task(path: str | os.PathLike, *, max_ticks: int | None = None) -> TaskSpec:
@@ -281,17 +27,15 @@ def load_task(path: str | os.PathLike, *, max_ticks: int | None = None) -> TaskS
     relative URDF and mesh paths are looked up in the file's folder first,
     then in ``TASKSPEC_ROBOT_PATH`` and the shipped assets/; the spec
     remembers that folder (``spec.assets.task_folder``), the JSON it saves
-    to does not hold it."""
+    to does not hold it.
+
+    A template (a document with top-level ``parameters``, wherever the key
+    stands in the file) is instantiated with its defaults, after the same
+    guards: a template is never read as a plain task."""
     path = Path(path)
-    try:
-        with open(path, "rb") as f:
-            data = f.read(MAX_FILE_BYTES + 1)
-    except OSError as e:
-        raise TaskError([Issue("", f"cannot read: {e.strerror}")], source=str(path)) from None
-    except ValueError as e:  # an embedded NUL in the name
-        raise TaskError([Issue("", f"cannot read: {e}")], source=ascii(str(path))) from None
-    if len(data) > MAX_FILE_BYTES:
-        raise TaskError([Issue("", f"larger than {MAX_FILE_BYTES // 2**20} MiB: not a task file")], source=str(path))
+    data = read_document(read_file(path), source=str(path))
+    if is_template(data):
+        return instantiate(data, source=str(path), folder=path.parent, max_ticks=max_ticks)
     return parse_task(data, source=str(path), max_ticks=max_ticks, folder=path.parent)
 
 
@@ -375,3 +119,8 @@ def safe_task_path(folder: str | os.PathLike, name: str) -> Path:
     if Path(name).is_absolute() or candidate.parent != folder:
         raise SaveError(f"'{name}' is outside the task folder {folder}")
     return candidate
+
+
+__all__ = ["FILE_MODE", "MAX_DEPTH", "MAX_FILE_BYTES", "decode", "dumps", "json_path", "load_task", "parse_json",
+           "parse_task", "process_umask", "read_document", "read_file", "safe_task_path", "save_task",
+           "shipped_tasks", "to_dict"]

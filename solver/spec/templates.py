@@ -78,7 +78,6 @@ from __future__ import annotations
 import ast
 import dataclasses
 import functools
-import json
 import keyword
 import math
 import os
@@ -89,7 +88,7 @@ from typing import Any
 
 from .errors import Issue, TaskError
 from .task import TaskSpec
-from .taskfile import parse_task
+from .reading import parse_task, read_document, read_file
 
 PARAMETER_TYPES = ("number", "integer", "choice", "boolean")
 FUNCTIONS: dict[str, tuple[Any, int | None]] = {
@@ -97,7 +96,7 @@ FUNCTIONS: dict[str, tuple[Any, int | None]] = {
     "radians": (math.radians, 1), "degrees": (math.degrees, 1), "abs": (abs, 1),
     "min": (min, None), "max": (max, None),
 }
-"""name -> (function, number of arguments; None: one or more)"""
+"""name -> (function, number of arguments; None: two or more)"""
 CONSTANTS = {"pi": math.pi}
 CHOOSE = "$choose"
 _NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
@@ -368,9 +367,9 @@ def compile_expression(text: str) -> tuple[ast.Expression, frozenset[str]]:
             if node.keywords or any(isinstance(a, ast.Starred) for a in node.args):
                 raise ExpressionError(f"{f.id}() takes plain arguments")
             n = FUNCTIONS[f.id][1]
-            if (n is None and not node.args) or (n is not None and len(node.args) != n):
-                raise ExpressionError(f"{f.id}() takes {'one or more arguments' if n is None else f'{n} argument'}"
-                                      f" (got {len(node.args)})")
+            if (n is None and len(node.args) < 2) or (n is not None and len(node.args) != n):
+                raise ExpressionError(f"{f.id}() takes {'two or more arguments' if n is None else f'{n} argument'}"
+                                      f" (got {len(node.args)}: {ast.unparse(node)})")
             for a in node.args:
                 check(a)
         else:
@@ -610,15 +609,11 @@ class _Substitution:
 
 
 def _document(data: Any, source: str | None) -> dict:
-    if isinstance(data, str):
-        try:
-            data = json.loads(data)
-        except json.JSONDecodeError as e:
-            raise TaskError([Issue("", f"not valid JSON: {e.msg} at line {e.lineno} column {e.colno}")],
-                            source=source) from None
-    if not isinstance(data, dict):
+    """The document of a template's bytes, text or dict, through every guard a task file gets
+    (size is :func:`load_template`'s; UTF-8, nesting, integer length, NaN, keys given twice)."""
+    if not isinstance(data, (dict, str, bytes)):
         raise TaskError([Issue("", f"a task is a JSON object, got {type(data).__name__}")], source=source)
-    return data
+    return read_document(data, source=source)
 
 
 def _substitute(data: dict, values: dict[str, Any] | None, source: str | None):
@@ -635,19 +630,23 @@ def _substitute(data: dict, values: dict[str, Any] | None, source: str | None):
     return out, sub
 
 
-def instantiate(data: dict | str, values: dict[str, Any] | None = None, *, source: str | None = None) -> TaskSpec:
+def instantiate(data: dict | str | bytes, values: dict[str, Any] | None = None, *, source: str | None = None,
+                folder: str | os.PathLike | None = None, max_ticks: int | None = None) -> TaskSpec:
     """The task a template describes with these parameter values (defaults for
-    the rest), validated like a task file. A plain task (no ``parameters``)
-    passes through unchanged and takes no values. Raises :class:`TaskError`."""
+    the rest), validated like a task file (``folder``: where its relative
+    URDF and mesh paths are looked up first, the template file's;
+    ``max_ticks`` as for :func:`parse_task`). A plain task (no
+    ``parameters``) passes through unchanged and takes no values. Raises
+    :class:`TaskError`."""
     data = _document(data, source)
     if not is_template(data):
         if values:
             raise TaskError([Issue(f"parameters.{n}", "unknown parameter (this task has no parameters)")
                              for n in values], source=source)
-        return parse_task(data, source=source)
+        return parse_task(data, source=source, folder=folder, max_ticks=max_ticks)
     out, sub = _substitute(data, values, source)
     try:
-        return parse_task(out, source=source)
+        return parse_task(out, source=source, folder=folder, max_ticks=max_ticks)
     except TaskError as e:
         raise TaskError([sub.explain(i) for i in e.issues], source=e.source) from None
 
@@ -666,11 +665,7 @@ def load_template(path: str | os.PathLike) -> dict:
     """Read a template (or plain task) file: the JSON document, its parameters
     checked. Raises :class:`TaskError` with the file as source."""
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as e:
-        raise TaskError([Issue("", f"cannot read: {e.strerror}")], source=str(path)) from None
-    data = _document(text, str(path))
+    data = _document(read_file(path), str(path))
     if is_template(data):
         _parameters(data, str(path))
     return data
@@ -678,4 +673,5 @@ def load_template(path: str | os.PathLike) -> dict:
 
 def instantiate_file(path: str | os.PathLike, values: dict[str, Any] | None = None) -> TaskSpec:
     """:func:`instantiate` of a file; for a plain task file the same as ``load_task``."""
-    return instantiate(load_template(path), values, source=str(path))
+    path = Path(path)
+    return instantiate(load_template(path), values, source=str(path), folder=path.parent)
