@@ -25,7 +25,8 @@ from .run.introspect import (AnchorPlacer, JointInfo, LimitHit, anchor_placement
 from .run.recorder import Recorder
 from .run.runner import check_run_length, summarize, write_outputs
 from .spec import registry as _registry
-from .spec.assets import ASSETS, SAVED_TASKS, asset_file
+from .compile.robots.catalog import robot_mesh_roots
+from .spec.assets import ASSETS, SAVED_TASKS, asset_file, mesh_within
 from .spec.registry import CHARTS, ESTIMATORS, LAWS, MODES, MONITORS, PLANTS, PROCESS_MODELS, SENSORS
 from .spec.taskfile import MAX_DEPTH, parse_json, safe_task_path, shipped_tasks
 from .spec.templates import check_values, is_template, template_description
@@ -65,7 +66,7 @@ __all__ = [
     "UNCERTAINTY_SIGNALS",
     # files
     "ASSETS", "SAVED_TASKS", "asset_file", "safe_task_path", "shipped_tasks", "parse_json", "MAX_DEPTH", "is_template",
-    "template_description", "check_values",
+    "template_description", "check_values", "robot_mesh_roots", "mesh_within",
     # poses
     "pose_to_se3", "euler_zyx", "wrap_angle",
     # the compiled task and the runner's pieces

@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import os
 import re
+import xml.etree.ElementTree as ET
 from collections.abc import Iterator
 from contextlib import contextmanager
 from contextvars import ContextVar
@@ -247,6 +248,80 @@ def package_dirs(found: Found) -> list[str]:
     return out
 
 
+# --------------------------------------------------------------------------- the meshes a URDF names
+
+
+def mesh_roots(package_dirs: list[str] | tuple[str, ...] = (), extra: list[Path] | tuple[Path, ...] = ()
+               ) -> list[Path]:
+    """The folders a robot's meshes may be read from, symbolic links resolved: its
+    package folders (the URDF's folder up to the folder it was found in; give none
+    for a catalogue robot), ``extra`` (the example-robot-data folder), every
+    ``TASKSPEC_ROBOT_PATH`` folder and the shipped assets/."""
+    out: list[Path] = []
+    for p in [*map(Path, package_dirs), *extra, *robot_path(), ASSETS]:
+        r = Path(os.path.realpath(p))
+        if r not in out:
+            out.append(r)
+    return out
+
+
+def mesh_within(path: str | os.PathLike, roots: list[Path]) -> bool:
+    """Whether the file at ``path`` lies, after every symbolic link is resolved, in one of ``roots``
+    (:func:`mesh_roots`): what a GUI checks before it reads and sends a mesh a URDF names."""
+    real = Path(os.path.realpath(path))
+    return any(real.is_relative_to(r) for r in roots)
+
+
+def _mesh_candidates(filename: str, urdf: Path, package_dirs: list[str] | tuple[str, ...]) -> list[Path]:
+    """Every file a URDF's ``<mesh filename=...>`` may be read from, as Pinocchio looks it up:
+    ``package://<pkg>/<rest>`` in each package folder, ``file://`` and absolute paths as they
+    are, a relative path from the URDF's folder and each package folder."""
+    if filename.startswith("package://"):
+        rest = filename[len("package://"):]
+        return [Path(d) / rest for d in package_dirs]
+    if filename.startswith("file://"):
+        filename = filename[len("file://"):]
+    p = Path(filename)
+    if p.is_absolute():
+        return [p]
+    return [urdf.parent / p, *(Path(d) / p for d in package_dirs)]
+
+
+MAX_URDF_BYTES = 64 * 2**20
+"""a URDF is at most 64 MiB"""
+
+
+def urdf_mesh_issues(urdf: str | os.PathLike, package_dirs: list[str] | tuple[str, ...], roots: list[Path]
+                     ) -> list[str]:
+    """Why a URDF may not be loaded for what it names: every visual or
+    collision ``<mesh filename=...>`` that would be read from outside
+    ``roots`` (:func:`mesh_roots`; an absolute path, ``..`` parts or a
+    symbolic link leading out), as a message naming the link and the
+    filename as written. [] if every mesh is within (or is found nowhere:
+    nothing is read)."""
+    urdf = Path(urdf)
+    try:
+        if urdf.stat().st_size > MAX_URDF_BYTES:
+            return [f"the URDF is larger than {MAX_URDF_BYTES // 2**20} MiB"]
+        root = ET.parse(urdf).getroot()
+    except (OSError, ET.ParseError) as e:
+        return [f"cannot read the URDF: {_short(str(e), 120)}"]
+    problems: list[str] = []
+    for link in root.iter("link"):
+        for kind in ("visual", "collision"):
+            for el in link.iter(kind):
+                for mesh in el.iter("mesh"):
+                    filename = mesh.get("filename", "")
+                    for c in _mesh_candidates(filename, urdf, package_dirs):
+                        if os.path.lexists(c) and not mesh_within(c, roots):
+                            problems.append(f"link '{_short(link.get('name', '?'))}' names the {kind} mesh "
+                                            f"'{_short(filename, 120)}', which is outside the folders a robot's "
+                                            "meshes may come from (its own folder and package folders, "
+                                            f"{ROBOT_PATH_VAR}, assets/, example-robot-data)")
+                            break
+    return problems
+
+
 __all__ = ["ASSETS", "Found", "PACKAGE_ROOT", "Place", "ROBOT_PATH_VAR", "SAVED_TASKS", "allowed_folders",
-           "asset_file", "check_project_path", "locate_file", "package_dirs", "reading_from", "robot_path",
-           "search_places", "set_task_folder", "task_folder"]
+           "asset_file", "check_project_path", "locate_file", "mesh_roots", "mesh_within", "package_dirs",
+           "reading_from", "robot_path", "search_places", "set_task_folder", "task_folder", "urdf_mesh_issues"]

@@ -85,7 +85,7 @@ import numpy as np
 import pinocchio as pin
 
 from ...spec.errors import Issue, RobotNotFound, TaskError
-from ...spec.assets import PACKAGE_ROOT, locate_file, package_dirs, task_folder
+from ...spec.assets import PACKAGE_ROOT, locate_file, mesh_roots, package_dirs, task_folder, urdf_mesh_issues
 from ...spec.task import RobotSpec, TaskSpec
 
 PROJECT_ROOT = PACKAGE_ROOT
@@ -505,6 +505,30 @@ def located_robots(spec: TaskSpec) -> list[RobotSpec]:
     return out
 
 
+def robot_mesh_roots(urdf: str | os.PathLike, dirs: list[str] | tuple[str, ...]) -> list:
+    """The folders the meshes of the URDF at ``urdf`` (with its package folders ``dirs``, as
+    :func:`resolve_source` gives them) may be read from, symbolic links resolved: for a
+    catalogue robot, the example-robot-data folder; for a robot file of the user's, its
+    package folders (its own folder up to the one it was found in); and always
+    ``TASKSPEC_ROBOT_PATH`` and assets/ (``spec.assets.mesh_roots``)."""
+    real = Path(os.path.realpath(urdf))
+    try:
+        erd = Path(os.path.realpath(erd_robots_dir().parent))
+    except RobotNotFound:
+        erd = None
+    if erd is not None and real.is_relative_to(erd):
+        return mesh_roots((), [erd])
+    return mesh_roots(dirs, [erd] if erd is not None else [])
+
+
+def check_robot_meshes(urdf: str | os.PathLike, dirs: list[str] | tuple[str, ...], path: str) -> None:
+    """Refuse (:class:`RobotNotFound` at ``path``) a URDF naming a visual or collision mesh outside
+    :func:`robot_mesh_roots` (an absolute or ``..`` path, a symbolic link out)."""
+    problems = urdf_mesh_issues(urdf, dirs, robot_mesh_roots(urdf, dirs))
+    if problems:
+        raise RobotNotFound([Issue(path, p) for p in problems[:5]])
+
+
 def project_file(relative: str, what: str = "file", folder: str | os.PathLike | None = None) -> Path:
     """The absolute path of a file a task names (a URDF, a mesh): in the task
     file's ``folder``, a ``TASKSPEC_ROBOT_PATH`` folder or the shipped assets/
@@ -513,4 +537,5 @@ def project_file(relative: str, what: str = "file", folder: str | os.PathLike | 
 
 
 __all__ = ["ALIASES", "CATALOG", "CatalogEntry", "ERD_PREFIX", "EXTRA_ALIASES", "PROJECT_ROOT", "catalog",
-           "catalog_problems", "erd_robots_dir", "located_robots", "project_file", "resolve_source"]
+           "catalog_problems", "check_robot_meshes", "erd_robots_dir", "located_robots", "project_file",
+           "resolve_source", "robot_mesh_roots"]
