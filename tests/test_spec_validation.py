@@ -386,7 +386,9 @@ def task_dicts(draw):
              "priority": draw(st.integers(0, 5)), "max_rate": draw(st.none() | POSITIVE),
              "enabled": draw(st.booleans()), "gain_d": draw(st.none() | NONNEG)}
         if relation == "range":
-            c["lower"], c["upper"] = draw(profiles(k)), draw(profiles(k))
+            # lower <= upper at every time (an empty range is refused): the same profile for both
+            bound = draw(profiles(k))
+            c["lower"], c["upper"] = bound, dict(bound)
         else:
             c["target"] = draw(profiles(k))
         if draw(st.booleans()):

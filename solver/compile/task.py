@@ -22,7 +22,7 @@ import numpy as np
 import pinocchio as pin
 
 from .charts import Chart, get_chart
-from ..spec.errors import Issue, TaskError
+from ..spec.errors import Issue, TaskError, did_you_mean
 from ..spec.registry import LAWS, MODES
 from ..spec.relations import RELATIONS
 from .gains import default_kd
@@ -207,8 +207,9 @@ def compile_features(spec: TaskSpec, model: pin.Model) -> tuple[list[CompiledFea
             joint, placement = resolve_frame(model, o.parent)
         except KeyError:
             robot = o.parent.partition("/")[0]
-            sample = [f.name for f in model.frames if f.name.startswith(robot + "/")][-4:]
-            issues.append(Issue(f"objects[{i}].parent", f"no frame '{o.parent}' (e.g. {', '.join(sample)})"))
+            frames = [f.name for f in model.frames if f.name.startswith(robot + "/")]
+            hint = did_you_mean(o.parent, frames) or f" (e.g. {', '.join(frames[-4:])})"
+            issues.append(Issue(f"objects[{i}].parent", f"no frame '{o.parent}'{hint}"))
             continue
         parents[o.name] = (joint, placement * pose_to_se3(o.pose))
     if issues:
@@ -280,7 +281,8 @@ def _posture(spec: TaskSpec, model: pin.Model, q0: np.ndarray) -> tuple[np.ndarr
     for key, table in (("rest", spec.posture.rest), ("joint_weights", spec.posture.joint_weights)):
         for jname, value in table.items():
             if not model.existJointName(jname):
-                issues.append(Issue(f"posture.{key}.{jname}", f"no joint '{jname}' in the model"))
+                issues.append(Issue(f"posture.{key}.{jname}", f"no joint '{jname}' in the model"
+                                                              f"{did_you_mean(jname, list(model.names)[1:])}"))
                 continue
             j = model.joints[model.getJointId(jname)]
             if key == "rest":

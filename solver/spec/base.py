@@ -40,6 +40,13 @@ MAX_TICKS = 10_000_000
 MIN_STIFFNESS, MAX_STIFFNESS = 1e-6, 1e9
 """[N/m, N m/rad] contact stiffness (model and real)"""
 MAX_SEED = 2**63 - 1
+MAX_PRIORITY = 1_000_000
+"""the largest priority number (0 is the highest); how many distinct levels a task may use is control.max_priority_levels"""
+MAX_PRIORITY_LEVELS = 64
+"""default of control.max_priority_levels: each level is a QP of its own every tick (600 levels: 116 s for 1 s)"""
+MAX_TRANSITIONS = 1000
+"""default of control.max_transitions: the most entries ``transitions`` may list (every one is a monitor evaluated
+every tick)"""
 
 
 def _bounded(limit: float, low: float | None = None):
@@ -58,6 +65,15 @@ ProfileScalars = Union[Value, list[Value]]
 def short(text: str, n: int = 60) -> str:
     """A user's string in a message, cut to n characters."""
     return text if len(text) <= n else text[: n - 3] + "..."
+
+
+def check_weights(v):
+    """A field validator's check of task-space weights (a number or a list): each finite, >= 0 and <= MAX_GAIN."""
+    vals = v if isinstance(v, list) else [v]
+    if any(not (0 <= w <= MAX_GAIN) for w in vals):
+        got = f", got {short(str(v))}" if isinstance(v, list) else ""
+        raise ValueError(f"weights must be finite, >= 0 and <= {MAX_GAIN:g}{got}")
+    return v
 
 
 def coordinates(v: list[str], known: tuple[str, ...], what: str = "known") -> list[str]:

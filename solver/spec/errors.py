@@ -3,6 +3,7 @@ of the bad value, e.g. ``constraints[2].target.period: must be > 0``."""
 
 from __future__ import annotations
 
+import difflib
 from dataclasses import dataclass
 
 
@@ -50,6 +51,34 @@ class RobotNotFound(TaskError):
 
 class SaveError(TaskspecError):
     """A task could not be written (bad name, folder escape, I/O)."""
+
+
+def nearest_names(wanted: str, known: list[str], n: int = 3) -> list[str]:
+    """The names of ``known`` nearest to ``wanted``, for a "did you mean". A
+    ``<robot>/<name>`` reference is compared on the part after the prefix,
+    among that robot's names (``panda/hand`` finds ``panda/panda_hand``):
+    names holding it whole first (shortest first), then the closest spellings."""
+    robot, sep, local = wanted.partition("/")
+    pool = [k for k in known if k.startswith(robot + "/")] if sep else list(known)
+    if sep and not pool:
+        pool = list(known)
+    head = f"{robot}/" if sep and all(k.startswith(robot + "/") for k in pool) else ""
+    locals_ = {k[len(head):]: k for k in pool}
+    key = local if head else wanted
+    if not key:
+        return []
+    whole = sorted((name for name in locals_ if key.lower() in name.lower()), key=len)
+    close = difflib.get_close_matches(key, list(locals_), n=n, cutoff=0.5)
+    out = list(dict.fromkeys(whole + close))[:n]
+    return [locals_[x] for x in out]
+
+
+def did_you_mean(wanted: str, known: list[str]) -> str:
+    """ "; did you mean 'a' or 'b'?" for the nearest known names ("" if none is near)."""
+    close = nearest_names(wanted, known)
+    if not close:
+        return ""
+    return "; did you mean " + " or ".join(f"'{c}'" for c in close) + "?"
 
 
 def unique_names(kind: str, items, issues: list[Issue]) -> dict[str, int]:

@@ -35,9 +35,9 @@ phase's ``blend`` seconds, unless the override says ``"jump": true``.
 from __future__ import annotations
 
 
-from pydantic import ConfigDict, Field, model_validator
+from pydantic import ConfigDict, Field, field_validator, model_validator
 
-from .base import Name, Scalars, _Model
+from .base import MAX_GAIN, MAX_PRIORITY, MAX_TIME, Name, Scalars, _Model, check_weights
 from .profiles import Profile
 
 
@@ -47,12 +47,17 @@ class ConstraintOverride(_Model):
     target: Profile | None = None
     lower: Profile | None = None
     upper: Profile | None = None
-    gain: float | None = Field(None, ge=0)
-    gain_d: float | None = Field(None, ge=0)
+    gain: float | None = Field(None, ge=0, le=MAX_GAIN)
+    gain_d: float | None = Field(None, ge=0, le=MAX_GAIN)
     weight: Scalars | None = None
-    priority: int | None = Field(None, ge=0)
-    max_rate: float | None = Field(None, gt=0)
+    priority: int | None = Field(None, ge=0, le=MAX_PRIORITY)
+    max_rate: float | None = Field(None, gt=0, le=MAX_GAIN)
     jump: bool = Field(False, description="start the new target at once instead of blending from the previous one")
+
+    @field_validator("weight")
+    @classmethod
+    def _weights(cls, v):
+        return v if v is None else check_weights(v)
 
 
 class Phase(_Model):
@@ -65,7 +70,8 @@ class Phase(_Model):
     constraints: list[str] | None = Field(
         None, description="the constraints active in this phase (default: every enabled constraint)")
     overrides: dict[str, ConstraintOverride] = Field(default_factory=dict)
-    blend: float = Field(0.5, ge=0, description="[s] changed targets blend from their previous value over this time")
+    blend: float = Field(0.5, ge=0, le=MAX_TIME,
+                         description="[s] changed targets blend from their previous value over this time")
     final: bool = Field(False, description="the run ends successfully on entering this phase")
     error: bool = Field(False, description="the run ends in failure on entering this phase")
     message: str = Field("", description="why the run ended, for a final or error phase")

@@ -28,8 +28,9 @@ from typing import Annotated, Literal
 from pydantic import Field, field_validator
 
 from .assets import check_project_path
-from .base import (COORDINATES, FORMAT_VERSION, MAX_GAIN, MAX_SEED, MAX_STIFFNESS, MAX_TICKS, MAX_TIME, MIN_DT,
-                   MIN_STIFFNESS, Colour, Name, Scalars, Size, Value, _Model, short as _short)
+from .base import (COORDINATES, FORMAT_VERSION, MAX_GAIN, MAX_PRIORITY, MAX_PRIORITY_LEVELS, MAX_SEED,
+                   MAX_STIFFNESS, MAX_TICKS, MAX_TIME, MAX_TRANSITIONS, MIN_DT, MIN_STIFFNESS, Colour, Name, Scalars,
+                   Size, Value, _Model, check_weights, short as _short)
 from .geometry import IDENTITY, Pose, Shape
 from .phases import Phase, Transition
 from .profiles import Profile
@@ -154,7 +155,7 @@ class ConstraintSpec(_Model):
     gain_d: float | None = Field(None, ge=0, le=MAX_GAIN,
                                  description="K_D [1/s] (acceleration mode); default 2 sqrt(K_P)")
     weight: Scalars = Field(1.0, description="task-space weight of each row (conflict resolution)")
-    priority: int = Field(0, ge=0, le=1_000_000, description="0 is the highest")
+    priority: int = Field(0, ge=0, le=MAX_PRIORITY, description="0 is the highest")
     max_rate: float | None = Field(
         None, gt=0, le=MAX_GAIN, description="clamp on |commanded zdot| [m/s or rad/s], e.g. a contact approach speed"
     )
@@ -173,10 +174,7 @@ class ConstraintSpec(_Model):
     @field_validator("weight")
     @classmethod
     def _weights(cls, v):
-        vals = v if isinstance(v, list) else [v]
-        if any(not (0 <= w <= MAX_GAIN) for w in vals):
-            raise ValueError(f"weights must be finite, >= 0 and <= {MAX_GAIN:g}, got {_short(str(v))}")
-        return v
+        return check_weights(v)
 
 
 # --------------------------------------------------------------------------- posture, control
@@ -199,7 +197,7 @@ class PostureSpec(_Model):
     joint_weights: dict[str, Annotated[float, Field(le=MAX_GAIN)]] = Field(
         default_factory=dict, description="'<robot>/<joint>' -> W_q diagonal entry (default 1)"
     )
-    priority: int | None = Field(None, ge=0, le=1_000_000)
+    priority: int | None = Field(None, ge=0, le=MAX_PRIORITY)
 
 
 class ControlSpec(_Model):
@@ -218,6 +216,15 @@ class ControlSpec(_Model):
         MAX_TICKS, ge=1, le=1_000_000_000,
         description="the longest run, in ticks (duration / dt), this file may ask for; `taskspec run --max-ticks` "
                     "overrides it",
+    )
+    max_priority_levels: int = Field(
+        MAX_PRIORITY_LEVELS, ge=1, le=10_000,
+        description="the most distinct priority levels (constraints, phase overrides, posture) this file may use; "
+                    "each is a QP every tick",
+    )
+    max_transitions: int = Field(
+        MAX_TRANSITIONS, ge=1, le=1_000_000,
+        description="the most entries `transitions` may list (each is a monitor evaluated every tick)",
     )
     solver: str = Field("piqp", description="any qpsolvers backend; 'piqp' is called directly")
     damping: float = Field(1e-6, ge=0, le=MAX_GAIN, description="Tikhonov term per level, W_q weighted")

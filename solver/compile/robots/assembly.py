@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pinocchio as pin
 
-from ...spec.errors import Issue, RobotNotFound, TaskError
+from ...spec.errors import Issue, RobotNotFound, TaskError, did_you_mean
 from ...spec.task import RobotSpec
 from ..poses import pose_to_se3
 
@@ -46,7 +46,8 @@ def mount_of(model: pin.Model, spec: RobotSpec, i: int) -> tuple[int, pin.SE3]:
         parent = 0
     else:
         if not model.existFrame(spec.mount):
-            raise TaskError([Issue(f"robots[{i}].mount", f"no frame '{spec.mount}'")])
+            raise TaskError([Issue(f"robots[{i}].mount", f"no frame '{spec.mount}'"
+                                                         f"{did_you_mean(spec.mount, [f.name for f in model.frames])}")])
         parent = model.getFrameId(spec.mount)
     return parent, (pin.SE3.Identity() if spec.base == "free-flyer" else pose_to_se3(spec.base_pose))
 

@@ -27,11 +27,11 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from ...spec.errors import Issue, RobotNotFound, TaskError
+from ...spec.errors import Issue, RobotNotFound, TaskError, did_you_mean
 from ...spec.task import RobotSpec
 from ..poses import pose_to_se3
 from .assembly import collision_geometry, mount_of, prefix_names
-from .catalog import CatalogEntry, resolve_source
+from .catalog import CatalogEntry, check_robot_meshes, resolve_source
 
 @dataclass
 class RobotSystem:
@@ -88,6 +88,7 @@ def _load_one(spec: RobotSpec, path: str) -> tuple[_Robot, tuple[Path, list[str]
         urdf, srdf, package_dirs, entry = resolve_source(spec.source)
     except RobotNotFound as e:
         raise RobotNotFound([Issue(f"{path}.source", i.message) for i in e.issues]) from None
+    check_robot_meshes(urdf, package_dirs, f"{path}.source")
     try:
         if spec.base == "free-flyer":
             model = pin.buildModelFromUrdf(str(urdf), pin.JointModelFreeFlyer())
@@ -115,7 +116,8 @@ def _load_one(spec: RobotSpec, path: str) -> tuple[_Robot, tuple[Path, list[str]
     lock_ids = []
     for i, jname in enumerate(spec.locked_joints):
         if not model.existJointName(jname) or model.getJointId(jname) == 0:  # 0: 'universe', not a joint
-            raise TaskError([Issue(f"{path}.locked_joints[{i}]", f"no joint '{jname}' in {spec.name}")])
+            raise TaskError([Issue(f"{path}.locked_joints[{i}]", f"no joint '{jname}' in {spec.name}"
+                                                                 f"{did_you_mean(jname, list(model.names)[1:])}")])
         if jname in spec.locked_joints[:i]:
             raise TaskError([Issue(f"{path}.locked_joints[{i}]", f"'{jname}' is listed twice (also "
                                                                   f"locked_joints[{spec.locked_joints.index(jname)}])")])
@@ -148,9 +150,11 @@ def _robot_q(spec: RobotSpec, path: str, robot: _Robot) -> np.ndarray:
         q[:7] = pin.SE3ToXYZQUAT(pose_to_se3(spec.base_pose) * root)
     for jname, value in spec.initial_q.items():
         if not model.existJointName(jname) or model.getJointId(jname) == 0:  # 0: 'universe', not a joint
-            raise TaskError([Issue(f"{path}.initial_q.{jname}", f"no joint '{jname}' in {spec.name}")])
+            raise TaskError([Issue(f"{path}.initial_q.{jname}", f"no joint '{jname}' in {spec.name}"
+                                                                f"{did_you_mean(jname, list(model.names)[1:])}")])
         j = model.joints[model.getJointId(jname)]
         if j.nq == 1:
+            _check_limit(model, j.idx_q, jname, value, f"{path}.initial_q.{jname}")
             q[j.idx_q] = value
         elif j.nq == 2 and j.nv == 1:  # continuous joint: (cos, sin)
             q[j.idx_q : j.idx_q + 2] = (np.cos(value), np.sin(value))
@@ -159,6 +163,21 @@ def _robot_q(spec: RobotSpec, path: str, robot: _Robot) -> np.ndarray:
     if robot.reduced is not None:
         q = _reduce_q(q, model, robot.reduced)
     return q
+
+
+LIMIT_TOLERANCE = 1e-9
+"""[rad, m] how far past a URDF position limit an initial_q may lie (rounding in a file)"""
+
+
+def _check_limit(model: pin.Model, idx_q: int, jname: str, value: float, path: str) -> None:
+    """Refuse an initial position outside the joint's URDF limits (the first tick would break them)."""
+    lo, hi = float(model.lowerPositionLimit[idx_q]), float(model.upperPositionLimit[idx_q])
+    if not (np.isfinite(lo) and np.isfinite(hi)) or lo > hi:
+        return  # no limits (a continuous or unbounded joint)
+    if value < lo - LIMIT_TOLERANCE or value > hi + LIMIT_TOLERANCE:
+        past = lo - value if value < lo else value - hi
+        raise TaskError([Issue(path, f"joint '{jname}' starts at {value:g}, outside its limits [{lo:g}, {hi:g}] "
+                                     f"({past:.3g} past the {'lower' if value < lo else 'upper'} one)")])
 
 
 def _reduce_q(q_full: np.ndarray, full: pin.Model, reduced: pin.Model) -> np.ndarray:

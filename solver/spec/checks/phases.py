@@ -9,7 +9,7 @@ from dataclasses import dataclass
 from ..errors import Issue, unique_names
 from ..registry import MONITORS
 from ..task import TaskSpec
-from .profiles import profile_issues
+from .profiles import profile_issues, range_issues
 
 
 @dataclass
@@ -50,9 +50,24 @@ def _check_overrides(spec: TaskSpec, i: int, ph, constraints: dict) -> list[Issu
             if (key == "target") == (c.relation == "range"):
                 issues.append(Issue(f"{p}.{key}", f"relation '{c.relation}' does not take {key}"))
             issues.extend(profile_issues(prof, c.coords, f"{p}.{key}"))
+        if c.relation == "range" and (ov.lower is not None or ov.upper is not None):
+            issues.extend(_phase_range(ov, c, p, spec.control.duration))
         if isinstance(ov.weight, list) and len(ov.weight) != len(c.coords):
             issues.append(Issue(f"{p}.weight", f"has {len(ov.weight)} entries for {len(c.coords)} coordinates"))
     return issues
+
+
+def _phase_range(ov, c, p: str, duration: float) -> list[Issue]:
+    """lower <= upper in a phase that overrides one of them (both overridden: on the phase's
+    clock; one: where both are constant, the other's time origin being another)."""
+    lower = ov.lower if ov.lower is not None else c.lower
+    upper = ov.upper if ov.upper is not None else c.upper
+    if lower is None or upper is None:
+        return []
+    same_clock = ov.lower is not None and ov.upper is not None
+    if not same_clock and not (lower.type == "constant" and upper.type == "constant"):
+        return []
+    return range_issues(lower, upper, c.coords, p, duration)
 
 
 def _check_phase_list(spec: TaskSpec, constraints: dict, issues: list[Issue]) -> dict[str, int]:
@@ -66,8 +81,12 @@ def _check_phase_list(spec: TaskSpec, constraints: dict, issues: list[Issue]) ->
         issues.extend(_check_overrides(spec, i, ph, constraints))
     if sum(ph.initial for ph in spec.phases) > 1:
         issues.append(Issue("phases", "more than one phase is initial"))
-    if spec.phases[next((i for i, p in enumerate(spec.phases) if p.initial), 0)].final:
+    first = next((i for i, p in enumerate(spec.phases) if p.initial), 0)
+    if spec.phases[first].final:
         issues.append(Issue("phases", "the initial phase cannot be final"))
+    if spec.phases[first].error:
+        issues.append(Issue(f"phases[{first}].error", f"the initial phase '{spec.phases[first].name}' is an error "
+                                                      "phase: the run would fail before its first tick"))
     return names
 
 

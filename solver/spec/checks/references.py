@@ -17,7 +17,7 @@ from ..errors import Issue, unique_names
 from ..registry import CHARTS, LAWS, MODES
 from ..task import TaskSpec
 from .phases import check_phases
-from .profiles import profile_issues
+from .profiles import profile_issues, range_issues
 from .sensing import check_sensing
 
 
@@ -68,7 +68,7 @@ def _check_frames(spec: TaskSpec, names: _Names) -> list[Issue]:
     return issues
 
 
-def _check_relation(c, p: str) -> list[Issue]:
+def _check_relation(c, p: str, duration: float) -> list[Issue]:
     issues = []
     if c.relation == "range":
         for key in ("lower", "upper"):
@@ -86,10 +86,12 @@ def _check_relation(c, p: str) -> list[Issue]:
         prof = getattr(c, key)
         if prof is not None:
             issues.extend(profile_issues(prof, c.coords, f"{p}.{key}"))
+    if c.relation == "range" and c.lower is not None and c.upper is not None:
+        issues.extend(range_issues(c.lower, c.upper, c.coords, p, duration))
     return issues
 
 
-def _check_constraint(c, p: str, names: _Names) -> list[Issue]:
+def _check_constraint(c, p: str, names: _Names, duration: float) -> list[Issue]:
     issues = []
     for key in ("f1", "f2"):
         ref = getattr(c, key)
@@ -105,7 +107,7 @@ def _check_constraint(c, p: str, names: _Names) -> list[Issue]:
             if x not in chart.coords:
                 issues.append(Issue(f"{p}.coords[{j}]", f"chart '{c.chart}' has no coordinate '{x}'; "
                                                         f"its coordinates are {', '.join(chart.coords)}"))
-    issues.extend(_check_relation(c, p))
+    issues.extend(_check_relation(c, p, duration))
     if isinstance(c.weight, list) and len(c.weight) != len(c.coords):
         issues.append(Issue(f"{p}.weight", f"has {len(c.weight)} entries for {len(c.coords)} coordinates {c.coords}"))
     law = LAWS.get(c.kind)
@@ -142,12 +144,33 @@ def _check_posture_and_control(spec: TaskSpec, names: _Names) -> list[Issue]:
         if w < 0:
             issues.append(Issue(f"posture.joint_weights.{joint}", f"must be >= 0 (got {w})"))
     ctl = spec.control
+    levels = priority_levels(spec)
+    if len(levels) > ctl.max_priority_levels:
+        issues.append(Issue("control.max_priority_levels", f"the task uses {len(levels)} distinct priority levels "
+                                                           f"(e.g. {', '.join(str(p) for p in sorted(levels)[:5])}, "
+                                                           f"...), more than control.max_priority_levels "
+                                                           f"({ctl.max_priority_levels}): each level is a QP every "
+                                                           "tick; merge levels, or raise control.max_priority_levels"))
+    if len(spec.transitions) > ctl.max_transitions:
+        issues.append(Issue("transitions", f"{len(spec.transitions)} transitions, more than control.max_transitions "
+                                           f"({ctl.max_transitions}): each is a monitor evaluated every tick; raise "
+                                           "control.max_transitions if you mean it"))
     ticks = round(ctl.duration / ctl.dt)
     if ticks > ctl.max_ticks:
         issues.append(Issue("control.duration", f"{ctl.duration:g} s at dt = {ctl.dt:g} s is {ticks:.4g} ticks, more "
                                                 f"than control.max_ticks ({ctl.max_ticks}): shorten the duration, or "
                                                 "raise control.max_ticks (or `taskspec run --max-ticks`)"))
     return issues
+
+
+def priority_levels(spec: TaskSpec) -> set[int]:
+    """Every priority number the task may solve a level for: its enabled constraints', the phase
+    overrides' and the posture's."""
+    levels = {c.priority for c in spec.constraints if c.enabled}
+    levels |= {ov.priority for ph in spec.phases for ov in ph.overrides.values() if ov.priority is not None}
+    if spec.posture.priority is not None:
+        levels.add(spec.posture.priority)
+    return levels
 
 
 def check_references(spec: TaskSpec) -> list[Issue]:
@@ -158,7 +181,7 @@ def check_references(spec: TaskSpec) -> list[Issue]:
     names = _Names(spec, issues)
     issues.extend(_check_frames(spec, names))
     for i, c in enumerate(spec.constraints):
-        issues.extend(_check_constraint(c, f"constraints[{i}]", names))
+        issues.extend(_check_constraint(c, f"constraints[{i}]", names, spec.control.duration))
     if spec.control.mode not in MODES:
         issues.append(Issue("control.mode", f"unknown control mode '{spec.control.mode}'; "
                                             f"known: {', '.join(sorted(MODES))}"))
@@ -169,4 +192,4 @@ def check_references(spec: TaskSpec) -> list[Issue]:
     return issues
 
 
-__all__ = ["check_references"]
+__all__ = ["check_references", "priority_levels"]

@@ -53,6 +53,12 @@ def _check_sensors(spec: TaskSpec) -> list[Issue]:
         if bad:
             issues.append(bad)
         issues.extend(s.check(spec, f"sensors[{i}]"))
+        ticks = spec.control.duration / spec.control.dt
+        if s.delay > ticks:
+            issues.append(Issue(f"sensors[{i}].delay", f"{s.delay} ticks ({s.delay * spec.control.dt:.4g} s at dt = "
+                                                       f"{spec.control.dt:g} s) is longer than the run "
+                                                       f"({spec.control.duration:g} s, {round(ticks)} ticks): no "
+                                                       "reading would ever arrive"))
     return issues
 
 
