@@ -2,11 +2,15 @@
 validate`` and short ``taskspec run``s.
 
 A seeded mutator (:class:`Mutator`) starts from every file of the shipped
-library (``saved_tasks/MANIFEST``) and applies one to three mutations: delete
+library (``saved_tasks/MANIFEST``) and every shipped template
+(``saved_tasks/templates/``) and applies one to three mutations: delete
 a key, change a value's type, extreme numbers (0, -1, 1e300, 1e-300, 5e-324,
 huge integers, "nan" as a string, NaN literals), long and hostile strings,
 deep nesting, duplicate names, swapped references, bytes that are not UTF-8,
-truncated text. Each case goes through ``taskspec validate`` in-process
+truncated text; for templates also their parameters (defaults out of range,
+min above max, reserved names, choices without options), hostile expressions
+and format specs, ``$choose`` without its branches, and the ``parameters``
+key moved past 64 KiB. Each case goes through ``taskspec validate`` in-process
 (``taskspec.cli.main``, stderr captured) and, when valid, through a short
 ``taskspec run`` (``--duration 0.01 --no-plots`` into a temporary folder).
 
@@ -73,10 +77,15 @@ OUTCOMES = ("valid+ran", "refused", *FAILURES)
 
 
 def library() -> list[tuple[str, dict]]:
-    """(file name, parsed JSON) of every shipped task (saved_tasks/MANIFEST)."""
+    """(file name, parsed JSON) of every shipped task (saved_tasks/MANIFEST), then of every shipped
+    template (``templates/<name>``, saved_tasks/templates/*.json)."""
+    from taskspec.solver.spec.assets import SAVED_TASKS
     from taskspec.solver.spec.taskfile import shipped_tasks
 
-    return [(p.name, json.loads(p.read_text(encoding="utf-8"))) for p in shipped_tasks()]
+    tasks = [(p.name, json.loads(p.read_text(encoding="utf-8"))) for p in shipped_tasks()]
+    templates = [(f"templates/{p.name}", json.loads(p.read_text(encoding="utf-8")))
+                 for p in sorted((SAVED_TASKS / "templates").glob("*.json"))]
+    return tasks + templates
 
 
 # --------------------------------------------------------------------------- the mutator
@@ -94,6 +103,20 @@ HOSTILE_STRINGS = [
     "example-robot-data:", "example-robot-data:nope", "example-robot-data:../../x", "C:\\robot.urdf",
     "assets\\..\\..\\x.urdf", "assets/\x00.urdf", "world", "universe", "panda/universe", "panda/", "/",
     "panda/panda_hand_tcp", "panda/panda_joint1", "-", ".", "..", " ", "x" * 300,
+]
+TEMPLATE_VALUES = [None, True, "x", "", [], {}, ["a", "a"], [""], -1, 0, 1e300, -1e300, 10**30, 0.5, 3, "5",
+                   "circle", 2**63, 1e-300]
+HOSTILE_EXPRESSIONS = [
+    "=max(NAME)", "=min(NAME)", "=max()", "=min(1)", "=1/0", "=NAME/0", "=10**10**10", "=9**9**9", "=NAME**1e9",
+    "=__import__('os').system('true')", "=().__class__", "=NAME.real", "=[NAME]", "=NAME if 1 else 2",
+    "=lambda: 1", "=" + "(" * 300 + "1" + ")" * 300, "=" + "-" * 400 + "1", "=" + "1+" * 260 + "1",
+    "=sqrt(-1)", "=sqrt(-NAME)", "=radians(1e308)*1e308", "=1e308*10", "=-0.0", "=abs(NAME, 1)",
+    "=sin(1e308)", "=tan(pi/2)", "=NAME == 1", "==NAME", "=", "= ", "=\x00", "=NAME\n+1", "=ghost",
+    "=2**64", "=(-8)**(1/3)", "=degrees(1e308)", "=max(NAME, 'a')", "=NAME*1e308", "=1_0", "=0x10", "=1j",
+]
+HOSTILE_PLACEHOLDERS = [
+    "{=NAME:>99}", "{=NAME:>999999}", "{=NAME:%}", "{=NAME:,}", "{=NAME:x}", "{=NAME:s}", "{=" + "x" * 600 + "}",
+    "{=max(NAME)}", "{=NAME", "{=}", "{={=NAME}}", "{=1/0}", "{=NAME:.99f}", "{=NAME:e}", "{=10**300:g}",
 ]
 NAMED_LISTS = ("robots", "objects", "features", "constraints")
 REFERENCE_KEYS = ("f1", "f2", "object", "parent", "mount")
@@ -390,6 +413,57 @@ class Mutator:
             return f"sensor {fs}"
         return None
 
+    def op_template(self, rng, tree, text_ops):
+        """A template's own parts: parameters, expressions, format specs, $choose (on a plain task:
+        parameters added to it)."""
+        params = tree.get("parameters")
+        if not isinstance(params, list):
+            tree["parameters"] = rng.choice([[], [{"name": "x", "type": "number", "default": 1}], {"a": 1}, None])
+            return f"parameters on a plain task = {tree['parameters']!r:.40}"
+        names = [q.get("name") for q in params if isinstance(q, dict) and isinstance(q.get("name"), str)] or ["x"]
+        kind = rng.randrange(6)
+        if kind == 0 and params:
+            q = rng.choice([q for q in params if isinstance(q, dict)] or [{}])
+            key = rng.choice(["default", "min", "max", "type", "name", "options", "unit"])
+            q[key] = copy.deepcopy(rng.choice(TEMPLATE_VALUES))
+            return f"parameter {q.get('name')!r:.20}.{key} = {q[key]!r:.40}"
+        if kind == 1:
+            strings = [p for p, v in _paths(tree) if isinstance(v, str) and v.startswith("=") and p[0] != "parameters"]
+            expr = rng.choice(HOSTILE_EXPRESSIONS).replace("NAME", rng.choice(names))
+            if strings:
+                parent, key = _parent(tree, rng.choice(strings))
+            else:
+                p, _ = self._pick(rng, tree, lambda p, v: _is_number(v) and p[0] != "parameters")
+                if p is None:
+                    return None
+                parent, key = _parent(tree, p)
+            parent[key] = expr
+            return f"expression = {expr!r:.60}"
+        if kind == 2:
+            text = rng.choice(HOSTILE_PLACEHOLDERS).replace("NAME", rng.choice(names))
+            tree["description"] = f"{tree.get('description', '')} {text}"
+            return f"placeholder {text!r:.60}"
+        if kind == 3:
+            p, _ = self._pick(rng, tree, lambda p, v: isinstance(v, dict) and p and p[0] != "parameters")
+            if p is None:
+                return None
+            parent, key = _parent(tree, p)
+            parent[key] = copy.deepcopy(rng.choice([
+                {"$choose": rng.choice(names)}, {"$choose": "nope", "a": 1}, {"$choose": 3},
+                {"$choose": rng.choice(names), "true": parent[key]}, {"$other": 1}, {"$choose": [1]}]))
+            return f"$choose at {p}"
+        if kind == 4:
+            params.append(copy.deepcopy(rng.choice(params)) if params and rng.random() < 0.5 else
+                          {"name": rng.choice(["pi", "sin", "if", "x y", "", "a" * 300, "ok"]),
+                           "type": rng.choice(["number", "integer", "choice", "boolean", "text"]),
+                           "default": rng.choice(TEMPLATE_VALUES)})
+            return "parameter added"
+        # the parameters key far from the start of the file (past 64 KiB), as a user's long description puts it
+        tree.pop("parameters")
+        tree["description"] = f"{tree.get('description', '')} " + "padding " * rng.choice((9000, 20000))
+        tree["parameters"] = params
+        return "parameters after 64 KiB"
+
     def op_text(self, rng, tree, text_ops):
         """Mutations of the bytes (applied after serialisation)."""
         kind = rng.randrange(5)
@@ -412,8 +486,8 @@ class Mutator:
         return "text mutation"
 
     OPS = [op_delete, op_type, op_number, op_string, op_key, op_deep, op_duplicate, op_reference, op_semantic,
-           op_text]
-    WEIGHTS = [3, 3, 5, 2, 1, 1, 1, 2, 6, 1]
+           op_text, op_template]
+    WEIGHTS = [3, 3, 5, 2, 1, 1, 1, 2, 6, 1, 3]
 
 
 def _finish_text(text: str) -> str:
@@ -481,7 +555,7 @@ def run_case(case: Case, work: Path, *, duration: float = 0.01) -> Result:
                                      "--out", str(out)])
         warn += warn2
         codes.append(code)
-        if code != 0:
+        if code not in (0, 3):  # 3: the run ended in one of its error phases, which a task may well do
             return _judge_refusal(code, err, warn, codes)
         if "Traceback" in err:
             return Result("crash", "traceback printed on exit 0", tuple(codes), err)
@@ -494,8 +568,8 @@ def run_case(case: Case, work: Path, *, duration: float = 0.01) -> Result:
             return Result("crash", f"log unreadable: {e}", tuple(codes), err)
         if bad:
             return Result("nan", f"non-finite in {bad}", tuple(codes), err)
-        if summary.get("outcome", "ok") != "ok":
-            return Result("crash", f"exit 0 with outcome {summary.get('outcome')}", tuple(codes), err)
+        if summary.get("outcome", "ok") != ("failure" if code == 3 else "ok"):
+            return Result("crash", f"exit {code} with outcome {summary.get('outcome')}", tuple(codes), err)
         if warn:
             return Result("warning", "; ".join(dict.fromkeys(warn)), tuple(codes), err)
         return Result("valid+ran", "", tuple(codes), err)
