@@ -232,7 +232,7 @@ def test_add_rename_remove_phases_keep_transitions_consistent(make_app):
     press(ed.remove)
     assert "lost_contact" not in [p.name for p in st.spec.phases]
     assert [(t.from_, t.to) for t in st.spec.transitions] == [("approach", "settle"), ("settle", "follow"),
-                                                              ("follow", "done")]
+                                                              ("follow", "done"), ("approach", "no_contact")]
     st.undo()
     assert len(st.spec.transitions) == 5 and st.spec.phases[4].name == "lost_contact"
 
@@ -246,7 +246,7 @@ def test_removing_every_phase_leaves_a_plain_task_and_adding_one_phases_it_again
         press(ed.remove)
     # without follow, the final phase 'done' would be where the run starts: refused, task unchanged
     assert "the initial phase cannot be final" in st.message.text and st.spec.phases[0].name == "follow"
-    for name in ("lost_contact", "done", "follow"):
+    for name in ("lost_contact", "no_contact", "done", "follow"):
         ed.choose(name)
         press(ed.remove)
     assert st.spec.phases == [] and st.spec.transitions == [] and st.sim.phases is None
