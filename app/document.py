@@ -19,14 +19,15 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 
 from pydantic import ValidationError
 
-from taskspec.solver import (FORMAT_VERSION, SaveError, TaskError, TaskSpec, instantiate, load_task, parse_task,
-                             save_task)
+from taskspec.solver import FORMAT_VERSION, SaveError, TaskError, TaskSpec, instantiate, load_task, parse_task
 from taskspec.solver.inspect import CompiledTask, compile_task, safe_task_path
 
+from .files import Stamp, name_problem, write_task
 from .messages import MessageBoard
 from .runstate import RunState
 
@@ -48,14 +49,29 @@ def describe_error(err: Exception) -> str:
     return f"{err}" if str(err) else type(err).__name__
 
 
-def check_file_name(name: str) -> str | None:
-    """Why a Save As name is refused (None: fine). The folder check is the core's."""
+def check_file_name(name: str, folder: Path | None = None) -> str | None:
+    """Why a Save As name is refused (None: fine): empty, only an extension, hidden, or a name the
+    file system of ``folder`` would refuse (:func:`app.files.name_problem`). The folder check is
+    the core's."""
     stem = name[:-5] if name.endswith(".json") else name
     if not name.strip():
         return "give a file name"
     if not stem or stem.startswith("."):
         return f"'{name}' is only an extension or a hidden file: give the file a name"
-    return None
+    return name_problem(name, folder if folder is not None else Path("."))
+
+
+@dataclass(frozen=True)
+class SavePlan:
+    """Where a Save (As) would write and what it would replace: ``question`` (None: nothing to
+    ask) names the file; the write goes ahead only while the file is still ``stamp``."""
+
+    path: Path
+    stamp: Stamp | None
+    question: str | None
+    title: str = ""
+    yes: str = "Save"
+    """the button that answers the question"""
 
 
 class Document:
@@ -69,8 +85,10 @@ class Document:
         self.folder = Path(folder)
         self.templates = Path(templates)
         self.spec, self.task = spec, task
-        self.filename: str | None = None
-        """name of the task file in ``folder`` that Save writes (None: not chosen yet)"""
+        self.path: Path | None = None
+        """the file Save writes: the one the task was opened from or last saved to (None: Save As first)"""
+        self.stamp: Stamp | None = None
+        """that file as it was when opened or saved: Save replaces it without asking only while it is so"""
         self.baseline: TaskSpec = spec
         """the task as last opened, made new or saved: unsaved changes are the difference"""
         self.revision = 0
@@ -87,6 +105,14 @@ class Document:
     @property
     def dirty(self) -> bool:
         return self.spec != self.baseline
+
+    @property
+    def filename(self) -> str | None:
+        """the name of the file Save writes (None: not chosen yet)"""
+        return self.path.name if self.path is not None else None
+
+    def in_folder(self, path: Path) -> bool:
+        return path.parent == self.folder.resolve()
 
     # ------------------------------------------------------------------ edits
 
@@ -181,14 +207,15 @@ class Document:
         folder = self.templates / "templates"
         return sorted(p.name for p in folder.glob("*.json")) if folder.is_dir() else []
 
-    def install(self, spec: TaskSpec, filename: str | None, what: str, origin) -> None:
-        """Make ``spec`` the task, from t = 0, with a new history (New, Open)."""
+    def install(self, spec: TaskSpec, path: Path | None, what: str, origin, stamp: Stamp | None = None) -> None:
+        """Make ``spec`` the task, from t = 0, with a new history (New, Open): Save writes ``path``
+        (seen as ``stamp`` when it was read)."""
         task = compile_task(spec)
         sim, history = self.run.prepare(task)
         with self.lock:
             self.spec, self.task = spec, task
             self.run.install(sim, history)
-            self.filename = filename
+            self.path, self.stamp = path, stamp
             self.baseline = spec
             self.revision += 1
             self.loads += 1
@@ -200,21 +227,25 @@ class Document:
             self.emit("task", origin)
 
     def open_path(self, path: str | Path, *, origin=None) -> bool:
-        """Open any task file; Save will write it into ``folder`` under its name."""
+        """Open any task file; Save writes that file (asking first if it is outside ``folder``)."""
         path = Path(path)
         try:
+            path = path.resolve()
+            stamp = Stamp.of(path)  # before reading: a change after the read shows as a change
             spec = load_task(path)
-            self.install(spec, path.name, f"opened {path}", origin)
+            self.install(spec, path, f"opened {path}", origin, stamp)
             return True
         except TaskError as e:
             self.board.say(f"cannot open {path.name}: {describe_error(e)}", error=True, origin=origin)
-            return False
+        except (OSError, ValueError) as e:
+            self.board.say(f"cannot open {ascii(path.name)}: {e}", error=True, origin=origin)
+        return False
 
     def open(self, name: str, *, origin=None) -> bool:
         try:
             path = safe_task_path(self.folder, name)
-        except SaveError as e:
-            self.board.say(str(e), error=True, origin=origin)
+        except (SaveError, OSError, ValueError) as e:
+            self.board.say(f"cannot open {ascii(name)}: {e}", error=True, origin=origin)
             return False
         return self.open_path(path, origin=origin)
 
@@ -247,35 +278,71 @@ class Document:
             return False
         return True
 
-    def save_target(self, name: str | None) -> tuple[Path | None, str]:
-        """(path, '') where Save (As) ``name`` would write, or (None, why not)."""
-        name = name if name is not None else self.filename
-        if not name:
-            return None, "choose a file name (Save As) first"
-        why = check_file_name(name)
-        if why:
-            return None, why
+    def save_plan(self, name: str | None) -> tuple[SavePlan | None, str]:
+        """(plan, '') for Save (``name`` None: the task's own file) or Save As ``name`` (in
+        ``folder``), or (None, why not). The plan's question, if any, names the file: a file that
+        exists and is not the task's own file as it was opened or saved, or the task's own file
+        outside ``folder``."""
         if not self.spec.name.strip():
             return None, "the task has no name: give it one in the Task tab"
+        if name is None:
+            if self.path is None:
+                return None, "choose a file name (Save As) first"
+            path = self.path
+        else:
+            why = check_file_name(name, self.folder)
+            if why:
+                return None, why
+            try:
+                path = safe_task_path(self.folder, name)
+            except SaveError as e:
+                return None, str(e)
+            except (OSError, ValueError) as e:
+                return None, f"{ascii(name)}: {e}"
         try:
-            return safe_task_path(self.folder, name), ""
-        except SaveError as e:
-            return None, str(e)
+            stamp = Stamp.of(path)
+        except OSError as e:
+            return None, f"{path}: {e.strerror or e}"
+        own = path == self.path and stamp == self.stamp
+        question = title = None
+        yes = "Save"
+        if stamp is not None and not own:
+            why = ("it changed on disk since this task was opened or saved" if path == self.path
+                   else "it is another file than the one this task was opened from")
+            title, yes = f"Overwrite {path.name}?", "Overwrite"
+            question = (f"`{path}` exists and {why}: its contents will be replaced by this task "
+                        "(its permissions are kept).")
+        elif not self.in_folder(path):
+            title = f"Save to {path.name}, outside the task folder?"
+            question = (f"This task was opened from `{path}`, outside the task folder `{self.folder}`. Save writes "
+                        f"that file{' (its permissions are kept)' if stamp else ''}; Save As writes into the folder.")
+        return SavePlan(path, stamp, question, title or "", yes), ""
 
-    def save(self, name: str | None = None, *, origin=None) -> Path | None:
-        """Write the task atomically into ``folder`` (as ``name``, or the
-        current file), readable by others (0644 under the usual umask)."""
+    def save(self, name: str | None = None, *, origin=None, confirmed: SavePlan | None = None) -> Path | None:
+        """Write the task atomically: Save (``name`` None) to its own file, Save As into
+        ``folder``. A write the plan asks about (:meth:`save_plan`) goes ahead only if
+        ``confirmed`` is that plan, and the file is still as it was when the question was asked."""
         with self.lock:
-            path, why = self.save_target(name)
-            if path is None:
+            plan, why = self.save_plan(name)
+            if plan is None:
                 self.board.say(f"not saved: {why}", error=True, origin=origin)
                 return None
+            if plan.question is not None:
+                if confirmed is None or confirmed.path != plan.path:
+                    self.board.say(f"not saved: {plan.title} (it was not confirmed)", error=True, origin=origin)
+                    return None
+                if confirmed.stamp != plan.stamp:
+                    self.board.say(f"not saved: {plan.path} changed since the question: nothing written; "
+                                   "save again to be asked again", error=True, origin=origin)
+                    return None
+            path = plan.path
             try:
-                save_task(self.spec, path)
+                write_task(self.spec, path, replace=plan.stamp is not None)
+                stamp = Stamp.of(path)
             except (SaveError, OSError) as e:
                 self.board.say(f"not saved: {e}", error=True, origin=origin)
                 return None
-            self.filename = path.name
+            self.path, self.stamp = path, stamp
             self.baseline = self.spec
             self.board.tell(f"saved {path}", False, origin)
             self.emit("task", origin)

@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import io
 import threading
 import time
 from pathlib import Path
@@ -37,6 +38,7 @@ import viser
 from taskspec.solver import load_task
 from taskspec.solver.inspect import SAVED_TASKS
 
+from .access import WILDCARD, Access, guarded_server, is_loopback, page_url
 from .camera import framing
 from .diagnostics import Diagnostics
 from .document import EMPTY_TEMPLATE
@@ -273,15 +275,21 @@ def _atomic(session):
     return client.atomic() if client is not None else contextlib.nullcontext()
 
 
-def run_gui(file: str | None, host: str = "127.0.0.1", port: int = 8080, folder: str = "saved_tasks") -> None:
+def run_gui(file: str | None, host: str = "127.0.0.1", port: int = 8080, folder: str = "saved_tasks", *,
+            token: str | None = None) -> None:
     """Serve the GUI until Ctrl-C (``taskspec gui``). A FILE that does not
-    load raises :class:`solver.errors.TaskError` before anything is served."""
+    load raises :class:`solver.errors.TaskError` before anything is served.
+
+    Only this server's page, opened with its token, gets a tab (:mod:`app.access`): the token is
+    ``token`` or a fresh one, printed in the URL to open. A host other than loopback serves the
+    network, so it is said, with the token, that the traffic is plain http."""
     if file:
         load_task(file)
-    server = viser.ViserServer(host=host, port=port, label="taskspec", verbose=False)
+    access = Access(host, token)
+    with contextlib.redirect_stdout(io.StringIO()):  # viser's banner: its URL has no token, which would not open
+        server = guarded_server(host, port, access, label="taskspec", verbose=False)
     app = TaskspecApp(server, file, folder)
-    print(f"taskspec GUI on http://{host}:{server.get_port()}  (task folder {Path(folder).resolve()}; Ctrl-C stops)",
-          flush=True)
+    print(banner(host, server.get_port(), access.token, folder), flush=True)
     try:
         while True:
             time.sleep(1.0)
@@ -290,6 +298,18 @@ def run_gui(file: str | None, host: str = "127.0.0.1", port: int = 8080, folder:
     finally:
         app.stop()
         server.stop()
+
+
+def banner(host: str, port: int, token: str, folder: str | Path) -> str:
+    """What ``taskspec gui`` prints at start: the URL to open, with the token."""
+    text = (f"taskspec GUI on {page_url(host, port, token)}\n"
+            f"  (open this URL: the page needs its token; task folder {Path(folder).resolve()}; Ctrl-C stops)")
+    if not is_loopback(host):
+        text += (f"\n  --host {host} serves the network: anyone with this URL can edit and save tasks, and the "
+                 "traffic is plain http (the token can be read on the way); a new token is made at every start")
+        if host in WILDCARD:
+            text += "\n  (from another machine: this machine's name or address in place of 127.0.0.1)"
+    return text
 
 
 def main(argv: list[str] | None = None) -> int:

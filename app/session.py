@@ -52,6 +52,8 @@ class Session:
         self.binder = binder = Binder(state, gui, origin=self)
         self.modal = None
         self.modal_buttons: dict[str, object] = {}
+        self.modal_text = ("", "")
+        """(title, text) of the last question asked (tests read it)"""
         self.picked_features: list[str] = []
         """features selected in this tab, oldest first (the last two are the new constraint's f1, f2)"""
         self.closed = False
@@ -241,6 +243,7 @@ class Session:
         cancel.on_click(dont)
         self.modal = modal
         self.modal_buttons = {yes: yes_button, "Cancel": cancel}
+        self.modal_text = (title, text)
 
     # ------------------------------------------------------------------ periodic
 

@@ -49,9 +49,10 @@ def _part(part: str, name: str) -> property:
                     doc=f"``{part}.{name}``")
 
 
-_DOCUMENT = ("spec", "task", "filename", "baseline", "revision", "loads", "undo_stack", "redo_stack", "last_error",
+_DOCUMENT = ("spec", "task", "filename", "path", "stamp", "in_folder", "baseline", "revision", "loads", "undo_stack",
+             "redo_stack", "last_error",
              "folder", "templates", "dirty", "edit", "undo", "redo", "end_group", "templates_list", "folder_files",
-             "parametric_templates", "open_path", "open", "new_from_parameters", "new_from_template", "save_target",
+             "parametric_templates", "open_path", "open", "new_from_parameters", "new_from_template", "save_plan",
              "save")
 _RUN = ("sim", "history", "last", "last_revision", "playing", "speed", "epoch", "duration_armed", "flags_seen",
         "feature_poses", "step", "take_tick_stats", "duration_reached", "jump_to_phase", "step_once", "reset",
@@ -94,7 +95,7 @@ class AppState:
                 traceback.print_exc()
                 self.board.tell(f"display update failed: {type(e).__name__}: {e}", True, None)
 
-    def _install(self, spec: TaskSpec, filename: str | None, what: str, origin) -> None:
+    def _install(self, spec: TaskSpec, path: Path | None, what: str, origin) -> None:
         """A task installed as Open and New do (tests)."""
-        self.document.install(spec, filename, what, origin)
+        self.document.install(spec, path, what, origin)
 

@@ -1,10 +1,13 @@
 """Task panel: new from the task library, open, save, save as; name and
 description; the unsaved-changes mark.
 
-No work is lost: New and Open ask before discarding unsaved changes, and
-Save As asks before writing over another file that exists (a modal with the
-choice; Cancel leaves everything as it was). An empty task name is refused,
-and so is a file name that is only an extension."""
+No work is lost: New and Open ask before discarding unsaved changes, and no
+file is replaced without a question naming it (a modal with the choice;
+Cancel leaves everything as it was): Save writes the file the task was
+opened from or last saved to, without asking only while that file is in the
+task folder and unchanged on disk; Save As asks before writing over any
+other file. An empty task name is refused, and so is a file name that is
+only an extension or that the file system would refuse (said in the tab)."""
 
 from __future__ import annotations
 
@@ -14,6 +17,7 @@ from taskspec.solver import TaskSpec
 
 from ..binding import Binder, set_markdown, set_options, set_value
 from ..document import EMPTY_TEMPLATE
+from ..files import Stamp
 from ..state import AppState
 
 
@@ -47,7 +51,7 @@ class TaskPanel:
 
         self.new.on_click(lambda _: self.do_new())
         self.open.on_click(lambda _: self.do_open())
-        self.save.on_click(lambda _: state.save(None, origin=origin) if state.filename else self.do_save_as())
+        self.save.on_click(lambda _: self.do_save() if state.path is not None else self.do_save_as())
         self.save_as.on_click(lambda _: self.do_save_as())
 
     # ------------------------------------------------------------------ actions that may lose work
@@ -74,31 +78,53 @@ class TaskPanel:
             return
         self._unless_unsaved(f"Open {name}", lambda: self.state.open(name, origin=self.origin))
 
+    def do_save(self) -> None:
+        self._save(None)
+
     def do_save_as(self) -> None:
+        self._save(self.save_name.value)
+
+    def _save(self, name: str | None) -> None:
+        """Save (``name`` None) or Save As ``name``: asked first if the plan says so."""
         st = self.state
-        name = self.save_name.value
-        path, why = st.save_target(name)
-        if path is None:
+        plan, why = st.save_plan(name)
+        if plan is None:
             st.say(f"not saved: {why}", error=True, origin=self.origin)
-            return
-        if path.exists() and path.name != st.filename:
-            self.confirm(f"Overwrite {path.name}?", f"`{path}` exists: its contents will be replaced by this task.",
-                         "Overwrite", lambda: st.save(name, origin=self.origin))
+        elif plan.question is not None:
+            self.confirm(plan.title, plan.question, plan.yes, lambda: st.save(name, origin=self.origin, confirmed=plan))
         else:
             st.save(name, origin=self.origin)
 
     def refresh(self, spec: TaskSpec) -> None:
         st = self.state
-        name = st.filename or "(no file yet: use Save As)"
+        path = st.path
+        if path is None:
+            shown = "(no file yet: use Save As)"
+        else:
+            shown = path.name if st.in_folder(path) else str(path)
         if st.dirty:
             mark = " ● **unsaved changes**"
-        elif st.filename and (st.folder / st.filename).is_file():
-            mark = " (saved)"
+        elif path is None:
+            mark = ""
         else:
-            mark = " (not in the folder yet: Save writes it there)" if st.filename else ""
-        set_markdown(self.file, f"**file:** `{name}`{mark}  \nfolder: `{st.folder}`")
+            mark = self._file_mark(path)
+        set_markdown(self.file, f"**file:** `{shown}`{mark}  \nfolder: `{st.folder}`")
         set_options(self.open_file, st.folder_files())
         set_options(self.template, st.templates_list())
         if st.filename != self._shown_file or not self.save_name.value:
             self._shown_file = st.filename
             set_value(self.save_name, st.filename or f"{spec.name}.json")
+
+    def _file_mark(self, path) -> str:
+        st = self.state
+        try:
+            now = Stamp.of(path)
+        except OSError:
+            now = None
+        if now is None:
+            return " (not on disk: Save writes it)"
+        if now != st.stamp:
+            return " (changed on disk since it was opened or saved: Save asks)"
+        if not st.in_folder(path):
+            return " (saved; outside the task folder: Save asks, Save As writes into the folder)"
+        return " (saved)"
