@@ -88,9 +88,12 @@ def test_torque_never_exceeds_its_limit(scene):
 
 @pytest.mark.parametrize("mode", ["velocity", "acceleration"])
 def test_a_start_beyond_a_limit_moves_back_and_never_further(mode):
-    robot = panda(initial_q={"panda_joint4": 0.05})  # upper limit -0.0698: 0.12 rad beyond
-    task, log = run([reach([0.35, 0.0, 0.45])], mode, robots=[robot], duration=2.0)
+    """A file cannot start a joint beyond its limit (validate refuses such an initial_q, issue 21),
+    but a state can be there (a plant's robot pushed out): the compiled task is started there."""
+    task, _ = run([reach([0.35, 0.0, 0.45])], mode, duration=0.002)
     j = task.model.joints[task.model.getJointId("panda/panda_joint4")]
+    task.q0[j.idx_q] = 0.05  # upper limit -0.0698: 0.12 rad beyond
+    log = api.simulate(task, duration=2.0, progress=False)
     q4 = log["q"][:, j.idx_q]
     hi = task.model.upperPositionLimit[j.idx_q]
     beyond = q4[:-1] > hi
