@@ -4,7 +4,8 @@
 Prints one line per priority level (rows, rank, redundant and conflicting
 rows by name), each followed by what it means, then the free DOF; ``--json``
 writes :meth:`SpecAnalysis.to_dict`. ``--at T`` simulates the task to T
-seconds first (default: the initial configuration).
+seconds first (default: the initial configuration); T outside [0, the
+task's control.duration] is refused (exit 2).
 
 Exit codes as ``taskspec``'s: 0 done, 2 bad input (an invalid task is
 printed with the JSON path of every problem).
@@ -51,7 +52,7 @@ def cmd_analyze(args) -> int:
     from taskspec.cli.main import _print_issues  # late: cli.main registers this module
 
     if args.at is not None and not (args.at >= 0.0 and args.at < float("inf")):
-        return _bad(f"--at must be a time >= 0 (got {args.at})")
+        return _bad(f"--at must be a time in [0, the task's duration] (got {args.at})")
     kw = {} if args.rtol is None else {"rtol": args.rtol}
     if args.rtol is not None and not (0.0 < args.rtol < 1.0):
         return _bad(f"--rtol must be in (0, 1) (got {args.rtol})")
@@ -63,6 +64,10 @@ def cmd_analyze(args) -> int:
             e.source = args.file
         _print_issues(e)
         return EXIT_BAD_INPUT
+    duration = spec.control.duration
+    if args.at is not None and args.at > duration:
+        return _bad(f"--at {args.at:g}: the task runs {duration:g} s (control.duration); give a time in "
+                    f"[0, {duration:g}]")
     a = analyze(task, args.at, **kw)
     print(f"{spec.name} at t = {a.t:.3f} s: nv {a.nv}, {len(a.levels)} level{'s' if len(a.levels) != 1 else ''}"
           f"{' (a chart is at a singular point)' if a.chart_singular else ''}")

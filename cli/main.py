@@ -1,11 +1,16 @@
-"""``taskspec``: run | gui | validate | schema.
+"""``taskspec``: run | gui | validate | schema | analyze | instantiate | frames.
 
 The benchmarks are scripts of their own (``bench/``), not a subcommand.
 
-Exit codes: 0 done, 2 bad input or a run stopped by a non-finite value (the
-reason is printed, with JSON paths or the argument), 130 interrupted (Ctrl-C;
-``run`` still writes the log of what it did), 1 an internal error (a bug:
+Exit codes: 0 done (``run``: success, see below); 2 bad input (the reason is
+printed, with JSON paths or the argument), or a run stopped by a non-finite
+value; 3 a run that ended in an error phase (the phase and its message are
+printed); 130 / 143 / 129 a run interrupted by SIGINT / SIGTERM / SIGHUP
+(``run`` still writes the log of what it did); 1 an internal error (a bug:
 one line is printed; ``TASKSPEC_DEBUG=1`` shows the traceback).
+``taskspec run`` prints its outcome line (``ok: ...``, ``failure: ...``,
+``error: ...``, ``interrupted: ...``) in every case, the same as
+``summary.json``'s ``outcome_line``.
 """
 
 from __future__ import annotations
@@ -19,9 +24,10 @@ import tempfile
 from pathlib import Path
 
 from taskspec.solver import TaskError, TaskSpec, TaskspecError, instantiate, load_task, simulate, validate
-from taskspec.solver.inspect import check_run_length, compile_task, kinds, make_plant, write_outputs
+from taskspec.solver.inspect import (SignalGuard, check_run_length, compile_task, describe_robot, kinds, make_plant,
+                                     set_aside, write_outputs)
 
-EXIT_OK, EXIT_INTERNAL, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
+EXIT_OK, EXIT_INTERNAL, EXIT_BAD_INPUT, EXIT_FAILURE, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
 
 
 def _print_issues(err: TaskError) -> None:
@@ -88,7 +94,8 @@ def _prepare_out(out: Path) -> str | None:
     return None
 
 
-def cmd_run(args) -> int:
+def _run_inputs(args):
+    """(spec, task, plant) of ``taskspec run``, or the exit code of bad input (printed)."""
     try:
         spec = _load(args.file, args.params, max_ticks=args.max_ticks)
         task = compile_task(spec)
@@ -102,33 +109,105 @@ def cmd_run(args) -> int:
             e.source = args.file
         _print_issues(e)
         return EXIT_BAD_INPUT
+    return spec, task, plant
+
+
+def cmd_run(args) -> int:
+    with SignalGuard() as guard:  # SIGINT, SIGTERM, SIGHUP: stop, write what was done, exit 128 + N
+        guard.hold()  # until the first tick (simulate lets go): a signal meanwhile stops the run at tick 0
+        code = _run(args, guard)
+    return code
+
+
+def _run(args, guard) -> int:
+    inputs = _run_inputs(args)
+    if isinstance(inputs, int):
+        return 128 + guard.first if guard.first is not None else inputs
+    spec, task, plant = inputs
     out = Path(args.out) if args.out else Path("out") / Path(args.file).stem
     problem = _prepare_out(out)
     if problem:
         print(f"error: --out: {problem}", file=sys.stderr)
         return EXIT_BAD_INPUT
-    log = simulate(task, duration=args.duration, progress=None if not args.quiet else False, plant=plant)
     try:
-        summary = write_outputs(log, out, plots=not args.no_plots and log.outcome == "ok")
+        aside = set_aside(out, task=task)  # the previous run's outputs out of the way before this one runs
     except OSError as e:
-        print(f"error: --out: cannot write the outputs into '{out}': {e.strerror or e}", file=sys.stderr)
+        print(f"error: --out: cannot move the previous outputs in '{out}' aside: {e.strerror or e}",
+              file=sys.stderr)
         return EXIT_BAD_INPUT
-    if log.outcome != "ok":
-        done = len(log.arrays["t"])
-        print(f"{'error' if log.outcome == 'error' else 'interrupted'}: {args.file}: {log.reason}", file=sys.stderr)
-        print(f"  the log of the {done} ticks done ({done * task.dt:.6g} s) is in {out}/: "
-              f"{', '.join(summary['files'])}, summary.json", file=sys.stderr)
-        return EXIT_BAD_INPUT if log.outcome == "error" else EXIT_INTERRUPTED
+    progress = {"auto": None, "bar": True, "lines": "lines", "none": False}[args.progress]
+    log = simulate(task, duration=args.duration, progress=False if args.quiet else progress, plant=plant,
+                   guard=guard)
+    try:
+        summary = write_outputs(log, out, plots=not args.no_plots and log.outcome == "ok", guard=guard,
+                                aside=aside)
+    except OSError as e:
+        print(f"error: --out: {e.strerror or e}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    _print_run(spec, log, summary, out)
+    return int(summary["exit_code"])
+
+
+def _print_run(spec, log, summary: dict, out: Path) -> None:
+    """The console's account of a run: the figures, the constraint table, where the outputs are, and the
+    outcome line (on stdout for 'ok', else on stderr)."""
     s = summary["solver"]
-    print(f"{spec.name} on the {log.plant} plant: {summary['duration_s']:.3f} s simulated in {summary['wall_s']:.2f} s "
-          f"({summary['realtime_factor']:.1f}x real time); tick median {s['tick_us_median']:.0f} us, "
-          f"p99 {s['tick_us_p99']:.0f} us; non-optimal ticks: {s['non_optimal_ticks']}")
+    if summary["ticks"]:
+        print(f"{spec.name} on the {log.plant} plant: {summary['duration_s']:.3f} s simulated in "
+              f"{summary['wall_s']:.2f} s ({summary['realtime_factor']:.1f}x real time); tick median "
+              f"{s['tick_us_median']:.0f} us, p99 {s['tick_us_p99']:.0f} us; non-optimal ticks: "
+              f"{s['non_optimal_ticks']}")
     for name, c in summary["constraints"].items():
-        unit = "N" if c["kind"] == "force" else ""
-        fin = ", ".join(f"{v:.3g}" for v in c["final_abs_error"])
-        mx = ", ".join(f"{v:.3g}" for v in c["max_abs_error"])
-        print(f"  {name:24s} final |err| [{fin}]{unit}  max [{mx}]{unit}")
-    print(f"outputs in {out}/: {', '.join(summary['files'])}, summary.json")
+        print(f"  {name:24s} {_constraint_line(c)}")
+    files = ", ".join(summary["files"] + ["summary.json"])
+    partial = "" if summary.get("complete") else f" (partial: not written {', '.join(summary.get('not_written', []))})"
+    print(f"outputs in {out}/: {files}{partial}")
+    ok = summary["outcome"] == "ok"
+    print(summary["outcome_line"], file=sys.stdout if ok else sys.stderr)
+    if not ok and summary["ticks"]:
+        print(f"  the log of the {summary['ticks']} ticks done ({summary['duration_s']:.6g} s) is in {out}/",
+              file=sys.stderr)
+
+
+def _constraint_line(c: dict) -> str:
+    if c.get("status", "ok") != "ok":
+        return f"{c['status']}: {c.get('why', '')}"
+    if c["final_abs_error"] is None:
+        return "no ticks"
+    unit = "N" if c["kind"] == "force" else ""
+
+    def fmt(values):
+        return ", ".join("no reading" if v is None else f"{v:.3g}" for v in values)
+
+    at = f" (at t = {c['final_t']:.6g} s)" if "final_t" in c else ""
+    return f"final |err| [{fmt(c['final_abs_error'])}]{unit}{at}  max [{fmt(c['max_abs_error'])}]{unit}"
+
+
+def cmd_frames(args) -> int:
+    try:
+        d = describe_robot(args.robot, base=args.base)
+    except TaskError as e:
+        e.source = e.source or args.robot
+        _print_issues(e)
+        return EXIT_BAD_INPUT
+    if args.json:
+        print(json.dumps(d, indent=2))
+        return EXIT_OK
+    head = f"{d['source']}" + (f": {d['description']}" if d["description"] else "")
+    print(f"{head} (nq {d['nq']}, nv {d['nv']}; base {d['base']})")
+    if d["end_effector"] or d["reference"]:
+        print(f"  end effector {d['end_effector'] or '-'}, reference configuration {d['reference'] or '-'}")
+
+    def num(v, unit=""):
+        return "-" if v is None else f"{v:.4g}{unit}"
+
+    print(f"joints ({len(d['joints'])}), as initial_q and locked_joints name them:")
+    for j in d["joints"]:
+        rng = f"[{num(j['lower'])}, {num(j['upper'])}]" if j["lower"] is not None else "unlimited"
+        print(f"  {j['name']:32s} {j['type']:18s} {rng:24s} velocity {num(j['velocity'])}  effort {num(j['effort'])}")
+    print(f"frames ({len(d['frames'])}), as features name them ('<robot>/<frame>'):")
+    for f in d["frames"]:
+        print(f"  {f['name']:40s} {f['type']:12s} moved by {f['joint'] or 'nothing (the base)'}")
     return EXIT_OK
 
 
@@ -179,7 +258,10 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     r.add_argument("--plant", choices=sorted(kinds("plant")), help="the robot side to run on: kinematic (the task's model "
                    "as the world), mujoco (rigid-body physics); default: the task file's plant, else kinematic")
-    r.add_argument("--quiet", action="store_true", help="no progress bar")
+    r.add_argument("--quiet", action="store_true", help="no progress bar (--progress none)")
+    r.add_argument("--progress", choices=["auto", "bar", "lines", "none"], default="auto",
+                   help="auto (default): a bar when stderr is a terminal; bar; lines: a plain line on stderr each "
+                        "5 %% of the ticks (for logs); none")
     r.set_defaults(func=cmd_run)
 
     v = sub.add_parser("validate", help="check task files; exit 2 if any is invalid")
@@ -196,6 +278,15 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--port", type=int, default=8080)
     g.add_argument("--folder", default="saved_tasks", help="where Save writes")
     g.set_defaults(func=cmd_gui)
+
+    f = sub.add_parser("frames", help="list a robot's joints (with their limits) and frames",
+                       description="List the joints (type, position, velocity and effort limits) and the frames "
+                                   "of a robot, as task files name them.")
+    f.add_argument("robot", help="a catalogue name (panda, ur5, talos...), example-robot-data:<name>, or a URDF path")
+    f.add_argument("--base", choices=["fixed", "free-flyer", "planar"], default="fixed",
+                   help="the base to load it with (default fixed)")
+    f.add_argument("--json", action="store_true", help="print the list as JSON")
+    f.set_defaults(func=cmd_frames)
 
     from .analyze import add_parser as add_analyze
     from .templates import add_param_option, add_parser as add_instantiate
@@ -227,9 +318,9 @@ def main(argv: list[str] | None = None) -> int:
     except TaskspecError as e:
         print(f"error: {e}", file=sys.stderr)
         return EXIT_BAD_INPUT
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as e:
         print("interrupted", file=sys.stderr)
-        return EXIT_INTERRUPTED
+        return 128 + getattr(e, "signum", EXIT_INTERRUPTED - 128)
     except Exception as e:  # a bug: one clear line, the traceback on request
         if os.environ.get("TASKSPEC_DEBUG"):
             raise

@@ -17,7 +17,7 @@ from typing import Any
 
 from taskspec.solver import (Issue, TaskError, TaskspecError, dumps, instantiate, load_template, save_task,
                              template_parameters)
-from taskspec.solver.inspect import check_values, is_template, template_description
+from taskspec.solver.inspect import MAX_FILE_BYTES, check_values, is_template, template_description
 
 EXIT_OK, EXIT_BAD_INPUT = 0, 2
 
@@ -119,6 +119,13 @@ def cmd_instantiate(args) -> int:
         _print_issues(e)
         return EXIT_BAD_INPUT
     used = format_values(data, given)
+    text = dumps(spec)
+    size = len(text.encode("utf-8"))
+    if size > MAX_FILE_BYTES:  # a file the loader would refuse is never written
+        print(f"error: {args.template}: the task it makes is {size / 2**20:.1f} MiB, more than the "
+              f"{MAX_FILE_BYTES // 2**20} MiB a task file may have (the loader would refuse it); nothing written",
+              file=sys.stderr)
+        return EXIT_BAD_INPUT
     if args.output:
         try:
             out = save_task(spec, args.output)
@@ -129,7 +136,7 @@ def cmd_instantiate(args) -> int:
               f"{len(spec.constraints)} constraints) with")
         print(used)
     else:
-        sys.stdout.write(dumps(spec))
+        sys.stdout.write(text)
         print(f"{spec.name} from {args.template} with", file=sys.stderr)
         print(used, file=sys.stderr)
     return EXIT_OK

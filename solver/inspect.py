@@ -33,6 +33,10 @@ from .spec.templates import check_values, is_template, template_description
 from .tick.phases.monitors import describe as describe_monitor
 from .tick.phases.monitors.threshold import SENSOR_SIGNALS, SIGNALS, UNCERTAINTY_SIGNALS
 from .run.simulation import feature_poses, make_plant
+from .run.introspect import describe_robot
+from .run.outputs import OutputError, set_aside
+from .run.signals import SignalGuard
+from .spec.reading import MAX_FILE_BYTES
 
 _KINDS = {"chart": CHARTS, "law": LAWS, "mode": MODES, "sensor": SENSORS, "process_model": PROCESS_MODELS,
           "monitor": MONITORS, "estimator": ESTIMATORS, "plant": PLANTS}
@@ -72,4 +76,6 @@ __all__ = [
     # the compiled task and the runner's pieces
     "CompiledTask", "compile_task", "Kinematics", "Recorder", "check_run_length", "summarize", "write_outputs",
     "make_plant",
+    # the runner's outputs, signals, and a robot's frames for the command line
+    "OutputError", "set_aside", "SignalGuard", "MAX_FILE_BYTES", "describe_robot",
 ]

@@ -316,7 +316,7 @@ def test_ctrl_c_writes_a_valid_partial_log(tmp_path, capsys, monkeypatch):
 
 
 def test_ctrl_c_while_writing_leaves_no_half_written_file(tmp_path, monkeypatch):
-    from taskspec.solver.run import runner
+    from taskspec.solver.run import outputs, runner
 
     log = runner.simulate(load_task(GEOMETRIC), duration=0.05, progress=False)
 
@@ -324,12 +324,13 @@ def test_ctrl_c_while_writing_leaves_no_half_written_file(tmp_path, monkeypatch)
         f.write(b"t,q\n0,")
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(runner, "_csv", interrupted_csv)
+    monkeypatch.setattr(outputs, "write_csv", interrupted_csv)
     with pytest.raises(KeyboardInterrupt):
         runner.write_outputs(log, tmp_path, plots=False)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["log.npz", "summary.json"]
     s = json.loads((tmp_path / "summary.json").read_text())
     assert s["files"] == ["log.npz"] and s["ticks"] == 50
+    assert s["outcome"] == "interrupted" and s["complete"] is False and s["not_written"] == ["log.csv"]
     assert len(np.load(tmp_path / "log.npz")["t"]) == 50
 
 

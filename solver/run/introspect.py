@@ -20,9 +20,10 @@ import numpy as np
 import pinocchio as pin
 
 from ..compile.task import CompiledTask
-from ..spec.errors import TaskError
+from ..spec.errors import Issue, TaskError
 from ..control.hierarchy import solve_raw
 from ..compile.robots import build_system, joint_limits
+from ..compile.robots.catalog import CATALOG, ERD_PREFIX
 from ..spec.task import RobotSpec
 
 SLIDER_FALLBACK = (-math.pi, math.pi)
@@ -240,3 +241,47 @@ class AnchorPlacer:
 
 __all__ = ["AnchorPlacer", "BINDING_TOL", "JointInfo", "LimitHit", "SLIDER_FALLBACK", "SLIDER_MAX", "anchor_placements", "binding_limits",
            "frame_placements", "robot_frames", "robot_joints", "singular_constraints"]
+
+
+def describe_robot(source: str, base: str = "fixed") -> dict:
+    """What ``taskspec frames ROBOT`` lists of a robot: its source, the catalogue's description, default
+    end effector and reference (a catalogue robot), every joint (type, coordinates, position, velocity
+    and effort limits; None where the URDF gives none) and every frame (type, the joint that moves it),
+    names without a robot prefix, in model order. ``source``: a catalogue name (``panda``),
+    ``example-robot-data:<name>`` or a URDF path as task files name them. Raises :class:`TaskError`
+    (a :class:`RobotNotFound` with the closest names for an unknown robot)."""
+    if not source.startswith(ERD_PREFIX) and not source.endswith(".urdf"):
+        source = ERD_PREFIX + source
+    try:
+        spec = RobotSpec(name="robot", source=source, base=base)
+    except ValueError as e:  # pydantic's ValidationError is a ValueError
+        errors = getattr(e, "errors", lambda: [{"msg": str(e)}])()
+        raise TaskError([Issue("ROBOT", str(x.get("msg", x)).removeprefix("Value error, ")) for x in errors]) \
+            from None
+    system = build_system([spec])
+    model = system.model
+    entry = CATALOG.get(source[len(ERD_PREFIX):]) if source.startswith(ERD_PREFIX) else None
+    lo, hi, _, vmax = joint_limits(model)
+
+    def finite(x: float) -> float | None:
+        return float(x) if math.isfinite(x) and abs(x) < 1e6 else None
+
+    joints = []
+    for j in range(1, model.njoints):
+        jm = model.joints[j]
+        one = jm.nv == 1 and jm.nq == 1
+        joints.append({"name": model.names[j].split("/", 1)[1], "type": jm.shortname().removeprefix("JointModel"),
+                       "nq": jm.nq, "nv": jm.nv,
+                       "lower": finite(lo[jm.idx_v]) if one else None, "upper": finite(hi[jm.idx_v]) if one else None,
+                       "velocity": finite(vmax[jm.idx_v]) if jm.nv == 1 else None,
+                       "effort": finite(float(model.effortLimit[jm.idx_v])) if jm.nv == 1 else None})
+    frames = []
+    for f in model.frames:
+        robot, sep, name = f.name.partition("/")
+        if sep and robot == "robot":
+            parent = model.names[f.parentJoint] if hasattr(f, "parentJoint") else model.names[f.parent]
+            frames.append({"name": name, "type": str(f.type).rsplit(".", 1)[-1],
+                           "joint": parent.split("/", 1)[1] if "/" in parent else None})
+    return {"source": source, "base": base, "description": entry.description if entry else "",
+            "end_effector": entry.end_effector if entry else None, "reference": entry.reference if entry else None,
+            "nq": model.nq, "nv": model.nv, "joints": joints, "frames": frames}

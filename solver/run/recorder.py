@@ -50,6 +50,11 @@ class Recorder:
         self.phase = np.zeros(T, dtype=np.int16)
         self.sensing = SensingLog(task, T)
         """estimates, sigmas, truth, readings, estimator status (None: no sensing)"""
+        measured = {c.name for c in task.spec.constraints if c.measured_by}
+        self.unread = np.zeros((T, nr), dtype=bool) \
+            if any(c.name in measured and c.force_slice is None for c in task.constraints) else None
+        """per sampled tick and constraint row: True where a measured_by row had no reading (TickRecord.unread);
+        None without such rows. Kept beside the log arrays, not in them (see :meth:`unread_rows`)"""
         self.messages: list[tuple[float, str]] = []
         self.count = 0
         """samples taken (in a ring, more than capacity once it wrapped)"""
@@ -90,6 +95,8 @@ class Recorder:
         self.status[i] = rec.status
         self.flags[i] = rec.flags
         self.phase[i] = rec.phase
+        if self.unread is not None and rec.unread is not None:
+            self.unread[i] = rec.unread
         if rec.sensing is not None and self.sensing.active:
             self.sensing.store(i, rec.sensing)
         if rec.message and (not self.messages or self.messages[-1][1] != rec.message):
@@ -102,6 +109,11 @@ class Recorder:
         n = min(self.count, self.capacity)
         start = self.count - n
         return np.arange(start, self.count) % self.capacity
+
+    def unread_rows(self) -> np.ndarray | None:
+        """(samples, rows) bool, oldest first: True where a measured_by row had no reading at that tick
+        (its logged z and error are then the target's); None if the task has no measured_by rows."""
+        return None if self.unread is None else self.unread[self.window()]
 
     def arrays(self) -> dict[str, np.ndarray]:
         """The log: ``t``, ``q``, ``qdot`` (``qddot``, ``tau``); per constraint C

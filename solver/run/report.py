@@ -128,8 +128,9 @@ def csv_columns(log) -> tuple[list[np.ndarray], list[str]]:
     return cols, names
 
 
-def estimator_plots(log, out: Path, plt, finish) -> list[Path]:
-    """One figure per estimator: estimate and truth with a +-3 sigma band per coordinate."""
+def estimator_plots(log, out: Path, plt, finish, names: dict[str, str] | None = None) -> list[Path]:
+    """One figure per estimator: estimate and truth with a +-3 sigma band per coordinate, in
+    ``out / names[E]`` (default ``estimator_<E>.png``)."""
     a, spec = log.arrays, log.task.spec
     t = a["t"]
     files = []
@@ -155,7 +156,7 @@ def estimator_plots(log, out: Path, plt, finish) -> list[Path]:
             ax.set_ylabel(f"{name}.{c} [{'deg' if angular else 'mm'}]")
             ax.grid(alpha=0.3)
         files.append(finish(plt, fig, axes, f"{spec.name}: estimator {e.name}", "upper right",
-                            out / f"estimator_{e.name}.png"))
+                            out / (names or {}).get(e.name, f"estimator_{e.name}.png")))
     return files
 
 

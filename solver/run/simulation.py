@@ -71,7 +71,8 @@ class Simulation:
                 "_fast": getattr(plant, "shares_kinematics", False), "_world": getattr(plant, "world", None),
                 "_idle": getattr(getattr(plant, "world", None), "idle", False),
                 "_estimates": list(zip(sensing.estimators, estimators.index)) if estimators is not None else [],
-                "_sensing_rec": sensing.record if sensing is not None else None}
+                "_sensing_rec": sensing.record if sensing is not None else None,
+                "_unread": np.zeros(task.n_rows, dtype=bool) if sensing is not None and sensing.measured else None}
 
     # ------------------------------------------------------------------ what the parts say
 
@@ -198,13 +199,22 @@ class Simulation:
         out, kin = controller.qp.out, controller.kin
         rec = TickRecord(n, t, ctx.q, qdot_log, kin.z if ctx.z_m is None else ctx.z_m, out.z_d, out.err, ctx.F_m,
                          ctx.F_true, out.F_d, STATUS[ctx.status], FLAGS[ctx.flags], elapsed, ctx.message, list(kin.R),
-                         list(kin.p), qddot, ctx.tau, ctx.phase, self._sensing_rec)
+                         list(kin.p), qddot, ctx.tau, ctx.phase, self._sensing_rec, self._unread_rows())
         if not self._fast:  # the plant carries out the command after the tick's record is built (once)
             plant.apply(controller.command(ctx, elapsed, rec), self.task.dt)
         self.n = n + 1
         for r in self.recorders:
             r(rec)
         return rec
+
+    def _unread_rows(self) -> np.ndarray | None:
+        """The record's ``unread``: the measured_by rows whose sensor holds no reading now."""
+        unread = self._unread
+        if unread is None:
+            return None
+        sensing = self.controller.sensing
+        unread[sensing.measured_rows] = np.isnan(sensing.readings)
+        return unread
 
     def jump_to_phase(self, name: str, label: str = "user jump") -> dict:
         """Switch into phase ``name`` now, as a transition would (the GUI's "jump to phase"): see

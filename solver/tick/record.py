@@ -50,6 +50,11 @@ class TickRecord:
     phase: int = 0
     sensing: SensingRecord | None = None
     """estimates, sigmas, truth, sensor readings, estimator status, z_true, rays (tasks with sensing)"""
+    unread: np.ndarray | None = None
+    """per constraint row (the task's flat row order), True where the row is ``measured_by`` a sensor
+    that holds no reading for it (none delivered yet, or no value in its latest sample): the row's z
+    and error are then the target's, not a measurement. None when no row is measured_by a sensor
+    (or the record's maker does not say). Not part of the log arrays."""
 
 
 __all__ = ["FLAGS", "STATUS", "TickRecord"]
