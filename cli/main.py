@@ -180,7 +180,10 @@ def _constraint_line(c: dict) -> str:
         return ", ".join("no reading" if v is None else f"{v:.3g}" for v in values)
 
     at = f" (at t = {c['final_t']:.6g} s)" if "final_t" in c else ""
-    return f"final |err| [{fmt(c['final_abs_error'])}]{unit}{at}  max [{fmt(c['max_abs_error'])}]{unit}"
+    line = f"final |err| [{fmt(c['final_abs_error'])}]{unit}{at}  max [{fmt(c['max_abs_error'])}]{unit}"
+    if "reading_ticks" in c:
+        line += f"  ({c['reading_ticks']} ticks with a reading of '{c['measured_by']}')"
+    return line
 
 
 def cmd_frames(args) -> int:

@@ -183,6 +183,28 @@ def test_a_signal_writes_the_log_so_far_and_says_interrupted(tmp_path, sig, code
     assert "Traceback" not in stderr
 
 
+def test_ctrl_c_once_the_first_plot_stands_never_leaves_ok_as_a_process(tmp_path):
+    """The issue's reproduction as a process: SIGINT as soon as the first PNG is in the folder. The exit
+    code and the summary agree whichever way the race goes (plots done first: 0 and ok)."""
+    out = tmp_path / "o"
+    proc = subprocess.Popen([str(TASKSPEC), "run", str(GEOMETRIC), "--duration", "3", "--out", str(out)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT)
+    try:
+        while proc.poll() is None and not list(out.glob("*.png")):
+            time.sleep(0.01)  # polling the folder's state, not a fixed wait
+        proc.send_signal(signal.SIGINT)
+        _, stderr = proc.communicate(timeout=120)
+    finally:
+        proc.kill()
+    s = summary(out)
+    assert "Traceback" not in stderr
+    assert (proc.returncode, s["outcome"], s["exit_code"]) in ((130, "interrupted", 130), (0, "ok", 0)), stderr
+    if proc.returncode == 130:
+        assert s["outcome_of_run"] == "ok" and s["complete"] is False and s["signal"] == "SIGINT"
+        assert all((out / f).exists() for f in s["files"]) and not any((out / f).exists() for f in s["not_written"])
+    assert not list(out.glob(".*"))
+
+
 def test_a_signal_during_the_plots_does_not_leave_ok(tmp_path, capsys, monkeypatch):
     """Ctrl-C while the plots were drawn exited 130 but left "outcome": "ok"."""
     original = plots_mod.save_figure
