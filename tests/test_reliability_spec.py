@@ -180,6 +180,24 @@ def test_mesh_checks_the_gui_can_call(tmp_path):
     assert mesh_within(ASSETS / "meshes" / "wedge.obj", mesh_roots())
 
 
+def test_a_template_reads_meshes_from_its_own_folder_and_no_further(tmp_path):
+    d = _json("planar_unfold.json")
+    d["parameters"] = [{"name": "scale", "type": "number", "default": 1.0, "min": 0.1, "max": 10}]
+    d["objects"][1]["shape"] = {"type": "mesh", "file": "part.obj", "scale": "=scale"}
+    folder = tmp_path / "templates"
+    folder.mkdir()
+    (folder / "part.obj").write_text((ASSETS / "meshes" / "wedge.obj").read_text())
+    f = folder / "template.json"
+    f.write_text(json.dumps(d), encoding="utf-8")
+    assert instantiate(f).objects[1].shape.file == "part.obj"
+    assert load_task(f) == instantiate(f)
+    (folder / "part.obj").unlink()
+    (folder / "part.obj").symlink_to(_outside(tmp_path) / "secret.obj")
+    with pytest.raises(TaskError) as e:
+        instantiate(f)
+    assert [i.path for i in e.value.issues] == ["objects[1].shape.file"]
+
+
 # --------------------------------------------------------------------------- templates: the plain-file guards
 
 
