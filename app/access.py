@@ -68,6 +68,12 @@ def make_token() -> str:
     return secrets.token_urlsafe(32)
 
 
+def _one(headers, name: str) -> str | None:
+    """The header's value if it is there exactly once (twice is as good as absent: refused)."""
+    values = headers.get_all(name)
+    return values[0] if len(values) == 1 else None
+
+
 def _url_host(host: str) -> str:
     return f"[{host}]" if ":" in host and not host.startswith("[") else host
 
@@ -126,11 +132,11 @@ class Access:
 
     def refusal(self, request, port: int) -> str | None:
         """Why a websocket upgrade is refused (None: it is this server's page, with the token)."""
-        origin = request.headers.get("Origin")
+        origin = _one(request.headers, "Origin")
         if origin is None:
-            return "no Origin header"
-        if origin.lower() not in self.allowed_origins(port, request.headers.get("Host")):
-            return f"Origin {origin[:80]} is not this server's page"
+            return "no Origin header (or more than one)"
+        if origin.lower() not in self.allowed_origins(port, _one(request.headers, "Host")):
+            return f"Origin {origin[:80]!r} is not this server's page"
         if not self.token_ok(self._given_token(request, port)):
             return "no valid token (open the URL printed at start)"
         return None
@@ -141,7 +147,7 @@ class Access:
         """``inner`` (viser's file server, or None) behind the checks, as websockets calls it."""
         def guarded(connection, request):
             port = connection.local_address[1]
-            if request.headers.get("Upgrade", "").lower() == "websocket":
+            if any(v.strip().lower() == "websocket" for v in request.headers.get_all("Upgrade")):
                 why = self.refusal(request, port)
                 if why is not None:
                     return self._refuse(connection, f"websocket refused: {why}")
@@ -152,8 +158,9 @@ class Access:
                 return self._refuse(connection, "page refused: no valid token: open the URL taskspec gui printed "
                                                 "(http://HOST:PORT/?token=...)")
             response = inner(connection, request) if inner is not None else None
-            if response is None:
-                return connection.respond(http.HTTPStatus.NOT_FOUND, "not found\n")
+            if response is None or response.status_code == http.HTTPStatus.NOT_FOUND:
+                # (viser's 404 has no body: a browser shows its own error page, of another origin)
+                return connection.respond(http.HTTPStatus.NOT_FOUND, "taskspec GUI: not found\n")
             if in_url and response.status_code == 200:  # the token from the URL: later requests carry it
                 response.headers["Set-Cookie"] = (f"{self.cookie_name(port)}={self.token}; Path=/; HttpOnly; "
                                                   "SameSite=Strict")

@@ -10,7 +10,8 @@ text fields, and real mouse drags on the canvas.
 - a gizmo drag with the left button (moves the object, the pose fields
   follow) and with the right button (pans the camera, the task is untouched);
 - the plots show curves after an edit and after Open;
-- two tabs: each its own selection, the same simulation.
+- two tabs: each its own selection, the same simulation;
+- only the page opened with the server's token connects (issue 21).
 
 Screenshots go to out/ (gui_authoring.png, gui_drag.png, gui_plots.png).
 """
@@ -91,16 +92,17 @@ def gui(browser, tmp_path_factory):
     """One GUI server and one tab for the module: software WebGL's first
     render of the robot meshes costs seconds, so the tests share the page
     (each starts from the task it needs)."""
-    import viser
-
     from taskspec.app import TaskspecApp
+    from taskspec.app.access import Access, guarded_server, page_url
 
     port = free_port()
-    server = viser.ViserServer(host="127.0.0.1", port=port, verbose=False)
+    access = Access("127.0.0.1", quiet=True)  # as taskspec gui serves it: the page needs its token
+    server = guarded_server("127.0.0.1", port, access, verbose=False)
     app = TaskspecApp(server, ROOT / "saved_tasks" / "seam_following.json", tmp_path_factory.mktemp("tasks"))
-    url = f"http://127.0.0.1:{port}/"
+    url = page_url("127.0.0.1", port, access.token)
     ui = Page(browser, url, app)
     ui.url = url
+    ui.access = access
     yield ui
     ui.page.close()
     app.stop()
@@ -659,3 +661,75 @@ def test_two_tabs_each_their_own_selection_one_simulation_and_the_server_cpu_rec
     finally:
         st.set_playing(False)
         other.page.close()
+
+
+WS_PROBE = """(url) => new Promise((done) => {
+    const ws = new WebSocket(url, ["viser-v" + VERSION]);
+    ws.onopen = () => { ws.close(); done("open"); };
+    ws.onerror = () => done("refused");
+})"""
+
+
+class _Elsewhere:
+    """Another site on this machine (http://127.0.0.1:OTHER/): a blank page, as any page the user
+    visits could be. Its websocket requests carry its Origin, and the cookie of 127.0.0.1 (cookies
+    are not kept per port, and SameSite counts 127.0.0.1 as the same site)."""
+
+    def __enter__(self):
+        import http.server
+        import threading
+
+        class Blank(http.server.BaseHTTPRequestHandler):
+            def do_GET(self):
+                body = b"<!doctype html><title>elsewhere</title>"
+                self.send_response(200)
+                self.send_header("Content-Type", "text/html")
+                self.send_header("Content-Length", str(len(body)))
+                self.end_headers()
+                self.wfile.write(body)
+
+            def log_message(self, *args):
+                pass
+
+        self.httpd = http.server.ThreadingHTTPServer(("127.0.0.1", 0), Blank)
+        threading.Thread(target=self.httpd.serve_forever, daemon=True).start()
+        self.url = f"http://127.0.0.1:{self.httpd.server_address[1]}/"
+        return self
+
+    def __exit__(self, *exc):
+        self.httpd.shutdown()
+        self.httpd.server_close()
+
+
+def test_only_the_page_opened_with_its_token_gets_a_websocket(gui, browser):
+    """Issue 21 in a real browser (its own Origin and cookie handling): the page without the token
+    is refused (403) and so is a websocket from it; a page of another origin on this machine
+    cannot open the server's websocket, even with the cookie the token URL set (the browser sends
+    it: only the Origin check stops it); a page of this origin with that cookie can (so the
+    refusals can fail). A context of its own: the shared tab is untouched."""
+    import viser
+
+    ui, app = gui, gui.app
+    port = int(re.search(r":(\d+)/", ui.url).group(1))
+    ws_url = f"ws://127.0.0.1:{port}/"
+    probe = WS_PROBE.replace("VERSION", repr(viser.__version__))
+    sessions = len(app.sessions)
+    context = browser.new_context()
+    try:
+        page = context.new_page()
+        answer = page.goto(f"http://127.0.0.1:{port}/")
+        assert answer.status == 403 and "token" in page.content()
+        assert page.evaluate(probe, ws_url) == "refused"  # this origin, no token
+        assert "websocket refused: no valid token (open the URL printed at start)" in ui.access.reasons
+        assert context.request.get(ui.url).status == 200  # the token URL: its cookie is in the context now
+        assert any(c["name"] == f"taskspec-token-{port}" for c in context.cookies())
+        with _Elsewhere() as other:
+            page.goto(other.url)
+            assert page.evaluate(probe, ws_url) == "refused"  # the cookie does not make another origin this one
+            foreign = f"websocket refused: Origin {other.url[:-1]!r} is not this server's page"
+            wait_for(lambda: foreign in ui.access.reasons, 5, "the server to refuse the other origin")
+        assert page.goto(f"http://127.0.0.1:{port}/nothing-here").status == 404  # this origin, with the cookie
+        assert page.evaluate(probe, ws_url) == "open"
+    finally:
+        context.close()
+    assert len(app.sessions) == sessions  # no tab came of any of them (the probe sends no camera)

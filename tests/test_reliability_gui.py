@@ -174,7 +174,9 @@ def test_an_edit_sent_behind_a_refused_handshake_is_not_read(guarded):
     assert answer.startswith(b"HTTP/1.1 403") and b"Origin" in answer and b"\r\n\r\n" in answer
     answer = _raw_upgrade(port, f"http://127.0.0.1:{port}", "/", edit)  # no token
     assert answer.startswith(b"HTTP/1.1 403") and b"token" in answer
-    # the server closed both connections (read to their end): nothing more is read from them
+    two = f"http://127.0.0.1:{port}\r\nOrigin: http://evil.example"  # two Origin headers: which is it? refused
+    assert _raw_upgrade(port, two, f"/?token={access.token}", edit).startswith(b"HTTP/1.1 403")
+    # the server closed these connections (read to their end): nothing more is read from them
     assert app.state.spec.name == before and not tabs(app)
     # the same bytes with this page's origin and the token are read: the frames above were a valid edit
     answer = _raw_upgrade(port, f"http://127.0.0.1:{port}", f"/?token={access.token}", (_camera(), _rename(app, "ok")),
