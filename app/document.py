@@ -25,7 +25,7 @@ from pathlib import Path
 from pydantic import ValidationError
 
 from taskspec.solver import FORMAT_VERSION, SaveError, TaskError, TaskSpec, instantiate, load_task, parse_task
-from taskspec.solver.inspect import CompiledTask, compile_task, safe_task_path
+from taskspec.solver.inspect import CompiledTask, compile_task, safe_task_path, shipped_tasks
 
 from .files import Stamp, name_problem, write_task
 from .messages import MessageBoard
@@ -59,6 +59,14 @@ def check_file_name(name: str, folder: Path | None = None) -> str | None:
     if not stem or stem.startswith("."):
         return f"'{name}' is only an extension or a hidden file: give the file a name"
     return name_problem(name, folder if folder is not None else Path("."))
+
+
+def _shipped(path: Path) -> bool:
+    """Whether ``path`` is a file of the shipped task library (saved_tasks/MANIFEST)."""
+    try:
+        return path in {p.resolve() for p in shipped_tasks()}
+    except (OSError, ValueError):
+        return False
 
 
 @dataclass(frozen=True)
@@ -312,6 +320,10 @@ class Document:
             title, yes = f"Overwrite {path.name}?", "Overwrite"
             question = (f"`{path}` exists and {why}: its contents will be replaced by this task "
                         "(its permissions are kept).")
+        elif stamp is not None and _shipped(path):
+            title, yes = f"Overwrite {path.name}, a task of the shipped library?", "Overwrite"
+            question = (f"`{path}` is a task of the shipped library (saved_tasks/MANIFEST: the tests and the "
+                        "golden logs use it): its contents will be replaced by this task. Save As keeps it.")
         elif not self.in_folder(path):
             title = f"Save to {path.name}, outside the task folder?"
             question = (f"This task was opened from `{path}`, outside the task folder `{self.folder}`. Save writes "

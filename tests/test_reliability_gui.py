@@ -421,3 +421,23 @@ def test_nothing_is_written_that_the_loader_would_refuse(gui, tmp_path):
     assert "not saved" in message(ui) and "would not load" in message(ui) and "MiB" in message(ui)
     assert not (tmp_path / "F" / "huge.json").exists() and not list((tmp_path / "F").glob(".*.tmp"))
     assert st.dirty and st.path == TIMED_SEAM.resolve()
+
+
+def test_save_over_a_task_of_the_shipped_library_asks(tmp_path):
+    """``make gui`` opens saved_tasks/seam_following.json with saved_tasks/ as the folder: a Save
+    over it asks (the tests and the golden logs read it). Only Cancel is pressed: nothing is written."""
+    shipped = ROOT / "saved_tasks" / "seam_following.json"
+    before = shipped.read_bytes()
+    server = viser.ViserServer(host="127.0.0.1", port=free_port(), verbose=False)
+    app = TaskspecApp(server, shipped, ROOT / "saved_tasks", start=False)
+    try:
+        ui = app.attach()
+        ui.task.description.value = "an edit that must not reach the library"
+        press(ui.task.save)
+        assert set(ui.modal_buttons) == {"Overwrite", "Cancel"} and "shipped library" in ui.modal_text[0]
+        press(ui.modal_buttons["Cancel"])
+        assert app.state.save() is None and "not confirmed" in message(ui)
+        assert shipped.read_bytes() == before and app.state.dirty
+    finally:
+        app.stop()
+        server.stop()

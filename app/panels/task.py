@@ -5,8 +5,8 @@ No work is lost: New and Open ask before discarding unsaved changes, and no
 file is replaced without a question naming it (a modal with the choice;
 Cancel leaves everything as it was): Save writes the file the task was
 opened from or last saved to, without asking only while that file is in the
-task folder and unchanged on disk; Save As asks before writing over any
-other file. An empty task name is refused, and so is a file name that is
+task folder, unchanged on disk and not a task of the shipped library; Save
+As asks before writing over any other file. An empty task name is refused, and so is a file name that is
 only an extension or that the file system would refuse (said in the tab)."""
 
 from __future__ import annotations
