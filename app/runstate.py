@@ -16,10 +16,12 @@ from collections.abc import Callable
 from taskspec.solver import Flag, Simulation, TaskSpec, TickRecord
 from taskspec.solver.inspect import CompiledTask, Recorder
 
-HISTORY_SAMPLES = 1500
-"""samples the plots' rolling history keeps (15 s at one sample per 10 ms)"""
+HISTORY_SECONDS = 60.0
+"""[s of sim] the plots' rolling history covers (the longest plot window)"""
 HISTORY_PERIOD = 0.01
 """[s of sim] between history samples (at least one tick)"""
+HISTORY_SAMPLES = int(round(HISTORY_SECONDS / HISTORY_PERIOD))
+"""samples the rolling history keeps (60 s at one sample per 10 ms)"""
 
 
 def _rows(task: CompiledTask) -> tuple:

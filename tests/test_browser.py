@@ -9,7 +9,7 @@ text fields, and real mouse drags on the canvas.
 - the authoring flow of issue 10 from an empty scene, saved and run headless;
 - a gizmo drag with the left button (moves the object, the pose fields
   follow) and with the right button (pans the camera, the task is untouched);
-- the plots show curves after an edit and after Open;
+- the plots show curves after an edit and after Open, and scroll for 40 s of simulated time;
 - two tabs: each its own selection, the same simulation;
 - only the page opened with the server's token connects (issue 21).
 
@@ -569,6 +569,61 @@ def test_plots_show_curves_after_an_edit_and_after_open(gui):
               f"(bound {PLOT_BOUND:g} s)")
     finally:
         st.set_playing(False)
+
+
+SCALES = """() => Object.entries((window.__viserTestpoints || {}).uplots || {}).map(([id, u]) => {
+    const x = u.chart.data[0], y = u.chart.data[1];
+    return {id: id, n: x.length, x0: x[0], x1: x[x.length - 1], lo: u.chart.scales.x.min, hi: u.chart.scales.x.max,
+            y1: y[y.length - 1]}; })"""
+SCROLL_S = 40.0
+"""[s of sim] the plots are watched for (the blank plots came after ~15 s, when the history wrapped)"""
+
+
+def test_plots_scroll_for_40_s_of_simulated_time(gui):
+    """The default seam plays for 40 s of simulated time (its duration made longer: set-up); every
+    second, uPlot's own state in the page has the x range at the plot window [-T, 0], the newest
+    sample inside it and every sample inside it; once T has gone by the data spans the window; and the
+    curves keep changing (the page is still drawn to). Then pause, Reset and Play: the same holds for
+    the new data. Before the fix the x range drifted off the data once the rolling history wrapped."""
+    ui = gui
+    open_template(ui, "seam_following.json")
+    st = ui.app.state
+    st.edit("a longer run", lambda d: d["control"].__setitem__("duration", 600.0))
+    window = ui.session.plots.seconds
+    ui.tab("Plots")
+    st.set_speed(4.0)
+    seen: list[dict] = []
+
+    def holds(min_t: float):
+        charts = ui.page.evaluate(SCALES)
+        if not charts:
+            return None
+        t = st.sim.t
+        for c in charts:
+            assert (c["lo"], c["hi"]) == (-window, 0.0), (t, c)
+            assert c["x1"] == 0.0 and -window - 1e-6 <= c["x0"] <= 0.0, (t, c)  # newest and oldest inside
+        seen.append({"t": t, "charts": charts})
+        return t >= min_t or None
+
+    try:
+        st.set_playing(True)
+        wait_for(lambda: holds(SCROLL_S), SCROLL_S * 5.0, f"{SCROLL_S:g} s of simulated time", poll=1.0)
+        full = [s for s in seen if s["t"] > window + 1.0]
+        assert full and all(c["x0"] <= -0.95 * window for s in full for c in s["charts"]), full[-1:]
+        late = [tuple(c["y1"] for c in s["charts"]) for s in seen if s["t"] > SCROLL_S - 10.0]
+        assert len(set(late)) > 1, "the curves stopped changing"
+        st.set_playing(False)
+        ui.click("Reset")
+        wait_for(lambda: st.sim.t == 0.0 or None, 5, "the reset")
+        st.set_playing(True)
+        wait_for(lambda: st.sim.t > 1.0 or None, 10, "a second after the reset")
+        seen.clear()
+        wait_for(lambda: holds(1.5) and max(c["x0"] for c in seen[-1]["charts"]) >= -(st.sim.t + 0.5) or None,
+                 10, "the plots restarted after Reset")
+        print(f"\nplots: watched {len(seen)} times after Reset; x range [-{window:g}, 0] throughout")
+    finally:
+        st.set_playing(False)
+        st.set_speed(1.0)
 
 
 # ---------------------------------------------------------------------- two tabs, speed

@@ -13,6 +13,7 @@ from taskspec.solver import TaskSpec
 
 from ..binding import is_syncing, set_options
 from .common import NONE
+from .timeline import WINDOW_DEFAULT, X_LABEL, window_indices, x_of, x_scale
 from .uncertainties import ANGULAR
 
 BAND_FILL = "rgba(55, 126, 184, 0.18)"
@@ -27,9 +28,11 @@ class EstimatePlots:
     the rolling history), in mm and degrees. Made again when the choice or
     its coordinates change, otherwise only the data is replaced."""
 
-    def __init__(self, gui, state):
+    def __init__(self, gui, state, seconds=lambda: WINDOW_DEFAULT):
         self.gui = gui
         self.state = state
+        self.seconds = seconds
+        """() -> [s] the window shown (the plots panel's setting)"""
         self.select = gui.add_dropdown("plot uncertainty", (NONE,), hint="estimate and truth, +-3 sigma band")
         self.select.on_update(lambda _: None if is_syncing() else self.update(force=True))
         self.folder = gui.add_folder("estimate vs truth (±3σ)", expand_by_default=True)
@@ -48,16 +51,16 @@ class EstimatePlots:
             st = self.state
             hist = st.history
             u = next((u for u in st.spec.uncertainties if u.name == self.select.value), None)
-            key = (id(hist), None if u is None else (u.name, tuple(u.coords)))
+            key = (id(hist), None if u is None else (u.name, tuple(u.coords)), self.seconds())
             if not force and key == self._key and hist.version == self._version:
                 return
             self._version = hist.version
             data = None
             if u is not None and hist.sensing.active:
-                idx = hist.window()
+                idx = window_indices(hist, self.seconds())
                 if len(idx):
                     arr = hist.sensing.arrays(idx)
-                    t = hist.t[idx]
+                    t = x_of(hist.t[idx])
                     est, sig, tru = (arr[f"U/{u.name}/{k}"] for k in ("estimate", "sigma", "truth"))
                     data = (t, est, sig, tru)
         if key != self._key:
@@ -87,7 +90,7 @@ class EstimatePlots:
             pad = 0.1 * (hi - lo)
             cur = (lo - pad, hi + pad)
             self._ranges[i] = cur
-            plot.scales = {"x": {"time": False}, "y": {"auto": False, "range": cur}}
+            plot.scales = {"x": x_scale(self.seconds()), "y": {"auto": False, "range": cur}}
 
     def _remake(self, key, u) -> None:
         self._key = key
@@ -100,7 +103,7 @@ class EstimatePlots:
         with self.folder:
             for c in u.coords:
                 unit = "deg" if c in ANGULAR else "mm"
-                series = ({"label": "t [s]"},
+                series = ({"label": X_LABEL},
                           {"label": f"{c} estimate", "stroke": "#377eb8", "width": 1.5},
                           {"label": f"{c} truth", "stroke": "#e41a1c", "width": 1.0, "dash": [6, 4]},
                           {"label": "+3σ", "stroke": "rgba(55, 126, 184, 0.35)", "width": 0.5},
@@ -108,4 +111,4 @@ class EstimatePlots:
                 empty = tuple(np.zeros(1) for _ in range(5))
                 self.plots.append(self.gui.add_uplot(
                     empty, series, title=f"{u.name}.{c}: estimate, truth, ±3σ [{unit}]", aspect=1.8,
-                    bands=({"series": (3, 4), "fill": BAND_FILL},), scales={"x": {"time": False}}))
+                    bands=({"series": (3, 4), "fill": BAND_FILL},), scales={"x": x_scale(self.seconds())}))

@@ -1,6 +1,8 @@
 """Live plots (viser's uPlot): z against z_d for the selected constraint,
-and F against F_d when it is a force constraint, read from the rolling
-history (the core's :class:`Recorder` attached to the simulation).
+and F against F_d when it is a force constraint, over the last T seconds
+(the tab's "plot window", 10 s by default; x is the time before the newest
+sample, see :mod:`.timeline`), read from the rolling history (the core's
+:class:`Recorder` attached to the simulation).
 
 uPlot fixes the number of series when a chart is made, so a chart is
 re-made when the selection (or its number of coordinates) changes and
@@ -19,6 +21,8 @@ from taskspec.solver import TaskSpec
 from ..binding import is_syncing, set_options
 from ..state import AppState
 from .estimate_plots import EstimatePlots
+from .timeline import (WINDOW_DEFAULT, WINDOW_MAX, WINDOW_MIN, X_LABEL, clamp_window, window_indices, x_of,
+                       x_scale)
 
 COLORS = ("#e41a1c", "#377eb8", "#4daf4a", "#984ea3", "#ff7f00", "#a65628")
 MIN_SPAN = 1.0
@@ -34,14 +38,27 @@ class PlotsPanel:
         self.state = state
         self.select = gui.add_dropdown("plot constraint", (NONE,))
         self.select.on_update(lambda _: None if is_syncing() else self.update(force=True))
+        self.seconds = WINDOW_DEFAULT
+        """[s of sim] the plots show (this tab's setting)"""
+        self.window = gui.add_number("plot window [s]", WINDOW_DEFAULT, min=WINDOW_MIN, max=WINDOW_MAX, step=0.5,
+                                     hint="the plots show the last this many seconds of simulated time")
+        self.window.on_update(lambda _: None if is_syncing() else self.set_window(self.window.value))
         self.z_plot = None
         self.f_plot = None
         self._key = None
         self._version = -1
         self._ranges: dict[str, tuple[float, float]] = {}
         self.folder = gui.add_folder("plots", expand_by_default=True)
-        self.estimates = EstimatePlots(gui, state)
+        self.estimates = EstimatePlots(gui, state, lambda: self.seconds)
         """estimate vs truth, +-3 sigma, per coordinate of an uncertainty (tasks with estimators)"""
+
+    def set_window(self, seconds) -> None:
+        """Show the last ``seconds`` [s] (clamped to what the history keeps); the charts are made again."""
+        self.seconds = clamp_window(seconds)
+        if self.window.value != self.seconds:
+            self.window.value = self.seconds
+        self.update(force=True)
+        self.estimates.update(force=True)
 
     def refresh(self, spec: TaskSpec) -> None:
         names = [c.name for c in spec.constraints if c.enabled] or [NONE]
@@ -49,7 +66,7 @@ class PlotsPanel:
         self.estimates.refresh(spec)
 
     def _series(self, coords, suffix_unit: str):
-        s = [{"label": "t [s]"}]
+        s = [{"label": X_LABEL}]
         for i, x in enumerate(coords):
             color = COLORS[i % len(COLORS)]
             s.append({"label": f"{x}{suffix_unit}", "stroke": color, "width": 1.5})
@@ -67,12 +84,12 @@ class PlotsPanel:
             except KeyError:
                 c = None
             key = (id(hist), c.name if c else None, c.rows if c else None, c.kind if c else None,
-                   tuple(c.coords) if c else None)
+                   tuple(c.coords) if c else None, self.seconds)
             if not force and key == self._key and hist.version == self._version:
                 return
             self._version = hist.version
-            idx = hist.window()
-            t = hist.t[idx] if len(idx) else np.zeros(1)
+            idx = window_indices(hist, self.seconds)
+            t = x_of(hist.t[idx])
             if c is not None:
                 unit = np.where(c.angular, 180.0 / np.pi, 1000.0)  # mm and degrees
                 z = hist.z[idx][:, c.rows] * unit if len(idx) else np.zeros((1, len(c.coords)))
@@ -101,7 +118,7 @@ class PlotsPanel:
             pad = 0.1 * (hi - lo)
             cur = (lo - pad, hi + pad)
             self._ranges[which] = cur
-            plot.scales = {"x": {"time": False}, "y": {"auto": False, "range": cur}}
+            plot.scales = {"x": x_scale(self.seconds), "y": {"auto": False, "range": cur}}
             axes = axes_for(cur)
             if plot.axes != axes:
                 plot.axes = axes
@@ -119,11 +136,11 @@ class PlotsPanel:
         empty = tuple(np.zeros(1) for _ in range(2 * k + 1))
         with self.folder:
             self.z_plot = self.gui.add_uplot(empty, self._series(c.coords, ""), title=f"{c.name}: z and z_d [mm, deg]",
-                                             aspect=1.6, scales={"x": {"time": False}})
+                                             aspect=1.6, scales={"x": x_scale(self.seconds)})
             if c.force_slice is not None:
                 self.f_plot = self.gui.add_uplot(empty, self._series(c.coords, " F"),
                                                  title=f"{c.name}: F and F_d [N]", aspect=1.6,
-                                                 scales={"x": {"time": False}})
+                                                 scales={"x": x_scale(self.seconds)})
 
 
 def label_width(lo: float, hi: float) -> int:

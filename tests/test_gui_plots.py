@@ -1,0 +1,112 @@
+"""The live plots scroll: they show the last T seconds (the tab's "plot
+window", 10 s by default) as time before the newest sample, on a fixed x
+range the page never rescales (see app/panels/timeline.py for why), and
+keep doing so after the rolling history wraps, after Reset and after a
+window change. The browser test of the same over 40 s of simulated time is
+in test_browser.py."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from taskspec.app.panels.timeline import MAX_POINTS, WINDOW_DEFAULT, WINDOW_MAX, WINDOW_MIN, window_indices
+from taskspec.app.runstate import HISTORY_PERIOD, HISTORY_SAMPLES
+
+from conftest import ROOT
+
+
+class _Ring:
+    """A rolling history's two members window_indices reads (t, window()), wrapped like the Recorder's ring."""
+
+    def __init__(self, t: np.ndarray, capacity: int):
+        self.t = np.zeros(capacity)
+        n = len(t)
+        start = n - min(n, capacity)
+        self._idx = np.arange(start, n) % capacity
+        self.t[self._idx] = t[start:]
+
+    def window(self) -> np.ndarray:
+        return self._idx
+
+
+def run(app, seconds: float) -> None:
+    st = app.state
+    end = st.sim.t + seconds
+    while st.sim.t < end - 1e-9:
+        st.step()
+
+
+def test_window_indices_take_the_last_seconds_oldest_first_and_thin_long_windows_evenly():
+    t = np.arange(9000) * 0.01  # 90 s sampled every 10 ms, in a ring of 6000 that wrapped
+    hist = _Ring(t, 6000)
+    idx = window_indices(hist, 10.0)
+    assert np.all(np.diff(hist.t[idx]) > 0)
+    assert hist.t[idx][-1] == t[-1] and hist.t[idx][0] == pytest.approx(t[-1] - 10.0)
+    long = window_indices(hist, 60.0)
+    assert len(long) <= MAX_POINTS and hist.t[long][-1] == t[-1]  # thinned, the newest kept
+    steps = np.diff(hist.t[long])
+    assert np.allclose(steps, steps[0]) and hist.t[long][0] <= t[-1] - 60.0 + steps[0] + 1e-9
+
+
+def test_the_history_covers_the_longest_window():
+    assert HISTORY_SAMPLES * HISTORY_PERIOD >= WINDOW_MAX
+
+
+def test_plots_show_the_last_window_as_time_before_the_newest_sample(make_app):
+    app = make_app()
+    plots = app.ui.plots
+    assert plots.seconds == WINDOW_DEFAULT and plots.window.value == WINDOW_DEFAULT
+    plots.select.value = "contact_a"
+    plots.set_window(1.0)
+    run(app, 1.5)
+    plots.update(force=True)
+    for chart in (plots.z_plot, plots.f_plot):
+        x = chart.data[0]
+        assert chart.scales["x"]["range"] == (-1.0, 0.0) and chart.scales["x"].get("auto") is not True
+        assert x[-1] == 0.0 and np.all(np.diff(x) > 0)
+        assert -1.0 - 1e-9 <= x[0] <= -0.98  # the whole window, and nothing older
+    hist, c = app.state.history, app.state.task.constraint("contact_a")
+    newest = hist.window()[-1]
+    assert plots.z_plot.data[1][-1] == pytest.approx(hist.z[newest, c.rows][0] * 1000.0)  # [mm]
+    assert plots.f_plot.data[1][-1] == pytest.approx(hist.F[newest, c.force_slice][0])
+
+    plots.set_window(5.0)  # longer than the run so far: all of it, on the new range
+    x = plots.z_plot.data[0]
+    assert plots.z_plot.scales["x"]["range"] == (-5.0, 0.0)
+    assert x[0] == pytest.approx(-(hist.t[newest] - hist.t[hist.window()[0]]))
+
+
+def test_the_plots_restart_after_reset_on_the_same_range(make_app):
+    app = make_app()
+    plots = app.ui.plots
+    run(app, 0.5)
+    app.ui.sim.press("Reset")
+    run(app, 0.05)
+    plots.update(force=True)
+    x = plots.z_plot.data[0]
+    assert x[-1] == 0.0 and x[0] >= -0.06  # only what came after the reset
+    assert plots.z_plot.scales["x"]["range"] == (-WINDOW_DEFAULT, 0.0)
+
+
+@pytest.mark.parametrize("given, shown", [(1e9, WINDOW_MAX), (0.0, WINDOW_MIN), (float("nan"), WINDOW_DEFAULT),
+                                          (-3.0, WINDOW_MIN)])
+def test_a_window_out_of_bounds_is_clamped_not_taken(make_app, given, shown):
+    app = make_app()
+    app.ui.plots.set_window(given)
+    assert app.ui.plots.seconds == shown and app.ui.plots.window.value == shown
+    assert app.ui.plots.z_plot.scales["x"]["range"] == (-shown, 0.0)
+
+
+def test_estimate_plots_follow_the_same_window(make_app):
+    app = make_app(ROOT / "saved_tasks" / "seam_following_uncertain.json")
+    plots = app.ui.plots
+    plots.set_window(0.5)
+    run(app, 0.8)
+    plots.update(force=True)
+    est = plots.estimates.plots
+    assert est, "the uncertain seam has estimate plots"
+    for chart in est:
+        x = chart.data[0]
+        assert chart.scales["x"]["range"] == (-0.5, 0.0)
+        assert x[-1] == 0.0 and -0.5 - 1e-9 <= x[0] <= -0.45
