@@ -6,7 +6,10 @@ the plots' rolling history and the last tick (a part of
 A task edit is swapped into the running simulation (:meth:`RunState.adopt`):
 time goes on and so does the phase it is in, unless the robots or dt
 changed (then time starts again); the history starts again when its rows
-mean something else.
+mean something else. An edit of the task's ``plant`` type (the
+plant chooser in Settings, or its undo) builds a new simulation on the new plant
+from t = 0; a plant that cannot realise the task (e.g. MuJoCo and a robot
+without collision geometry) refuses the edit and the old simulation runs on.
 """
 
 from __future__ import annotations
@@ -22,6 +25,8 @@ HISTORY_PERIOD = 0.01
 """[s of sim] between history samples (at least one tick)"""
 HISTORY_SAMPLES = int(round(HISTORY_SECONDS / HISTORY_PERIOD))
 """samples the rolling history keeps (60 s at one sample per 10 ms)"""
+DEFAULT_PLANT = "kinematic"
+"""the plant of a task without ``plant`` (the core's default)"""
 
 
 def _rows(task: CompiledTask) -> tuple:
@@ -32,6 +37,17 @@ def _rows(task: CompiledTask) -> tuple:
 def _recorder(task: CompiledTask) -> Recorder:
     """The plots' rolling history: the core's recorder, sampled by simulated time."""
     return Recorder(task, HISTORY_SAMPLES, period=max(HISTORY_PERIOD, task.dt), ring=True)
+
+
+def plant_name(spec: TaskSpec) -> str:
+    """The plant ``spec`` runs on: its ``plant.type``, or the default (kinematic)."""
+    return spec.plant.type if getattr(spec, "plant", None) is not None else DEFAULT_PLANT
+
+
+def _issues(err: Exception) -> str:
+    """What a plant that could not be built said (a TaskError's issues, each with its JSON path)."""
+    issues = getattr(err, "issues", None)
+    return "; ".join(str(i) for i in issues) if issues else (str(err) or type(err).__name__)
 
 
 def _resume(sim: Simulation, snapshot: dict | None) -> None:
@@ -84,6 +100,9 @@ class RunState:
         """Swap the edited task into the running simulation (``old`` -> ``new``: the spec before and
         after). Raises if the simulation cannot take it (e.g. a QP solver that is not installed),
         with the old task back in place."""
+        if plant_name(new) != plant_name(old):
+            self._new_plant(task, plant_name(old), plant_name(new))
+            return
         robots_changed = new.robots != old.robots
         mode_changed = new.control.mode != old.control.mode
         phases = self.sim.phases  # set_task starts the phases again: an edit keeps the phase it is in
@@ -106,6 +125,17 @@ class RunState:
             self.last = None
         if _rows(task) != _rows(old_task) or robots_changed or dt_changed or mode_changed:
             self._new_history(task)  # old samples would be plotted as the new rows
+
+    def _new_plant(self, task: CompiledTask, old: str, new: str) -> None:
+        """A new simulation of ``task`` on its plant ``new``, from t = 0 (a running one keeps running).
+        Raises (a ValueError saying why) if the plant cannot be built: the old simulation stays."""
+        try:
+            sim, history = self.prepare(task)
+        except Exception as e:
+            raise ValueError(f"the {new} plant cannot run this task ({_issues(e)}); "
+                             f"the simulation stays on the {old} plant") from e
+        self.install(sim, history)
+        self.say(f"plant: {sim.plant.name} (was {old}); the run starts again at t = 0")
 
     def _new_history(self, task: CompiledTask) -> None:
         """Replace the rolling history (attached to ``self.sim``) by an empty one for ``task``."""

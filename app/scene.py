@@ -12,6 +12,7 @@ an anchor is exactly the pose the task file holds):
     /labels/<anchor>/o_<object>[/f_<feature>]/label
     /lines/<constraint>                         world coordinates, every frame (:mod:`app.scene_constraints`)
     /forces/<constraint>
+    /forces/contacts/...                        the plant's contact points and forces (:mod:`app.scene_contacts`)
 
 An anchor is the frame an object tree hangs from ('world', a robot frame, or
 '<robot>/@com': the robot's centre of mass with world axes); an object on
@@ -52,6 +53,7 @@ from taskspec.solver.inspect import AnchorPlacer, CompiledTask, asset_file, fram
 from .convert import node_name, pose_wxyz_xyz, se3_wxyz
 from .geometry import GeometryPiece, robot_geometry
 from .scene_constraints import ConstraintMarks
+from .scene_contacts import ContactMarks
 from .scene_sensing import SensingScene
 from .state import AppState
 from .wire import set_position, set_wxyz
@@ -125,6 +127,8 @@ class SharedScene:
         self.scene.add_grid("/grid", width=2.0, height=2.0, cell_size=0.1, shadow_opacity=0.0)
         self.marks = ConstraintMarks(self.scene, self._clickable, MESH_STEP[0])
         """the constraints' lines and force arrows"""
+        self.contacts = ContactMarks(self.scene, MESH_STEP[0])
+        """the plant's contact points and forces (the robot drawn is the plant's state: ``sim.q``)"""
         self.sensing = SensingScene(self)
         """ghosts of real objects, 3-sigma ellipsoids, range-sensor rays, estimated object poses"""
 
@@ -313,6 +317,7 @@ class SharedScene:
                         for j, h in enumerate(nodes):
                             self._push_mesh((parent, j), h, wxyz, M.translation, force)
                 self.marks.update(task, R, p, last, force)
+                self.contacts.update(st.sim, force)
                 self.sensing.update(force)
             self.updates += 1
             return True

@@ -7,7 +7,11 @@ gets one until it has a panel).
 
 Each field is bound under its JSON path (``control.dt``...), so a test can
 check that every field of these sections has a widget. ``control.mode`` is
-in the simulation panel, next to Play."""
+in the simulation panel, next to Play; the plant chooser (a registered
+plant's name, written to the task's ``plant``; a new plant starts the run
+again, one that cannot run the task is refused and the run goes on where it
+was) is the first folder here, and its settings are in the ``plant`` JSON
+editor."""
 
 from __future__ import annotations
 
@@ -16,8 +20,10 @@ import json
 import qpsolvers
 
 from taskspec.solver import TaskSpec
+from taskspec.solver.inspect import kinds
 from taskspec.solver.model import ControlSpec
 
+from ..runstate import DEFAULT_PLANT, plant_name
 from ..binding import Binder
 from ..convert import format_json, parse_json, parse_optional_number
 
@@ -54,9 +60,28 @@ def _get(*path):
     return get
 
 
+def plant_names() -> tuple[str, ...]:
+    """The registered plants, the default (kinematic) first."""
+    return tuple(sorted(kinds("plant"), key=lambda p: (p != DEFAULT_PLANT, p))) or (DEFAULT_PLANT,)
+
+
+def _put_plant(d: dict, name: str) -> None:
+    """The task's ``plant`` for a choice: the default is no ``plant`` at all; the plant it has
+    already keeps its settings."""
+    current = d.get("plant") or {"type": DEFAULT_PLANT}
+    if current.get("type") != name:
+        d["plant"] = None if name == DEFAULT_PLANT else {"type": name}
+
+
 class SettingsPanel:
     def __init__(self, gui, binder: Binder):
         b = binder
+        with gui.add_folder("plant"):
+            self.plant = b.bind(gui.add_dropdown("plant", plant_names(), initial_value=DEFAULT_PLANT,
+                                                 hint="what carries out the commands: the task's model (kinematic) "
+                                                      "or rigid-body physics (mujoco); a new plant starts the run "
+                                                      "again at t = 0"),
+                                "plant", plant_name, _put_plant)
         self.control = {}
         with gui.add_folder("control"):
             for field, label, step, hint in CONTROL_NUMBERS:

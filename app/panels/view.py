@@ -14,7 +14,8 @@ TOGGLES = (
     ("labels", "labels", "object and feature names"),
     ("frames", "feature frames", "the axes of every feature frame (x red, y green, z blue)"),
     ("lines", "constraint lines", "a line f1 -> f2 per constraint, coloured by its error"),
-    ("forces", "force arrows", "the measured force of each force constraint"),
+    ("forces", "force arrows", "the measured force of each force constraint; with the mujoco plant, its "
+                               "contact points and forces too (1 cm per N)"),
     ("ghosts", "real objects (ghosts)", "the simulated truth: each object with a truth at its real pose, "
                                         "translucent green, next to the modelled / estimated one"),
     ("ellipsoids", "3-sigma ellipsoids", "the uncertainty of each estimated position (blue)"),
