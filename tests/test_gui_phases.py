@@ -262,7 +262,7 @@ def test_initial_end_and_blend_fields(make_app):
     st, ed = app.state, app.ui.phases.phases
     ed.choose("establish")
     ed.initial.value = True
-    assert [p.initial for p in st.spec.phases] == [False, True, False, False, False]
+    assert [p.initial for p in st.spec.phases] == [False, True] + [False] * (len(st.spec.phases) - 2)
     assert st.sim.phases.phase == "approach"  # the running phase stays; Reset starts in the new initial one
     st.reset()
     assert st.sim.phases.phase == "establish"

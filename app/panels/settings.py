@@ -39,6 +39,12 @@ CONTROL_NUMBERS = (
     ("torque_scale", "torque scale", 1e-3, "fraction of the URDF effort limits (torque mode)"),
 )
 
+CONTROL_INTEGERS = (
+    ("max_ticks", "max ticks", "the longest run (duration / dt) the file may ask for"),
+    ("max_priority_levels", "max priority levels", "the most priority levels the file may use"),
+    ("max_transitions", "max transitions", "the most phase transitions the file may list"),
+)
+
 
 def _set(*path):
     def put(d, v):
@@ -91,12 +97,13 @@ class SettingsPanel:
                     gui.add_number(label, float(ControlSpec.model_fields[field].default), step=step, hint=hint),
                     f"control.{field}", _get("control", field),
                     lambda d, v, field=field: _set("control", field)(d, float(v)))
-            if "max_ticks" in ControlSpec.model_fields:
-                self.control["max_ticks"] = b.bind(
-                    gui.add_number("max ticks", int(ControlSpec.model_fields["max_ticks"].default), step=1,
-                                   hint="the longest run (duration / dt) the file may ask for"),
-                    "control.max_ticks", _get("control", "max_ticks"),
-                    lambda d, v: _set("control", "max_ticks")(d, int(v)))
+            for field, label, hint in CONTROL_INTEGERS:
+                if field not in ControlSpec.model_fields:
+                    continue
+                self.control[field] = b.bind(
+                    gui.add_number(label, int(ControlSpec.model_fields[field].default), step=1, hint=hint),
+                    f"control.{field}", _get("control", field),
+                    lambda d, v, field=field: _set("control", field)(d, int(v)))
             solvers = tuple(dict.fromkeys(["piqp", *qpsolvers.available_solvers]))
             self.control["solver"] = b.bind(gui.add_dropdown("QP solver", solvers), "control.solver",
                                             _get("control", "solver"), _set("control", "solver"))
