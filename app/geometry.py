@@ -29,7 +29,7 @@ import numpy as np
 import pinocchio as pin
 import trimesh
 
-from taskspec.solver.inspect import CompiledTask
+from taskspec.solver.inspect import CompiledTask, mesh_within, robot_mesh_roots
 
 
 @dataclass(frozen=True)
@@ -147,12 +147,15 @@ def robot_geometry(task: CompiledTask) -> list[GeometryPiece]:
     out: list[GeometryPiece] = []
     for robot in task.system.robot_names:
         urdf, package_dirs = task.system.urdfs[robot]
+        roots = robot_mesh_roots(urdf, package_dirs)
         for p in _urdf_pieces(str(urdf), tuple(package_dirs)):
             frame = f"{robot}/{p.frame}"
             if not model.existFrame(frame):
                 continue
             try:
-                if p.mesh and Path(p.mesh).is_file():
+                # only a mesh inside the robot's allowed folders is read and sent to the tabs (validation
+                # refuses the others; this holds for a file changed or linked away since)
+                if p.mesh and Path(p.mesh).is_file() and mesh_within(p.mesh, roots):
                     glb, bounds = _mesh(p.mesh, p.scale, p.color)
                 elif p.primitive is not None:
                     glb, bounds = _primitive_mesh(p.primitive, p.color)
