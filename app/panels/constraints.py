@@ -433,11 +433,20 @@ def _display(unit: str) -> tuple[float, str]:
 def live_rows(task, rec, z_now=None) -> list[tuple[str, str, str, str, str]]:
     """(row, value, desired, error, unit) of every constrained coordinate: from
     the tick record ``rec`` (its z, z_d, error; F and F_d for force rows),
-    or only the values ``z_now`` before the first tick."""
+    or only the values ``z_now`` before the first tick. A row the tick's phase
+    does not activate says "inactive", and a ``measured_by`` row whose sensor
+    holds no reading says "no reading": their logged error is 0, which is no
+    measurement (the same the run's summary says)."""
     out = []
     relation = {c.name: c.relation for c in task.spec.constraints}
+    phases = task.spec.phases
+    phase = phases[rec.phase] if rec is not None and phases and 0 <= rec.phase < len(phases) else None
     for c in task.constraints:
         kind = relation.get(c.name, "=")
+        if phase is not None and phase.constraints is not None and c.name not in phase.constraints:
+            out += [(f"{c.name}.{x}" + (" (force)" if c.force_slice is not None else ""), "–", "–",
+                     f"inactive in {phase.name}", "") for x in c.coords]
+            continue
         rel = {"=": "", "<=": "≤ ", ">=": "≥ "}.get(kind, "")
         for i, x in enumerate(c.coords):
             r = c.rows.start + i
@@ -456,6 +465,9 @@ def live_rows(task, rec, z_now=None) -> list[tuple[str, str, str, str, str]]:
                 out.append((label, v, "–", "–", unit))
                 continue
             desired = f"{rel}{rec.z_d[r] * k:.3f}" if kind != "range" else "(range)"
+            if rec.unread is not None and rec.unread[r]:
+                out.append((label, "–", desired, "no reading", unit))
+                continue
             out.append((label, f"{rec.z[r] * k:.3f}", desired, f"{rec.error[r] * k:+.3f}", unit))
     return out
 
