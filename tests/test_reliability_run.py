@@ -179,7 +179,7 @@ def test_a_signal_writes_the_log_so_far_and_says_interrupted(tmp_path, sig, code
     log = np.load(out / "log.npz")
     assert s["ticks"] == len(log["t"]) >= 6000 > 0 and all(np.isfinite(log[k]).all() for k in log.files)
     assert (out / "log.csv").read_text().count("\n") == s["ticks"] + 1
-    assert sorted(p.name for p in out.iterdir()) == ["log.csv", "log.npz", "notes.txt", "summary.json"]
+    assert sorted(p.name for p in out.iterdir()) == ["log.csv", "log.npz", "notes.txt", "summary.json", "task.json"]
     assert "Traceback" not in stderr
 
 
@@ -221,7 +221,7 @@ def test_a_signal_during_the_plots_does_not_leave_ok(tmp_path, capsys, monkeypat
     s = summary(tmp_path)
     assert code == 130 and s["outcome"] == "interrupted" and s["signal"] == "SIGINT" and s["exit_code"] == 130
     assert s["outcome_of_run"] == "ok" and "while writing the outputs" in s["reason"]
-    assert s["complete"] is False and s["files"] == sorted(["log.npz", "log.csv"] + [p.name for p in saved])
+    assert s["complete"] is False and s["files"] == sorted(["log.npz", "task.json", "log.csv"] + [p.name for p in saved])
     assert set(s["not_written"]) and not set(s["not_written"]) & set(s["files"])
     assert not list(tmp_path.glob(".*"))  # no temporary file left
     assert "interrupted" in err
@@ -250,7 +250,7 @@ def test_a_second_signal_while_the_log_is_written_loses_nothing(tmp_path, capsys
     s = summary(tmp_path)
     assert code == 143 and s["signal"] == "SIGTERM" and s["outcome"] == "interrupted"
     assert len(np.load(tmp_path / "log.npz")["t"]) == s["ticks"] == 100
-    assert "SIGINT" in s["interrupted_again"] and s["files"] == ["log.npz"] and s["not_written"] == ["log.csv"]
+    assert "SIGINT" in s["interrupted_again"] and s["files"] == ["log.npz", "task.json"] and s["not_written"] == ["log.csv"]
     assert "interrupted by SIGTERM at tick 100" in err
 
 
@@ -278,7 +278,8 @@ def test_a_new_run_moves_the_previous_outputs_out_of_the_way(tmp_path, capsys):
     code, _, _ = run_cli(capsys, "run", GEOMETRIC, "--duration", 0.02, "--out", out, "--no-plots")
     assert code == 0
     # old_plot.png is no longer listed by the summary there: not taskspec's to remove
-    assert sorted(p.name for p in out.iterdir()) == ["log.csv", "log.npz", "notes.txt", "old_plot.png", "summary.json"]
+    assert sorted(p.name for p in out.iterdir()) == ["log.csv", "log.npz", "notes.txt", "old_plot.png", "summary.json",
+                                                     "task.json"]
     assert (tmp_path / "outside.png").exists() and (out / "notes.txt").read_text() == "the user's own file"
     assert Path("/etc/hosts").exists()
 
@@ -309,8 +310,8 @@ def test_a_full_disk_later_leaves_a_partial_set_marked_so(tmp_path, capsys, monk
     s = summary(out)
     assert code == 2 and "No space left on device" in err and "partial" in err
     assert s["complete"] is False and "No space left on device" in s["write_error"] and s["ticks"] == 30
-    assert s["files"] == ["log.npz"] and s["not_written"] == ["log.csv"]
-    assert sorted(p.name for p in out.iterdir()) == ["log.npz", "summary.json"]  # no previous log.csv beside it
+    assert s["files"] == ["log.npz", "task.json"] and s["not_written"] == ["log.csv"]
+    assert sorted(p.name for p in out.iterdir()) == ["log.npz", "summary.json", "task.json"]  # no old log.csv
 
 
 # --------------------------------------------------------------------------- bounded work

@@ -27,6 +27,7 @@ this run's, whole or marked partial.
 from __future__ import annotations
 
 import errno
+import hashlib
 import json
 import os
 import re
@@ -35,6 +36,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ..spec.assets import task_folder
+from ..spec.taskfile import dumps
 from .plots import draw_plots, plot_names
 from .report import csv_columns
 from .signals import NoGuard, interrupt_signal, signal_name
@@ -42,7 +45,7 @@ from .summary import json_safe, summarize
 
 SET_ASIDE = ".taskspec-previous"
 """the folder, inside the output folder, the previous run's outputs are moved into"""
-FIXED_NAMES = ("log.npz", "log.csv", "summary.json")
+FIXED_NAMES = ("log.npz", "task.json", "log.csv", "summary.json")
 _OUR_NAME = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_.\-]{0,250}\.(png|npz|csv|json)")
 """a name a summary may list that taskspec could have written (no folders, nothing hidden)"""
 MAX_SUMMARY_READ = 16 * 2**20
@@ -290,15 +293,21 @@ def write_outputs(log, out_dir: str | os.PathLike, *, plots: bool = True, guard=
     guard = guard if guard is not None else NoGuard()
     names = plot_names(log.task)
     draw = plots and len(log.arrays["t"]) > 0
-    planned = ["log.npz", "log.csv"] + (names.files(log.task) if draw else [])
+    planned = ["log.npz", "task.json", "log.csv"] + (names.files(log.task) if draw else [])
     if aside is None:
         aside = set_aside(out, planned)
     summary = summarize(log)
     summary["plots"] = names.summary(log.task) if draw else {}
+    task_text = dumps(log.task.spec)
+    # what a replay needs to show this run again: the task as run (task.json), the folder its relative
+    # robot and mesh paths are looked up in, and the hash that tells a later edit of the task apart
+    folder = task_folder(log.task.spec)
+    summary["task_folder"] = str(Path(folder).resolve()) if folder is not None else None
+    summary["task_sha256"] = hashlib.sha256(task_text.encode()).hexdigest()
     w = _Writer(out, summary, planned, guard)
     guard.hold()
     try:
-        _write_all(log, out, w, names, draw, aside, guard)
+        _write_all(log, out, w, names, draw, aside, guard, task_text)
     except KeyboardInterrupt as e:  # no guard, or one that was released: recorded, then raised again
         w.interrupt(interrupt_signal(e), "writing")
         try:
@@ -312,8 +321,10 @@ def write_outputs(log, out_dir: str | os.PathLike, *, plots: bool = True, guard=
     return summary
 
 
-def _write_all(log, out: Path, w: _Writer, names, draw: bool, aside: SetAside, guard) -> None:
+def _write_all(log, out: Path, w: _Writer, names, draw: bool, aside: SetAside, guard, task_text: str) -> None:
     w.file("log.npz", lambda f: np.savez_compressed(f, **npz_arrays(log)), always=True)  # the log comes first
+    atomic_write(out / "task.json", lambda f: f.write(task_text.encode()))  # with the log, whatever came
+    w.written.append("task.json")
     w.write_summary(final=False)
     aside.discard()
     w.file("log.csv", lambda f: write_csv(log, f))

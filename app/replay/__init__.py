@@ -1,0 +1,1 @@
+"""Replay of finished runs in the page: ``taskspec gui --replay OUT_DIR``."""
