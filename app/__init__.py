@@ -2,6 +2,7 @@
 the live simulation, save and open task files. A client of ``solver``'s
 public API only; ``solver`` never imports this package."""
 
-from .server import TaskspecApp, main, run_gui
+from .replay.run import ReplayError
+from .server import TaskspecApp, main, run_gui, run_replay
 
-__all__ = ["TaskspecApp", "main", "run_gui"]
+__all__ = ["ReplayError", "TaskspecApp", "main", "run_gui", "run_replay"]

@@ -29,6 +29,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import io
+import sys
 import threading
 import time
 from pathlib import Path
@@ -42,6 +43,8 @@ from .access import WILDCARD, Access, guarded_server, is_loopback, page_url
 from .camera import framing
 from .diagnostics import Diagnostics
 from .document import EMPTY_TEMPLATE
+from .replay.run import ReplayError, load_run
+from .replay.viewer import ReplayViewer
 from .scene import SharedScene
 from .session import STATUS_EVERY, Session
 from .simloop import SimLoop
@@ -300,6 +303,27 @@ def run_gui(file: str | None, host: str = "127.0.0.1", port: int = 8080, folder:
         server.stop()
 
 
+def run_replay(folders: list[str], host: str = "127.0.0.1", port: int = 8080, *, token: str | None = None) -> None:
+    """Serve the replay of one finished run, or two compared (``taskspec gui --replay OUT [--replay OUT2]``),
+    until Ctrl-C. A folder that is not a replayable run raises :class:`ReplayError` before anything is
+    served."""
+    runs = [load_run(f) for f in folders]
+    access = Access(host, token)
+    with contextlib.redirect_stdout(io.StringIO()):
+        server = guarded_server(host, port, access, label="taskspec replay", verbose=False)
+    viewer = ReplayViewer(server, runs)
+    print(f"taskspec replay of {', '.join(str(r.folder) for r in runs)} on "
+          f"{page_url(host, server.get_port(), access.token)}\n  (open this URL; Ctrl-C stops)", flush=True)
+    try:
+        while True:
+            time.sleep(1.0)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        viewer.stop()
+        server.stop()
+
+
 def banner(host: str, port: int, token: str, folder: str | Path) -> str:
     """What ``taskspec gui`` prints at start: the URL to open, with the token."""
     text = (f"taskspec GUI on {page_url(host, port, token)}\n"
@@ -318,7 +342,19 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--host", default="127.0.0.1", help="address to bind (default 127.0.0.1: this machine only)")
     parser.add_argument("--port", type=int, default=8080)
     parser.add_argument("--folder", default="saved_tasks", help="where Save writes task files")
+    parser.add_argument("--replay", action="append", metavar="OUT_DIR",
+                        help="show a finished run (the --out folder of taskspec run) instead of a live "
+                             "simulation; twice: the second as a ghost, compared")
     args = parser.parse_args(argv)
+    if args.replay:
+        if args.file or len(args.replay) > 2:
+            parser.error("--replay takes one or two run folders and no task file")
+        try:
+            run_replay(args.replay, args.host, args.port)
+        except ReplayError as e:
+            print(f"taskspec gui: {e}", file=sys.stderr)
+            return 2
+        return 0
     run_gui(args.file, args.host, args.port, args.folder)
     return 0
 

@@ -216,10 +216,20 @@ def cmd_frames(args) -> int:
 
 def cmd_gui(args) -> int:
     try:
-        from taskspec.app import run_gui
+        from taskspec.app import ReplayError, run_gui, run_replay
     except ImportError as e:  # pragma: no cover - the app package ships with the project
         print(f"error: the GUI is not available: {e}", file=sys.stderr)
         return 1
+    if args.replay:
+        if args.file or len(args.replay) > 2:
+            print("error: --replay takes one or two run folders and no task file", file=sys.stderr)
+            return EXIT_BAD_INPUT
+        try:
+            run_replay(args.replay, host=args.host, port=args.port)
+        except ReplayError as e:
+            print(f"error: {e}", file=sys.stderr)
+            return EXIT_BAD_INPUT
+        return EXIT_OK
     try:
         run_gui(args.file, host=args.host, port=args.port, folder=args.folder)
     except TaskError as e:
@@ -280,6 +290,9 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--host", default="127.0.0.1")
     g.add_argument("--port", type=int, default=8080)
     g.add_argument("--folder", default="saved_tasks", help="where Save writes")
+    g.add_argument("--replay", action="append", metavar="OUT_DIR",
+                   help="show a finished run (taskspec run's --out folder) instead of a live simulation; "
+                        "given twice, the second is drawn as a ghost and compared")
     g.set_defaults(func=cmd_gui)
 
     f = sub.add_parser("frames", help="list a robot's joints (with their limits) and frames",

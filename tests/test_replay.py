@@ -143,3 +143,8 @@ def test_a_folder_that_is_not_a_replayable_run_says_why(runs, tmp_path, spoil, s
         (folder / "summary.json").write_text(json.dumps(s))
     with pytest.raises(ReplayError, match=says):
         load_run(folder)
+
+
+def test_the_command_refuses_a_folder_that_is_not_a_run_with_exit_2(tmp_path, capsys):
+    assert main(["gui", "--replay", str(tmp_path)]) == 2
+    assert "no log.npz" in capsys.readouterr().err
