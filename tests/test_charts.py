@@ -68,6 +68,8 @@ def distance_to_singular(chart, d: np.ndarray, R: np.ndarray) -> float:
         return min(r, rho)
     if chart.name in ("cylindrical", "spherical"):
         return rho
+    if chart.name in ("rotation", "pose6"):  # the branch cut of log at an angle of pi (z jumps there)
+        return math.pi - float(np.linalg.norm(chart.values(d, R)[-3:]))
     return math.inf
 
 

@@ -139,14 +139,16 @@ class ConstraintSpec(_Model):
     chart: str = Field(
         "pose", description="how the pose of f2 in f1 becomes coordinates: 'pose' (x y z alpha beta gamma), "
                             "'distance' (point line plane), 'cylindrical' (r theta z), 'spherical' "
-                            "(r azimuth elevation), or any registered chart",
+                            "(r azimuth elevation), 'rotation' (rx ry rz, the rotation vector log(R1^T R2): no "
+                            "singularity at beta = +-pi/2), 'pose6' (x y z rx ry rz), or any registered chart",
     )
     coords: list[str] = Field(min_length=1, description="coordinates of the chart that are constrained")
     kind: str = Field("geometric", description="the law that turns it into QP rows: 'geometric', 'force', or any "
                                                "registered law")
     relation: Literal["=", "<=", ">=", "range"] = "="
     target: Profile | None = Field(
-        None, description="z_d(t) [m, rad], or F_d(t) [N] for a force constraint"
+        None, description="z_d(t) [m, rad], or F_d(t) [N] for a force constraint; on the 'rotation' and 'pose6' "
+                          "charts rx ry rz are a rotation vector [rad] (axis in f1 times angle), not rpy"
     )
     lower: Profile | None = Field(None, description="lower bound for relation 'range'")
     upper: Profile | None = Field(None, description="upper bound for relation 'range'")

@@ -13,6 +13,11 @@ constraint take z from the sensor's last reading (``ctx.z_m``, the sensors
 stage) instead of the model; J_Z stays the chart's. A row without a reading
 (no return, nothing delivered yet) gets no feedback: z_m = z_d (or the
 bound of an inequality).
+
+Rotation vectors (the ``rotation`` and ``pose6`` charts): an equality on all
+of rx, ry, rz is tracked along the geodesic, error log(R_d R^T), not
+z_d - z (:mod:`.geodesic`); an equality that names some of them but not all
+is refused (one rotation, one target).
 """
 
 from __future__ import annotations
@@ -20,10 +25,13 @@ from __future__ import annotations
 
 import numpy as np
 
+from ...spec.errors import Issue
+from ...spec.registry import CHARTS
 from ...spec.relations import EQ
 from ...compile.profiles import _Sine
 from .base import EachTargets, Law, SineTargets, register_law
 from .feedback import feedback, relation_bounds, violation
+from .geodesic import ROTATION_COORDS, GeodesicRows, rotation_rows
 
 
 def _rows_index(rows: list[int]):
@@ -40,6 +48,19 @@ _TWO_PI = 2 * np.pi
 @register_law
 class GeometricLaw(Law):
     kind = "geometric"
+
+    @classmethod
+    def check(cls, c, path):
+        """Beyond :meth:`Law.check`: an equality on a chart with a rotation vector names all of rx,
+        ry, rz or none (their target is one rotation)."""
+        issues = super().check(c, path)
+        chart = CHARTS.get(c.chart)
+        if c.relation == "=" and getattr(chart, "rotation", None) is not None:
+            named = [x for x in ROTATION_COORDS if x in c.coords]
+            if 0 < len(named) < 3:
+                issues.append(Issue(f"{path}.coords", f"chart '{c.chart}': rx ry rz are one rotation vector; an "
+                                                      f"equality constrains all three or none (got {named})"))
+        return issues
 
     def __init__(self, task, constraints, out):
         super().__init__(task, constraints, out)
@@ -80,6 +101,9 @@ class GeometricLaw(Law):
         self._measured = np.array(rows_m, dtype=int) if rows_m else None
         self._measured_ineq = [c for c in self.inequalities if c.name in measured]
         self._any_measured = bool(rows_m or self._measured_ineq)
+        geo = [(c, r) for c in eq for r in [rotation_rows(c)] if r is not None]
+        self._geodesic = GeodesicRows(geo) if geo else None
+        """rotation-vector equalities, rewritten along the geodesic after the plain rows"""
 
     def _measured_z(self, ctx) -> np.ndarray:
         """z with the sensor readings of measured_by rows (no reading: no feedback)."""
@@ -157,6 +181,8 @@ class GeometricLaw(Law):
                 rate = feedback(2, err, self._ff[g], self._ff2[g], ctx.zdot[g], self._gain, self._gain_d) \
                     - ctx.drift[g]
             out.rate[g] = rate
+        if self._geodesic is not None:
+            self._geodesic.apply(out, z, self._ff, self._ff2, ctx.zdot, ctx.drift, order)
         for c in self.inequalities:
             r = c.rows
             zc = z[r]

@@ -202,6 +202,12 @@ OPEN_RANGES: dict[tuple[str, str], tuple[float, float]] = {
 also declare ``ranges = {coordinate: (lo, hi)}``): beyond is unreachable, the
 ends are the chart's singularity (ZYX Euler beta = +-pi/2)."""
 
+ALTERNATIVES: dict[tuple[str, str], str] = {
+    ("pose", "beta"): "; for an orientation at or through beta = +-pi/2 use chart 'rotation' (rx ry rz, the "
+                      "rotation vector of R1^T R2) or 'pose6' (x y z rx ry rz), which have no singularity there",
+}
+"""(chart, coordinate) -> what the refusal of a target beyond OPEN_RANGES adds: the chart to use instead"""
+
 
 def target_range_issues(spec: TaskSpec) -> list[Issue]:
     """Geometric targets outside the range of their coordinate (beta beyond +-pi/2)."""
@@ -230,9 +236,10 @@ def target_range_issues(spec: TaskSpec) -> list[Issue]:
             else:  # "<=" target, or upper
                 bad = lo[j] <= a
             if bad:
+                alt = ALTERNATIVES.get((c.chart, x), "")
                 out.append(Issue(path, f"{x} reaches {lo[j] if lo[j] <= a else hi[j]:.4g} rad, outside the open "
                                        f"range ({a:.4g}, {b:.4g}) of chart '{c.chart}' (its ends are the "
-                                       "chart's singularity): unreachable"))
+                                       f"chart's singularity): unreachable{alt}"))
     return out
 
 
