@@ -39,12 +39,12 @@ from .tick.phases.monitors.any_of import AnyOf
 from .tick.phases.monitors.error_below import ErrorBelow
 from .tick.phases.monitors.threshold import Threshold
 from .tick.phases.monitors.time import TimeMonitor
-from .spec.task import (ConstraintSpec, ContactSim, ControlSpec, FeatureSpec, ForceSensorSim, ForceSpec, ObjectSpec,
+from .spec.task import (CollisionSpec, ConstraintSpec, ContactSim, ControlSpec, FeatureSpec, ForceSensorSim, ForceSpec, ObjectSpec,
                         Opening, PostureSpec, RobotSpec, SimulationSpec, TaskSpec)
 
 __all__ = [
     # the document
-    "TaskSpec", "RobotSpec", "ObjectSpec", "FeatureSpec", "ConstraintSpec", "ForceSpec", "PostureSpec",
+    "TaskSpec", "RobotSpec", "ObjectSpec", "FeatureSpec", "ConstraintSpec", "ForceSpec", "CollisionSpec", "PostureSpec",
     "ControlSpec", "SimulationSpec", "ContactSim", "Opening", "ForceSensorSim",
     # geometry
     "Pose", "Shape", "Box", "Plane", "Cylinder", "Sphere", "Mesh",

@@ -22,6 +22,7 @@ import numpy as np
 import pinocchio as pin
 
 from .charts import Chart, get_chart
+from .collision import COLLISION_CHART, CompiledCollision, compile_collision, row_coords, self_collision_constraints
 from ..spec.errors import Issue, TaskError, did_you_mean
 from ..spec.registry import LAWS, MODES
 from ..spec.relations import RELATIONS
@@ -124,6 +125,8 @@ class CompiledTask:
     mode: type
     """the control mode's class (``control.mode`` resolved once, here): build one per run with ``task.mode(task)``"""
     row_constraint: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
+    collision: CompiledCollision | None = None
+    """the geometry pairs of the collision constraints (None: the task has none)"""
 
     @property
     def nv(self) -> int:
@@ -246,12 +249,30 @@ def _force_settings(cc: CompiledConstraint, c, spec: TaskSpec, frow: int) -> Non
     cc.force_slice = slice(frow, frow + k)
 
 
-def _compile_constraints(spec: TaskSpec, feature_index: dict[str, int]) -> tuple[list[CompiledConstraint], int, int]:
-    """(the enabled constraints, their rows, their force rows), each constraint's rows and force rows consecutive."""
+def _collision_constraint(c, row: int) -> CompiledConstraint:
+    """A collision constraint (its law names bodies, not features): ``collision.rows`` rows d, d_2, ...
+    of d >= d_safe, filled by the collision distances (:mod:`.collision`)."""
+    s = c.collision
+    k = s.rows if s is not None else 1
+    return CompiledConstraint(
+        name=c.name, f1=-1, f2=-1, chart=COLLISION_CHART, coords=row_coords(k), sel=np.zeros(k, dtype=int),
+        rows=slice(row, row + k), angular=np.zeros(k, dtype=bool), any_angular=False, relation=RELATIONS[">="],
+        kind=c.kind, target=None, lower=None, upper=None, gain=c.gain, gain_d=default_kd(c.gain, c.gain_d),
+        weight=_vec(c.weight, k), priority=c.priority, max_rate=c.max_rate if c.max_rate is not None else math.inf)
+
+
+def _compile_constraints(spec: TaskSpec, feature_index: dict[str, int], extra: list | None = None
+                         ) -> tuple[list[CompiledConstraint], int, int]:
+    """(the enabled constraints, their rows, their force rows), each constraint's rows and force rows consecutive;
+    ``extra``: constraints the task implies (self-collision), after its own."""
     constraints: list[CompiledConstraint] = []
     row = frow = 0
-    for c in spec.constraints:
+    for c in list(spec.constraints) + list(extra or ()):
         if not c.enabled:
+            continue
+        if getattr(LAWS[c.kind], "bodies", False):
+            constraints.append(_collision_constraint(c, row))
+            row += constraints[-1].rows.stop - constraints[-1].rows.start
             continue
         k = len(c.coords)
         chart = get_chart(c.chart)
@@ -322,7 +343,9 @@ def compile_task(spec: TaskSpec) -> CompiledTask:
     issues = mode.check_gains(spec)
     if issues:
         raise TaskError(issues)
-    constraints, n_rows, n_force = _compile_constraints(spec, feature_index)
+    implied = self_collision_constraints(spec)
+    constraints, n_rows, n_force = _compile_constraints(spec, feature_index, implied)
+    collision = _collisions(spec, system, model, constraints, implied)
     q_lower, q_upper, q_index, v_max = joint_limits(model)
     q_rest, w_q = _posture(spec, model, system.q0)
     row_constraint = np.zeros(n_rows, dtype=int)
@@ -333,5 +356,17 @@ def compile_task(spec: TaskSpec) -> CompiledTask:
         constraints=constraints, levels=build_levels(constraints, spec.posture.priority), n_rows=n_rows,
         n_force=n_force, q0=system.q0.copy(), q_rest=q_rest, w_q=w_q, q_lower=q_lower, q_upper=q_upper,
         q_index=q_index, v_max=v_max * spec.control.velocity_scale, dt=spec.control.dt, mode=mode,
-        row_constraint=row_constraint,
+        row_constraint=row_constraint, collision=collision,
     )
+
+
+def _collisions(spec: TaskSpec, system: RobotSystem, model: pin.Model, constraints: list[CompiledConstraint],
+                implied: list) -> CompiledCollision | None:
+    """The geometry pairs of the task's collision constraints (None: it has none; nothing is built)."""
+    specs = {c.name: (c, f"constraints[{i}]") for i, c in enumerate(spec.constraints)}
+    for c in implied:
+        r = next(i for i, rb in enumerate(spec.robots) if rb.name == c.f1)
+        specs[c.name] = (c, f"robots[{r}].self_collision")
+    items = [(j, specs[cc.name][0], cc.rows, specs[cc.name][1]) for j, cc in enumerate(constraints)
+             if cc.chart is COLLISION_CHART]
+    return compile_collision(spec, system, model, items) if items else None

@@ -24,7 +24,7 @@ import pinocchio as pin
 
 from ..compile.task import CompiledTask
 from ..spec.relations import EQ
-from .hierarchy import LevelProblem, solve_raw
+from .hierarchy import HardRows, LevelProblem, solve_raw
 from .laws import Law, RowTargets, get_law
 from .laws.feedback import feedback
 from ..compile.gains import default_kd
@@ -37,6 +37,15 @@ def _rows_index(rows: list[int]):
     if rows and rows == list(range(rows[0], rows[0] + len(rows))):
         return slice(rows[0], rows[0] + len(rows))
     return np.array(rows, dtype=int)
+
+
+def _stack_hard(parts: list) -> HardRows | None:
+    """One set of hard rows from the mode's and the laws' (None where there are none)."""
+    parts = [h for h in parts if h is not None]
+    if len(parts) <= 1:
+        return parts[0] if parts else None
+    return HardRows(np.vstack([h.C for h in parts]), np.concatenate([h.l for h in parts]),
+                    np.concatenate([h.u for h in parts]))
 
 
 class QPController:
@@ -59,6 +68,8 @@ class QPController:
         for c in task.constraints:
             by_kind.setdefault(c.kind, []).append(c)
         self.laws: list[Law] = [get_law(kind)(task, cs, out) for kind, cs in by_kind.items()]
+        self._law_hard = [law for law in self.laws if type(law).hard_rows is not Law.hard_rows]
+        """laws with hard rows of their own (hard collision rows): asked every tick"""
         n, nv = task.n_rows, task.nv
         is_eq = np.zeros(n, dtype=bool)
         weight = np.zeros(n)
@@ -158,6 +169,8 @@ class QPController:
                 out.rate_hi[ineq] -= zu[ineq]
             lb, ub = self.mode.bounds(ctx.q, ctx.qdot)
             hard = self._hard_rows(ctx.q, ctx.qdot) if self._hard_rows is not None else None
+            if self._law_hard:
+                hard = _stack_hard([hard] + [law.hard_rows(ctx) for law in self._law_hard])
             x, status, flags = solve_raw(self.levels(ctx), lb, ub, self.backend, hard, self.shortcut)
             ctx.x = x
             if self._torque is not None:

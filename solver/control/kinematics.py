@@ -20,6 +20,7 @@ import pinocchio as pin
 
 from ..compile.charts import PairPlan
 from ..compile.task import CompiledTask
+from .distances import CollisionDistances
 
 
 class Kinematics:
@@ -52,6 +53,8 @@ class Kinematics:
         self._com = [(i, f.com_root, f.p_off.copy()) for i, f in enumerate(task.features) if f.com_root is not None]
         groups: dict[tuple[int, int, str], tuple[object, list[int], list[int]]] = {}
         for c in task.constraints:
+            if c.f1 < 0:  # a collision constraint: its rows are the collision distances' (below)
+                continue
             chart, coords, rows = groups.setdefault((c.f1, c.f2, c.chart.name), (c.chart, [], []))
             coords.extend(int(s) for s in c.sel)
             rows.extend(range(c.rows.start, c.rows.stop))
@@ -61,6 +64,9 @@ class Kinematics:
             for (f1, f2, _), (chart, coords, rows) in groups.items()
         ]
         self._partial = self.plans
+        self.collision = CollisionDistances(task.model, task.collision, task.n_rows) \
+            if task.collision is not None else None
+        """the rows of the collision constraints (None: the task has none)"""
         """the plans :meth:`update_partial` evaluates (see :meth:`defer`)"""
 
     def update(self, q: np.ndarray) -> None:
@@ -99,6 +105,8 @@ class Kinematics:
             if plan.evaluate(R, p, Jv, Jw, z, J):
                 singular = True
         self.singular = singular
+        if self.collision is not None:
+            self.collision.update(data, z, J)
 
     def move_feature(self, i: int, R: np.ndarray, p: np.ndarray) -> None:
         """Place world-fixed feature i at (R, p) [world] from the next

@@ -45,6 +45,20 @@ _ROBOT_NAME = re.compile(r"[A-Za-z0-9_.\-]{1,128}")
 
 
 
+class CollisionSpec(_Model):
+    """The distance bounds of a collision constraint (kind 'collision'): d >= d_safe between two bodies,
+    held by the velocity damper ``d' >= -xi (d - d_safe) / (d_influence - d_safe)`` on the ``rows``
+    closest geometry pairs within ``d_influence`` (none there: no row)."""
+
+    d_safe: float = Field(0.02, ge=0, le=10, description="[m] the distance kept between the bodies")
+    d_influence: float = Field(0.1, gt=0, le=10, description="[m] a geometry pair gets a row only closer than this")
+    xi: float = Field(0.5, gt=0, le=MAX_GAIN, description="[m/s] the approach speed allowed at d_influence "
+                                                         "(0 at d_safe)")
+    rows: int = Field(1, ge=1, le=64, description="how many of the closest geometry pairs are held each tick")
+    hard: bool = Field(False, description="a hard row of every priority level (never relaxed, like the joint "
+                                          "limits) instead of an inequality of its own level")
+
+
 class RobotSpec(_Model):
     """One robot. Several robots are appended into one Pinocchio model; their
     joint and frame names are prefixed ``<name>/``."""
@@ -67,6 +81,9 @@ class RobotSpec(_Model):
     locked_joints: list[str] = Field(
         default_factory=list, description="joints removed from the model, held at their initial value"
     )
+    self_collision: bool | CollisionSpec = Field(
+        False, description="true (or collision settings): a collision constraint '<name>_self_collision' on every "
+                           "link pair its SRDF does not disable (default rows 8)")
 
     @field_validator("source")
     @classmethod
@@ -162,6 +179,8 @@ class ConstraintSpec(_Model):
         None, gt=0, le=MAX_GAIN, description="clamp on |commanded zdot| [m/s or rad/s], e.g. a contact approach speed"
     )
     force: ForceSpec | None = None
+    collision: CollisionSpec | None = Field(None, description="kind 'collision': f1 and f2 name bodies ('<robot>', "
+                                                              "'<robot>/<link>' or an object with a shape)")
     measured_by: str | None = Field(None, description="a sensor giving z_m (distance, pose) or F_m (force) "
                                                       "instead of the model")
     enabled: bool = True

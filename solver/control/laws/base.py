@@ -71,6 +71,11 @@ class Law:
         """Fill ``out`` for this law's rows at ctx.t (kinematics already at ctx.q)."""
         raise NotImplementedError
 
+    def hard_rows(self, ctx: TickContext):
+        """Rows l <= C x <= u every priority level must satisfy (after :meth:`evaluate`), or None. The
+        controller asks only laws that override this."""
+        return None
+
 
 def _rows_index(rows: list[int]):
     """A slice for contiguous increasing rows (indexing gives views), else an index array."""

@@ -92,6 +92,9 @@ def _check_relation(c, p: str, duration: float) -> list[Issue]:
 
 
 def _check_constraint(c, p: str, names: _Names, duration: float) -> list[Issue]:
+    law = LAWS.get(c.kind)
+    if getattr(law, "bodies", False):  # f1, f2 name bodies, not features: the law checks it all (collision)
+        return law.check(c, p)
     issues = []
     for key in ("f1", "f2"):
         ref = getattr(c, key)
