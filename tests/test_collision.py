@@ -115,8 +115,10 @@ def test_obstacle_reach_keeps_d_safe_and_reaches_round_the_box(obstacle_run):
     d = _exact_min(task, log["q"])
     assert d.min() >= d_safe, d.min()
     assert d.min() < d_safe + 0.01  # the box was in the way: the arm went along it
-    err = np.linalg.norm(log["tip_at_target/error"][-1])
+    e = np.linalg.norm(log["tip_at_target/error"], axis=1)
+    err = e[-1]
     assert err < 1e-3
+    assert log["t"][np.argmax(e < 1e-3)] < 3.0  # "in about 2.6 s"
     assert log.outcome == "ok"
     print(f"obstacle_reach: min distance {d.min() * 1000:.2f} mm (d_safe {d_safe * 1000:.0f} mm), "
           f"final tip error {err * 1000:.3f} mm")
@@ -129,7 +131,7 @@ def test_without_the_collision_constraint_the_arm_goes_through_the_box():
     free = parse_task(d)
     with_c = compile_task(load_task(OBSTACLE))
     log = simulate(compile_task(free), progress=False)
-    assert _exact_min(with_c, log["q"]).min() < 0  # the straight way runs through the box
+    assert _exact_min(with_c, log["q"]).min() < -0.02  # the straight way runs 3 cm into the box
 
 
 # --------------------------------------------------------------------------- priorities and hard rows

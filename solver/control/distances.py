@@ -41,8 +41,10 @@ class CollisionDistances:
         self._joints = used
         slot = {j: k for k, j in enumerate(used)}
         self._gslot = np.array([slot[int(j)] for j in cc.joint], dtype=int)
-        self._Rj = np.zeros((len(used), 3, 3))
-        self._pj = np.zeros((len(used), 3))
+        self._H = np.zeros((len(used), 4, 4))
+        self._Rj = self._H[:, :3, :3]
+        self._pj = self._H[:, :3, 3]
+        """the joints' placements (views of their homogeneous matrices)"""
         self._a, self._b = cc.pair_a, cc.pair_b
         self._ja, self._jb = cc.joint[cc.pair_a], cc.joint[cc.pair_b]
         self._jslot = {j: k for k, j in enumerate(used)}
@@ -113,10 +115,7 @@ class CollisionDistances:
     def update(self, data: pin.Data, z: np.ndarray, J: np.ndarray) -> None:
         """Fill the collision rows of z and J (kinematics at data: after computeJointJacobians)."""
         oMi, Rj, pj = data.oMi, self._Rj, self._pj
-        for k, j in enumerate(self._joints):
-            M = oMi[j]
-            Rj[k] = M.rotation
-            pj[k] = M.translation
+        self._H[...] = [oMi[j].homogeneous for j in self._joints]  # one conversion per joint (the cheapest read)
         s = self._gslot
         cw = np.einsum("gij,gj->gi", Rj[s], self.cc.center) + pj[s]
         D = cw[self._a] - cw[self._b]

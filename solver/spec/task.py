@@ -47,8 +47,9 @@ _ROBOT_NAME = re.compile(r"[A-Za-z0-9_.\-]{1,128}")
 
 class CollisionSpec(_Model):
     """The distance bounds of a collision constraint (kind 'collision'): d >= d_safe between two bodies,
-    held by the velocity damper ``d' >= -xi (d - d_safe) / (d_influence - d_safe)`` on the ``rows``
-    closest geometry pairs within ``d_influence`` (none there: no row)."""
+    held by the velocity damper ``d' >= -xi (d - d_hold) / (d_influence - d_hold)`` on the ``rows``
+    closest points within ``d_influence`` (none there: no row), d_hold = d_safe + min(2 mm, a quarter of
+    the band) (see taskspec.solver.control.laws.collision)."""
 
     d_safe: float = Field(0.02, ge=0, le=10, description="[m] the distance kept between the bodies")
     d_influence: float = Field(0.1, gt=0, le=10, description="[m] a geometry pair gets a row only closer than this")
