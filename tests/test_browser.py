@@ -768,7 +768,7 @@ def test_only_the_page_opened_with_its_token_gets_a_websocket(gui, browser):
     port = int(re.search(r":(\d+)/", ui.url).group(1))
     ws_url = f"ws://127.0.0.1:{port}/"
     probe = WS_PROBE.replace("VERSION", repr(viser.__version__))
-    sessions = len(app.sessions)
+    before = set(app.sessions.values())  # (a tab of an earlier test may still be closing: fewer later)
     context = browser.new_context()
     try:
         page = context.new_page()
@@ -787,4 +787,4 @@ def test_only_the_page_opened_with_its_token_gets_a_websocket(gui, browser):
         assert page.evaluate(probe, ws_url) == "open"
     finally:
         context.close()
-    assert len(app.sessions) == sessions  # no tab came of any of them (the probe sends no camera)
+    assert set(app.sessions.values()) <= before  # no tab came of any of them (the probe sends no camera)

@@ -265,14 +265,13 @@ def test_the_guard_is_installed_or_the_server_does_not_start(monkeypatch):
     so, the server is stopped and an error said instead of serving unguarded."""
     import websockets.asyncio.server as ws_server
 
+    real = ws_server.serve
     access = Access("127.0.0.1", quiet=True)
     server = guarded_server("127.0.0.1", free_port(), access, verbose=False)
     try:
-        assert access.installed and ws_server.serve.__module__ == "websockets.asyncio.server"  # put back
+        assert access.installed and ws_server.serve is real  # websockets' own serve is back once built
     finally:
         server.stop()
-
-    real = ws_server.serve
 
     def serve_without_process_request(handler, *args, process_request=None, **kw):  # a viser that bypasses it
         return real(handler, *args, **kw)
