@@ -82,6 +82,10 @@ class CompiledConstraint:
     sign: np.ndarray | None = None
     """+-1 per row: F = k sign z (sign -1, the default: pushing along -z of f1 increases the force)"""
     k_real: np.ndarray | None = None
+    damping: np.ndarray | None = None
+    """[N s/m, N m s/rad] the model damping c per row of a force constraint (>= 0): F = sign (k z + c zdot)"""
+    damping_real: np.ndarray | None = None
+    """[N s/m, N m s/rad] the real contact's damping per row (simulation.contacts.<name>.damping; default c)"""
     offset: float = 0.0
     force_slice: slice | None = None
     """rows in the flat force arrays"""
@@ -243,6 +247,8 @@ def _force_settings(cc: CompiledConstraint, c, spec: TaskSpec, frow: int) -> Non
     cc.k, cc.sign = ks, np.full(k, float(c.force.sign))
     sim = spec.simulation.contacts.get(c.name)
     cc.k_real = np.full(k, sim.stiffness) if sim and sim.stiffness else ks.copy()
+    cc.damping = _vec(c.force.damping, k)
+    cc.damping_real = np.full(k, float(sim.damping)) if sim and sim.damping is not None else cc.damping.copy()
     cc.offset = sim.offset if sim else 0.0
     if sim and sim.opening:
         cc.opening = (float(sim.opening.center[0]), float(sim.opening.center[1]), float(sim.opening.radius))

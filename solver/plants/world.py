@@ -6,7 +6,8 @@ sample it at their rates, with their noise and delays.
 At every tick, given the robot's feature poses at the plant's state,
 :meth:`RealWorld.observe` builds the real world (the model's, when nothing
 differs from it: no truth, no estimate, no sensor that looks at the scene),
-the contact forces F_true = k_real max(0, sign (z_real - offset)), and the
+the contact forces F_true = k_real max(0, sign (z_real - offset)) (plus a
+damping c_real sign J_Z qdot while in contact, where a contact has one), and the
 samples the sensors deliver. It also writes what only a simulation knows
 into the tick's sensing record: every sensor's noise-free reading
 (``y_true``), the real beams, every constraint's real coordinates
@@ -147,7 +148,7 @@ class RealWorld:
         if not self.needed:  # the real world is the model's: F_true from the kinematics' own z
             self.view = None
             if self._forces:
-                ctx.F_true = self.F_true = self.contacts.force(kin.z, kin.R, kin.p)
+                ctx.F_true = self.F_true = self.contacts.force(kin.z, kin.R, kin.p, self._zdot(kin, ctx))
         else:
             self.view = view = self.real_view(kin, ctx.t)
             ctx.real = view
@@ -156,7 +157,7 @@ class RealWorld:
                 z = self.z_real
                 self.true_plans.evaluate(view.R, view.p, z)
             if self._forces:
-                ctx.F_true = self.F_true = self.contacts.force(z, view.R, view.p)
+                ctx.F_true = self.F_true = self.contacts.force(z, view.R, view.p, self._zdot(kin, ctx))
         samples = {}
         view = self.view
         for s in self.sensors:
@@ -164,6 +165,12 @@ class RealWorld:
             if got is not None:
                 samples[s.index] = got
         return samples
+
+    def _zdot(self, kin, ctx) -> np.ndarray | None:
+        """J_Z qdot [m/s, rad/s] at the plant's state, for damped contacts only (else None: not computed)."""
+        if not self.contacts.damped or ctx.qdot is None:
+            return None
+        return kin.J @ ctx.qdot
 
     # ------------------------------------------------------------------ what only a simulation knows
 

@@ -5,6 +5,17 @@ Compliant, unilateral contact along each force row:
 
     F_true = k_real * max(0, sign * (z - offset))       [N]
 
+and with a damping c_real [N s/m, N m s/rad] (``simulation.contacts.<name>.damping``,
+default the model's ``force.damping``; paper IV remark (iii)), while in contact:
+
+    pen    = sign * (z - offset) > 0                    [m]
+    F_true = max(0, k_real pen + c_real pen')           [N]   (0 out of contact; never pulling)
+
+with pen' = sign * J_Z qdot, the rate of the robot's motion into the surface
+at the plant's state (the model's J_Z; a surface that moves with an object's
+truth adds no damping of its own). c_real = 0 everywhere is the pure
+stiffness, the same operations as without damping.
+
 ``k_real`` and ``offset`` (the real surface position along the coordinate)
 come from ``simulation.contacts`` (default: the model's stiffness, offset 0),
 ``sign`` from the constraint's ``force.sign``, so the real world can differ
@@ -53,15 +64,20 @@ class Contacts:
         self.k_real = np.zeros(m)
         self.sign = np.zeros(m)
         self.offset = np.zeros(m)
+        self.damping = np.zeros(m)
         rows = np.zeros(m, dtype=int)
         for c in task.constraints:
             if c.force_slice is None:
                 continue
             s = c.force_slice
             self.k_real[s], self.sign[s], self.offset[s] = c.k_real, c.sign, c.offset
+            if c.damping_real is not None:
+                self.damping[s] = c.damping_real
             rows[s] = np.arange(c.rows.start, c.rows.stop)
         self.rows = rows
         self.openings = Openings(task)
+        self.damped = bool(np.any(self.damping > 0))
+        """some real contact has damping: :meth:`force` needs the rows' rate zdot"""
         # contiguous rows (the usual case) as a slice: z[rows] is then a view, not a gathered copy
         self._z_rows = slice(int(rows[0]), int(rows[0]) + m) if m and np.array_equal(rows, np.arange(rows[0], rows[0] + m)) \
             else rows
@@ -70,11 +86,16 @@ class Contacts:
     def empty(self) -> bool:
         return len(self.rows) == 0
 
-    def force(self, z: np.ndarray, R=None, p=None) -> np.ndarray:
+    def force(self, z: np.ndarray, R=None, p=None, zdot: np.ndarray | None = None) -> np.ndarray:
         """[N] the real contact force of every force row at the coordinates z (all rows of the task)
-        (R, p: the features' world poses, needed only by openings)."""
+        (R, p: the features' world poses, needed only by openings; zdot [m/s, rad/s]: J_Z qdot of all
+        rows, needed only where a contact is damped)."""
         pen = self.sign * (z[self._z_rows] - self.offset)
-        F = self.k_real * np.maximum(pen, 0.0)
+        if self.damped and zdot is not None:
+            F = np.where(pen > 0.0, np.maximum(self.k_real * pen + self.damping * self.sign * zdot[self._z_rows],
+                                               0.0), 0.0)
+        else:
+            F = self.k_real * np.maximum(pen, 0.0)
         if self.openings.items:
             self.openings.apply(F, R, p)
         return F

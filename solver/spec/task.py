@@ -137,10 +137,13 @@ class FeatureSpec(_Model):
 class ForceSpec(_Model):
     """Force through a local stiffness (paper III): F = k * sign * z, with the
     contact at z = 0. ``sign = -1`` (default) means the surface normal is +z of
-    f1 and pushing (decreasing z) increases the force."""
+    f1 and pushing (decreasing z) increases the force. With a ``damping`` c
+    (paper IV, remark (iii)): F = sign * (k z + c zdot)."""
 
     stiffness: Scalars = Field(description="model stiffness k [N/m, or N m/rad for an angle]")
     sign: Literal[-1, 1] = -1
+    damping: Scalars = Field(0.0, description="model contact damping c [N s/m, or N m s/rad for an angle], >= 0, "
+                                              "one per coordinate or one for all; 0 = a pure stiffness")
 
 
 class ConstraintSpec(_Model):
@@ -284,9 +287,13 @@ class Opening(_Model):
 
 class ContactSim(_Model):
     """The simulated environment of a force constraint (truth, not model):
-    F_true = k_real * max(0, sign * (z - offset)), zero over an ``opening``."""
+    F_true = k_real * max(0, sign * (z - offset)), zero over an ``opening``;
+    with a damping c_real, max(0, k_real pen + c_real pen') while in contact
+    (pen = sign * (z - offset) > 0)."""
 
     stiffness: float | None = Field(None, ge=MIN_STIFFNESS, le=MAX_STIFFNESS, description="k_real [N/m]; default the model's")
+    damping: float | None = Field(None, ge=0, le=MAX_STIFFNESS,
+                                  description="c_real [N s/m, or N m s/rad]; default the model's force.damping")
     offset: Value = Field(0.0, description="real surface position along the coordinate [m]")
     opening: Opening | None = Field(None, description="a hole in the real surface (no contact over it)")
 

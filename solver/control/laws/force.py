@@ -9,6 +9,23 @@ rate of z through it:
                               - Jdot_Z qdot,        Fdot_m = k sign J_Z qdot (remark (ii))
 
 (``max_rate`` clamps |zdot| in first order: a contact approach speed).
+
+A contact with damping c > 0 (``force.damping``; F = sign (k z + c zdot),
+paper IV remark (iii)) has rows that ask for the force rate
+w = Fdot_d + K_PF (F_d - F_m) over the next control period dt, through the
+stiffness and the damping (c sign = cs, k sign = ks):
+
+    first order   J_Z qdot  = (dt w + cs zdot) / (ks dt + cs)                            [m/s]
+    second order  J_Z qddot = (w - ks zdot) / (ks dt + cs) - Jdot_Z qdot                 [m/s^2]
+
+with zdot = J_Z qdot at the state (the last period's rate, whose damping force
+F_m holds). Both give F_{n+1} - F_n = dt w for the model's F: in first order
+the damping of the last rate is compensated; in second order the force
+constraint is expressed through (9) instead of the derivative of (12), the
+remark's first-order force loop (dt -> 0: (w - ks zdot) / cs), with no K_DF.
+c = 0 (the default) is the pure stiffness above, the same operations; the
+model's damping is for equalities only (an inequality with one is refused).
+
 Inequalities such as F <= F_max bound the rate the same way; dividing by
 k sign < 0 swaps the bounds. F_m comes from the force sensor stage.
 
@@ -53,6 +70,22 @@ class ForceLaw(Law):
         if any(not (MIN_STIFFNESS <= s <= MAX_STIFFNESS) for s in ks):
             return [Issue(f"{path}.force.stiffness", f"must be between {MIN_STIFFNESS:g} and {MAX_STIFFNESS:g} N/m "
                                                      f"(got {short(str(c.force.stiffness))})")]
+        return cls._check_damping(c, path)
+
+    @classmethod
+    def _check_damping(cls, c, path):
+        """force.damping: >= 0 [N s/m], one per coordinate or one for all, on an equality."""
+        k, cd = len(c.coords), c.force.damping
+        cs = cd if isinstance(cd, list) else [cd]
+        if isinstance(cd, list) and len(cs) != k:
+            return [Issue(f"{path}.force.damping", f"has {len(cs)} entries for {k} coordinates")]
+        if any(not (0 <= v <= MAX_STIFFNESS) for v in cs):
+            return [Issue(f"{path}.force.damping", f"must be between 0 and {MAX_STIFFNESS:g} N s/m "
+                                                   f"(got {short(str(cd))})")]
+        if any(v > 0 for v in cs) and c.relation != "=":
+            return [Issue(f"{path}.force.damping", f"the model's damping is for an equality (relation '=', got "
+                                                   f"'{c.relation}'); the contact's own damping goes in "
+                                                   f"simulation.contacts.{c.name}.damping")]
         return []
 
     def __init__(self, task, constraints, out):
@@ -79,13 +112,19 @@ class ForceLaw(Law):
                                                                (len(c.coords),)) for c in eq]) if eq else np.zeros(0)
         self._ks = per_row("ksign")  # k sign per row: F = k sign z
         self._kp, self._kd = per_row("gain"), per_row("gain_d")
+        self._c = per_row("damping")  # c per row [N s/m]: F = sign (k z + c zdot)
+        self._damped = bool(self._c.any())
+        if self._damped:
+            self._cs = self._c * np.concatenate([np.broadcast_to(c.sign, (len(c.coords),)) for c in eq])
+            self._has_c = self._c > 0
         mr = per_row("max_rate")
         self._clamp = (np.nonzero(np.isfinite(mr))[0], mr[np.isfinite(mr)]) if np.isfinite(mr).any() else None
         # first order on contiguous rows (the usual case): views of the rows in the persistent arrays,
         # made once, that every step writes into (as GeometricLaw._first_order_rows)
         f, r = self._frows, self._rows
         self._views = (out.F_d[f], out.z_d[r], out.err[r], out.err_z[r], out.rate[r], self._Fd[f], self._Fdot[f],
-                       np.zeros(len(rows))) if eq and isinstance(f, slice) and isinstance(r, slice) else None
+                       np.zeros(len(rows))) if eq and isinstance(f, slice) and isinstance(r, slice) \
+            and not self._damped else None
 
     def _first_order_rows(self, F_m: np.ndarray) -> None:
         """The equality rows in first order, as the general branch of :meth:`evaluate` computes them
@@ -104,6 +143,20 @@ class ForceLaw(Law):
             i, m = self._clamp
             rate[i] = np.minimum(np.maximum(rate[i], -m), m)
 
+    def _damped_rates(self, ctx, order: int, e: np.ndarray) -> np.ndarray:
+        """The equality rows' rates with damping (see the module docstring), ``e`` = F_d - F_m [N]; the
+        rows with c = 0 get the pure stiffness's."""
+        r, f, ks, cs, dt = self._rows, self._frows, self._ks, self._cs, self.task.dt
+        w = feedback(1, e, self._Fdot[f], None, None, self._kp, None)  # Fdot_d + K_PF (F_d - F_m)
+        if order == 1:
+            zdot = ctx.kin.J[r] @ ctx.qdot
+            damped = (dt * w + cs * zdot) / (ks * dt + cs)
+            return np.where(self._has_c, damped, w / ks)
+        zdot = ctx.zdot[r]
+        damped = (w - ks * zdot) / (ks * dt + cs)
+        plain = feedback(2, e, self._Fdot[f], self._Fddot[f], ks * zdot, self._kp, self._kd) / ks
+        return np.where(self._has_c, damped, plain) - ctx.drift[r]
+
     def evaluate(self, ctx, order):
         out, t, F_m = self.out, ctx.t, ctx.F_m
         if self._has_eq:
@@ -119,7 +172,13 @@ class ForceLaw(Law):
                 e = Fm - Fd
                 out.err[r] = e
                 out.err_z[r] = e / ks
-                if order == 1:
+                if self._damped:
+                    rate = self._damped_rates(ctx, order, Fd - Fm)
+                    if order == 1 and self._clamp is not None:
+                        i, m = self._clamp
+                        rate[i] = np.minimum(np.maximum(rate[i], -m), m)
+                    out.rate[r] = rate
+                elif order == 1:
                     rate = feedback(1, Fd - Fm, self._Fdot[f], None, None, self._kp, None) / ks
                     if self._clamp is not None:
                         i, m = self._clamp

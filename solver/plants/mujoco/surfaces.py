@@ -112,6 +112,18 @@ def _holed_plate(spec, body, name: str, L: float, zc: float, hole: tuple[float, 
     return names
 
 
+def _undamped(task: CompiledTask, c, path: str) -> None:
+    """Refuse a damped contact (F = k z + c zdot, ``force.damping`` or ``simulation.contacts.<name>.damping``):
+    the surface springs here have their own damping ratio (plant.surface_damping)."""
+    if c.damping_real is None or not np.any(c.damping_real > 0):
+        return
+    sim = task.spec.simulation.contacts.get(c.name)
+    raise TaskError([Issue(f"simulation.contacts.{c.name}.damping" if sim and sim.damping else f"{path}.force.damping",
+                           f"force constraint '{c.name}': a damped contact (F = k z + c zdot) is simulated by the "
+                           "kinematic plant only; the MuJoCo plant's surface spring has its own damping ratio "
+                           "(plant.surface_damping)")])
+
+
 def add_surfaces(spec: mujoco.MjSpec, task: CompiledTask, bodies: dict, real_f1: dict, settings, friction
                  ) -> list[SurfaceRow]:
     """Every force row's surface body, spring, geometry, probe and contact pair (see the module docstring).
@@ -125,6 +137,7 @@ def add_surfaces(spec: mujoco.MjSpec, task: CompiledTask, bodies: dict, real_f1:
             continue
         path = f"constraints[{names[c.name]}]"
         _where(task, c, path)
+        _undamped(task, c, path)
         R1, p1 = real_f1[c.f1]
         f2 = task.features[c.f2]
         mu = friction(c)
