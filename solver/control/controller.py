@@ -60,6 +60,8 @@ class QPController:
         # the mode's optional hooks, looked up once (a call that does nothing still costs in the hot loop)
         cls = type(self.mode)
         self._hard_rows = self.mode.hard_rows if cls.hard_rows is not Mode.hard_rows else None
+        self._overload = getattr(self.mode, "overload", None)
+        """() -> the message of a tick the drives cannot hold against gravity, or None (torque mode)"""
         self._torque = self.mode.torque if cls.torque is not Mode.torque else None
         self.backend = QPBackend(ctl.solver)
         self.shortcut = ctl.shortcut
@@ -177,6 +179,11 @@ class QPController:
                 ctx.tau = self._torque(x)
             ctx.status = status
             ctx.flags |= flags
+            if self._overload is not None:
+                msg = self._overload()
+                if msg is not None:
+                    ctx.status = int(Status.ERROR)
+                    ctx.message = msg
         except Exception as e:  # the loop must survive anything: report, stand still
             ctx.x, ctx.tau = self.mode.stop(ctx.q, ctx.qdot), None
             ctx.status = int(Status.ERROR)

@@ -12,7 +12,10 @@ can still brake before the limit. From the next velocity v, braking at a
 v <= -a dt / 2 + sqrt(a^2 dt^2 / 4 + 2 a d) with d the distance left, at 90 %
 of a_max to keep some authority for the task while braking. The velocity
 bounds then become acceleration bounds ``|qddot| <= a_max`` with
-``qdot + qddot dt`` inside them.
+``qdot + qddot dt`` inside them. In torque-resolved control the braking
+deceleration of each joint is also no more than its drive can give at this
+state (``a_brake``, from the mass matrix and the bias forces: see
+:mod:`.modes.torque`).
 """
 
 from __future__ import annotations
@@ -52,8 +55,10 @@ class JointLimits:
         self._lim_v_ix = _index(self._lim_v)
         self._lim_q_ix = _index(self._lim_q)
 
-    def velocity_bounds(self, q: np.ndarray, *, braking: bool = False) -> tuple[np.ndarray, np.ndarray]:
-        """[rad/s, m/s] bounds on the next joint velocity at q (``braking``: second order)."""
+    def velocity_bounds(self, q: np.ndarray, *, braking: bool = False,
+                        a_brake: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """[rad/s, m/s] bounds on the next joint velocity at q (``braking``: second order, braking at
+        0.9 a_max, or at ``a_brake`` [rad/s^2, per velocity coordinate] where that is less)."""
         task = self.task
         if self._all_limited and not braking:
             # every coordinate a limited 1-DOF joint, q and v indices alike: 5 array operations
@@ -90,6 +95,8 @@ class JointLimits:
         d_hi = task.q_upper[v] - qi
         if braking:
             a, dt = 0.9 * self.a_max, self.dt
+            if a_brake is not None:
+                a = np.minimum(a, a_brake[v])
             half = 0.5 * a * dt
             lo = np.maximum(self._limit_factor * d_lo, half - np.sqrt(half * half + 2 * a * np.maximum(-d_lo, 0.0)))
             hi = np.minimum(self._limit_factor * d_hi, -half + np.sqrt(half * half + 2 * a * np.maximum(d_hi, 0.0)))
@@ -104,9 +111,10 @@ class JointLimits:
             np.maximum(ub, -self.v_max, out=ub)
         return lb, ub
 
-    def acceleration_bounds(self, q: np.ndarray, qdot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def acceleration_bounds(self, q: np.ndarray, qdot: np.ndarray,
+                            a_brake: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """[rad/s^2, m/s^2] |qddot| <= a_max, and qdot + qddot dt within the braking velocity bounds."""
-        lbv, ubv = self.velocity_bounds(q, braking=True)
+        lbv, ubv = self.velocity_bounds(q, braking=True, a_brake=a_brake)
         dt, a = self.dt, self.a_max
         lb = np.clip((lbv - qdot) / dt, -a, a)
         ub = np.clip((ubv - qdot) / dt, -a, a)

@@ -4,7 +4,8 @@ The robot is the controller's model: in velocity mode it tracks the
 commanded qdot exactly (an ideal inner velocity loop); in acceleration mode
 ``qdot <- qdot + qddot dt``, then ``q <- q (+) qdot dt`` (semi-implicit
 Euler); in torque mode the same with qddot from forward dynamics,
-``pin.aba(q, qdot, tau)`` (each mode's ``integrate``). The world is the
+``pin.aba(q, qdot, tau)`` (each mode's ``integrate``), and in every mode
+the URDF's position limits are end stops (:mod:`.stops`). The world is the
 task's :class:`~.world.RealWorld`: the objects where their truth puts them,
 compliant contacts through the real stiffness, the simulated sensors with
 their seeded noise, rates and delays. No wall clock and no unseeded
@@ -27,6 +28,7 @@ from ..sensing.readings import Reading
 from ..spec.plant import KinematicPlantSpec, PlantSpec
 from ..tick.context import TickContext
 from .base import Plant, register_plant
+from .stops import JointStops
 from .world import RealWorld
 
 
@@ -43,6 +45,7 @@ class KinematicPlant(Plant):
         super().__init__(task, settings)
         self.mode = task.mode(task)
         self.world = RealWorld(task)
+        self.stops = JointStops(task)
         self._kin: Kinematics | None = None
         self.reset()
 
@@ -81,14 +84,16 @@ class KinematicPlant(Plant):
 
     def advance(self, ctx: TickContext) -> tuple[np.ndarray, np.ndarray | None]:
         """Integrate the tick's command (ctx.x, ctx.tau) from ctx's state: (the qdot and qddot to log)."""
-        self.q, self.qdot, qdot_log, qddot = self.mode.integrate(ctx.q, ctx.qdot, ctx.x, ctx.tau)
+        q, qdot, qdot_log, qddot = self.mode.integrate(ctx.q, ctx.qdot, ctx.x, ctx.tau)
+        self.q, self.qdot = self.stops.apply(ctx.q, q, qdot)
         self.n += 1
         return qdot_log, qddot
 
     def apply(self, command, dt: float) -> None:
         if abs(dt - self.task.dt) > 1e-12:
             raise ValueError(f"the kinematic plant steps at the task's control.dt = {self.task.dt:g} s, not {dt:g} s")
-        self.q, self.qdot, _, _ = self.mode.integrate(self.q, self.qdot, command.x, command.tau)
+        q, qdot, _, _ = self.mode.integrate(self.q, self.qdot, command.x, command.tau)
+        self.q, self.qdot = self.stops.apply(self.q, q, qdot)
         self.n += 1
 
 

@@ -6,6 +6,19 @@
 (M the joint-space inertia, h = C qdot + g from Pinocchio), and the robot
 simulated by forward dynamics, ``qddot = pin.aba(q, qdot, tau)``. Fixed-base
 robots only: there is no contact model for a floating base.
+
+What the drives can do bounds the motion, not only the torque:
+
+- Braking before a position limit uses, per joint, the deceleration its
+  drive can give at this state on its own, ``(tau_max_i - |h_i|) / M_ii``
+  [rad/s^2] (where that is below 0.9 a_max): with weak drives the arm slows
+  down earlier.
+- Where gravity alone needs more than a joint's limit, the tick's status is
+  error with a message naming the joint and the torque needed: the drives
+  saturate and the arm sags (the plant's joint stops catch it). Nothing
+  yet keeps the arm out of such poses beforehand: a guard on g(q) (a
+  velocity damper as a hard row) was tried and made levels infeasible more
+  often than it helped (see the README's "Not yet").
 """
 
 from __future__ import annotations
@@ -17,6 +30,10 @@ from ...spec.errors import Issue
 from ..hierarchy import HardRows
 from .base import register_mode
 from .acceleration import AccelerationMode
+
+
+A_BRAKE_MIN = 1e-3
+"""[rad/s^2] the least braking deceleration assumed (a drive saturated by gravity still has friction)"""
 
 
 @register_mode
@@ -32,7 +49,9 @@ class TorqueMode(AccelerationMode):
         self._lim = np.isfinite(self.tau_max)
         self._dyn = task.model.createData()
         self._aba = task.model.createData()
-        self._M = self._h = None
+        self._M = self._h = self._g = None
+        self._fresh = False
+        self._joint_of_v = _joint_names_by_v(task.model)
 
     @classmethod
     def check_system(cls, spec):
@@ -41,16 +60,49 @@ class TorqueMode(AccelerationMode):
                                   "free-flyer with no contact model")
             for i, r in enumerate(spec.robots) if r.base == "free-flyer"]
 
-    def hard_rows(self, q, qdot):
+    def _dynamics(self, q, qdot) -> None:
         model = self.task.model
         M = pin.crba(model, self._dyn, q)
-        M = np.triu(M) + np.triu(M, 1).T
-        h = pin.nonLinearEffects(model, self._dyn, q, qdot)
-        self._M, self._h = M, h
+        self._M = np.triu(M) + np.triu(M, 1).T
+        self._h = pin.nonLinearEffects(model, self._dyn, q, qdot)
+        self._g = pin.computeGeneralizedGravity(model, self._dyn, q)
+
+    def bounds(self, q, qdot):
+        """The acceleration bounds, braking no harder than each drive can at this state."""
+        self._dynamics(q, qdot)
+        self._fresh = True
+        lim = self._lim
+        if not lim.any():
+            return self.limits.acceleration_bounds(q, qdot)
+        a_brake = np.full(self.task.nv, np.inf)
+        a_brake[lim] = np.maximum((self.tau_max[lim] - np.abs(self._h[lim])) / np.diag(self._M)[lim], A_BRAKE_MIN)
+        return self.limits.acceleration_bounds(q, qdot, a_brake)
+
+    def hard_rows(self, q, qdot):
+        if not self._fresh:  # (a tick whose bounds were not asked for: the safe stop's torque)
+            self._dynamics(q, qdot)
+        self._fresh = False
+        M, h = self._M, self._h
         lim = self._lim
         if not lim.any():
             return None
-        return HardRows(M[lim], -self.tau_max[lim] - h[lim], self.tau_max[lim] - h[lim])
+        tau_max = self.tau_max[lim]
+        C, lo, hi = M[lim], -tau_max - h[lim], tau_max - h[lim]
+        return HardRows(C, lo, hi)
+
+    def overload(self) -> str | None:
+        """At this tick (after :meth:`hard_rows`): the joint whose torque limit gravity alone exceeds, if any."""
+        g = self._g
+        if g is None:
+            return None
+        over = np.abs(g) - self.tau_max
+        i = int(np.argmax(over))
+        if over[i] <= 0:
+            return None
+        need, limit = abs(g[i]), self.tau_max[i]
+        return (f"gravity alone needs {need:.2f} N m at {self._joint_of_v[i]}, {100.0 * need / limit:.1f} % of "
+                f"its limit {limit:.2f} N m (control.torque_scale {self.task.spec.control.torque_scale:g}): "
+                "the drives saturate and the arm sags")
 
     def torque(self, x):
         # Saturated like a real drive: whatever the QP's status (a relaxed or
@@ -62,3 +114,13 @@ class TorqueMode(AccelerationMode):
         if tau is None:  # the controller failed and commanded a brake, not a torque
             return x
         return pin.aba(self.task.model, self._aba, q, qdot, tau).copy()
+
+
+def _joint_names_by_v(model) -> list[str]:
+    """The joint name of each velocity coordinate."""
+    names = [""] * model.nv
+    for j in range(1, model.njoints):
+        jm = model.joints[j]
+        for k in range(jm.idx_v, jm.idx_v + jm.nv):
+            names[k] = model.names[j]
+    return names
