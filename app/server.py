@@ -43,6 +43,7 @@ from .access import WILDCARD, Access, guarded_server, is_loopback, page_url
 from .camera import framing
 from .diagnostics import Diagnostics
 from .document import EMPTY_TEMPLATE
+from .operator import OperatorSession
 from .replay.run import ReplayError, load_run
 from .replay.viewer import ReplayViewer
 from .scene import SharedScene
@@ -75,8 +76,11 @@ def default_task() -> Path | None:
 class TaskspecApp:
     def __init__(self, server: viser.ViserServer, file: str | Path | None = None,
                  folder: str | Path = "saved_tasks", *, templates: str | Path = TEMPLATES, start: bool = True,
-                 per_client: bool = True):
+                 per_client: bool = True, operator: bool = False):
+        """``operator``: every tab is the operator's view (:mod:`app.operator`) of the task or template
+        ``file`` (a template: its parameter form), not the expert's editor."""
         self.server = server
+        self.operator = operator
         self.state = state = AppState(folder=folder, templates=templates)
         self.loop = SimLoop(state)
         self.diagnostics = Diagnostics(state)
@@ -93,7 +97,11 @@ class TaskspecApp:
         state.listeners.append(self._on_change)
 
         path = Path(file) if file else default_task()
-        if path is None or not state.open_path(path):
+        self.operator_template = operator_template(state, path) if operator and path is not None else None
+        """the parametric template the operator's form fills in (None: a plain task file)"""
+        if self.operator_template is not None:
+            state.new_from_parameters(self.operator_template, {})
+        elif path is None or not state.open_path(path):
             state.new_from_template(EMPTY_TEMPLATE)
 
         if per_client:
@@ -118,8 +126,12 @@ class TaskspecApp:
     def attach(self, gui=None, scene=None, client=None) -> Session:
         """A session on ``gui`` / ``scene`` (default: the server's own, which
         every tab would see: for tests without a browser)."""
-        session = Session(self, gui if gui is not None else self.server.gui,
-                          scene if scene is not None else self.server.scene, client)
+        gui = gui if gui is not None else self.server.gui
+        scene = scene if scene is not None else self.server.scene
+        if self.operator:
+            session = OperatorSession(self, gui, scene, client, template=self.operator_template)
+        else:
+            session = Session(self, gui, scene, client)
         with self.state.lock:
             self.sessions[session.client_id if client is not None else ("local", id(session))] = session
             session.refresh_all()
@@ -278,20 +290,31 @@ def _atomic(session):
     return client.atomic() if client is not None else contextlib.nullcontext()
 
 
+def operator_template(state: AppState, path: Path) -> str | None:
+    """The parametric template of the library that ``path`` names (its file in the library's
+    templates/, or its name there, with or without .json), else None (a plain task file, or a
+    template elsewhere: opened with its defaults, without the form)."""
+    names = state.parametric_templates()
+    if path.exists():
+        inside = path.resolve().parent == (state.templates / "templates").resolve()
+        return path.name if inside and path.name in names else None
+    return next((n for n in (path.name, f"{path.name}.json") if n in names), None)
+
+
 def run_gui(file: str | None, host: str = "127.0.0.1", port: int = 8080, folder: str = "saved_tasks", *,
-            token: str | None = None) -> None:
+            token: str | None = None, operator: bool = False) -> None:
     """Serve the GUI until Ctrl-C (``taskspec gui``). A FILE that does not
     load raises :class:`solver.errors.TaskError` before anything is served.
 
     Only this server's page, opened with its token, gets a tab (:mod:`app.access`): the token is
     ``token`` or a fresh one, printed in the URL to open. A host other than loopback serves the
     network, so it is said, with the token, that the traffic is plain http."""
-    if file:
+    if file and (not operator or Path(file).exists()):  # (an operator may name a library template)
         load_task(file)
     access = Access(host, token)
     with contextlib.redirect_stdout(io.StringIO()):  # viser's banner: its URL has no token, which would not open
         server = guarded_server(host, port, access, label="taskspec", verbose=False)
-    app = TaskspecApp(server, file, folder)
+    app = TaskspecApp(server, file, folder, operator=operator)
     print(banner(host, server.get_port(), access.token, folder), flush=True)
     try:
         while True:
@@ -342,6 +365,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--host", default="127.0.0.1", help="address to bind (default 127.0.0.1: this machine only)")
     parser.add_argument("--port", type=int, default=8080)
     parser.add_argument("--folder", default="saved_tasks", help="where Save writes task files")
+    parser.add_argument("--operator", action="store_true",
+                        help="the operator's view of FILE (a task, or a template by file or name: its "
+                             "parameter form), without the editor")
     parser.add_argument("--replay", action="append", metavar="OUT_DIR",
                         help="show a finished run (the --out folder of taskspec run) instead of a live "
                              "simulation; twice: the second as a ghost, compared")
@@ -355,7 +381,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"taskspec gui: {e}", file=sys.stderr)
             return 2
         return 0
-    run_gui(args.file, args.host, args.port, args.folder)
+    run_gui(args.file, args.host, args.port, args.folder, operator=args.operator)
     return 0
 
 

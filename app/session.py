@@ -199,24 +199,7 @@ class Session:
 
     def frame_camera(self) -> None:
         """Point this tab's camera at the robots and the task's frames."""
-        points = self.app.scene.scene_points()
-        if self.client is None:
-            position, look_at = framing(points)
-            cam = self.app.server.initial_camera
-        else:
-            cam = self.client.camera
-            try:
-                fov, aspect = float(cam.fov), float(cam.aspect)
-            except Exception:  # a camera that has not reported yet
-                fov, aspect = DEFAULT_FOV, DEFAULT_ASPECT
-            position, look_at = framing(points, fov=fov, aspect=aspect if aspect > 0 else DEFAULT_ASPECT)
-        self.camera_target = (position, look_at)
-        try:
-            # viser moves look_at along with position: set position first, then what to look at
-            cam.position = position
-            cam.look_at = look_at
-        except Exception:  # a tab that closed meanwhile
-            pass
+        self.camera_target = aim_camera(self.app, self.client)
 
     def confirm(self, title: str, text: str, yes: str, action) -> None:
         """A modal with ``yes`` (runs ``action``) and Cancel (does nothing)."""
@@ -268,3 +251,26 @@ class Session:
     def close(self) -> None:
         self.closed = True
 
+
+
+def aim_camera(app, client) -> tuple:
+    """Point ``client``'s camera (the server's initial camera for None) at the robots and the task's
+    frames; returns (position, look_at)."""
+    points = app.scene.scene_points()
+    if client is None:
+        position, look_at = framing(points)
+        cam = app.server.initial_camera
+    else:
+        cam = client.camera
+        try:
+            fov, aspect = float(cam.fov), float(cam.aspect)
+        except Exception:  # a camera that has not reported yet
+            fov, aspect = DEFAULT_FOV, DEFAULT_ASPECT
+        position, look_at = framing(points, fov=fov, aspect=aspect if aspect > 0 else DEFAULT_ASPECT)
+    try:
+        # viser moves look_at along with position: set position first, then what to look at
+        cam.position = position
+        cam.look_at = look_at
+    except Exception:  # a tab that closed meanwhile
+        pass
+    return position, look_at

@@ -231,7 +231,7 @@ def cmd_gui(args) -> int:
             return EXIT_BAD_INPUT
         return EXIT_OK
     try:
-        run_gui(args.file, host=args.host, port=args.port, folder=args.folder)
+        run_gui(args.file, host=args.host, port=args.port, folder=args.folder, operator=args.operator)
     except TaskError as e:
         _print_issues(e)
         return EXIT_BAD_INPUT
@@ -290,6 +290,9 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--host", default="127.0.0.1")
     g.add_argument("--port", type=int, default=8080)
     g.add_argument("--folder", default="saved_tasks", help="where Save writes")
+    g.add_argument("--operator", action="store_true",
+                   help="the operator's view of FILE (a task, or a template by file or name: its parameter "
+                        "form, Start / Stop, the phase in words, the outcome), without the editor")
     g.add_argument("--replay", action="append", metavar="OUT_DIR",
                    help="show a finished run (taskspec run's --out folder) instead of a live simulation; "
                         "given twice, the second is drawn as a ghost and compared")

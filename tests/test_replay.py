@@ -72,8 +72,8 @@ def test_the_robot_at_the_sliders_tick_is_the_logs_q(viewer, runs):
         v.show(int(v.slider.value), from_slider=True)
         pin.framesForwardKinematics(model, data, run.q[k])
         assert v.robot_nodes[0], "no robot meshes"
-        for h, fid, offset in v.robot_nodes[0]:
-            M = data.oMf[fid] * offset
+        for h, frame, offset in v.robot_nodes[0]:
+            M = data.oMf[model.getFrameId(frame)] * offset
             assert np.allclose(h.position, M.translation, atol=1e-9)
         assert f"tick {k} " in v.time.content
 

@@ -57,21 +57,26 @@ def field_hint(p) -> str:
 
 class TemplateForm:
     def __init__(self, gui, state: AppState, *, origin=None,
-                 unless_unsaved: Callable[[str, Callable[[], None]], None] | None = None):
+                 unless_unsaved: Callable[[str, Callable[[], None]], None] | None = None, fixed: str | None = None):
+        """``fixed``: the operator's form of that one template (no choice of template, open, "Apply")."""
         self.gui = gui
         self.state = state
         self.origin = origin
         self.unless_unsaved = unless_unsaved or (lambda what, action: action())
         """asks before discarding unsaved changes (the Task panel's, as New and Open)"""
-        self.folder = gui.add_folder("New from template", expand_by_default=False)
+        self.fixed = fixed
+        self.folder = gui.add_folder("Parameters" if fixed else "New from template", expand_by_default=bool(fixed))
         with self.folder:
-            names = state.parametric_templates() or [NONE]
+            names = [fixed] if fixed else (state.parametric_templates() or [NONE])
             self.template = gui.add_dropdown("template", names, hint="the parametric templates in "
-                                             f"{state.templates / 'templates'}")
+                                             f"{state.templates / 'templates'}", visible=not fixed)
             self.description = gui.add_markdown("")
             self.form = gui.add_folder("parameters")
-            self.build = gui.add_button("Build task", hint="a new task from the template with these values "
-                                        "(asks first if the current task has unsaved changes)")
+            if fixed:
+                self.build = gui.add_button("Apply", hint="the task with these values, from its start")
+            else:
+                self.build = gui.add_button("Build task", hint="a new task from the template with these values "
+                                            "(asks first if the current task has unsaved changes)")
         self.data: dict | None = None
         self.params: list = []
         self.fields: dict[str, object] = {}
@@ -200,6 +205,8 @@ class TemplateForm:
 
     def refresh(self, spec=None) -> None:
         """The list of templates (a file added to the folder appears)."""
+        if self.fixed:
+            return
         names = self.state.parametric_templates() or [NONE]
         if tuple(names) != tuple(self.template.options):
             set_options(self.template, names, self.template.value if self.template.value in names else names[0])

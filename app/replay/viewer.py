@@ -12,8 +12,8 @@ live simulation.
 - the tick's key figures: each constraint's error, each force.
 
 The page shows what the log holds, nothing is simulated: the robot's pose at
-a tick is forward kinematics of the log's q (tested: it equals the model's
-frame placements at that q). Every tab sees the same replay.
+a tick is the core's frame placements at the log's q (tested). Every tab
+sees the same replay.
 """
 
 from __future__ import annotations
@@ -26,7 +26,7 @@ import numpy as np
 import pinocchio as pin
 import trimesh
 
-from taskspec.solver.inspect import feature_poses
+from taskspec.solver.inspect import feature_poses, frame_placements
 
 from ..convert import node_name, se3_wxyz
 from ..geometry import robot_geometry
@@ -54,9 +54,8 @@ class ReplayViewer:
         self.speed = 1.0
         self._lock = threading.RLock()
         self._stop = threading.Event()
-        self._models = [(r.task.model, r.task.model.createData()) for r in self.runs]
-        self.robot_nodes: list[list[tuple[object, int, pin.SE3]]] = []
-        """per run: (node, frame id, offset in the frame) of every robot mesh"""
+        self.robot_nodes: list[list[tuple[object, str, pin.SE3]]] = []
+        """per run: (node, its link frame, offset in the frame) of every robot mesh"""
         self.feature_nodes: dict[str, object] = {}
         self._build_scene()
         self._build_gui()
@@ -72,7 +71,6 @@ class ReplayViewer:
         scene.configure_default_lights(enabled=True, cast_shadow=False)
         scene.add_grid("/grid", width=2.0, height=2.0, cell_size=0.1, shadow_opacity=0.0)
         for i, run in enumerate(self.runs):
-            model = run.task.model
             nodes = []
             for piece in robot_geometry(run.task):
                 name = f"/replay/run{i}/{node_name(piece.name)}"
@@ -84,19 +82,19 @@ class ReplayViewer:
                         continue
                     h = scene.add_mesh_simple(name, v, f, color=GHOST, opacity=GHOST_OPACITY, cast_shadow=False,
                                               receive_shadow=False)
-                nodes.append((h, model.getFrameId(piece.frame), piece.offset))
+                nodes.append((h, piece.frame, piece.offset))
             self.robot_nodes.append(nodes)
+        self._frames = [[frame for _, frame, _ in nodes] for nodes in self.robot_nodes]
         for f in self.main.spec.features:
             self.feature_nodes[f.name] = scene.add_frame(f"/replay/features/{node_name(f.name)}", axes_length=0.05,
                                                          axes_radius=0.002, origin_radius=0.004)
 
     def _place(self, k: int) -> None:
         for i, run in enumerate(self.runs):
-            model, data = self._models[i]
             q = run.q[min(k if i == 0 else run.tick_at(self.main.t[k]), run.ticks - 1)]
-            pin.framesForwardKinematics(model, data, q)
-            for h, fid, offset in self.robot_nodes[i]:
-                M = data.oMf[fid] * offset
+            placed = frame_placements(run.task, q, self._frames[i])
+            for h, frame, offset in self.robot_nodes[i]:
+                M = placed[frame] * offset
                 h.wxyz, h.position = se3_wxyz(M), tuple(float(x) for x in M.translation)
         # the features at the log's q (the model's objects: a replay shows no estimate or truth)
         for h, (R, p) in zip(self.feature_nodes.values(), feature_poses(self.main.task, self.main.q[k])):

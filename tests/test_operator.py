@@ -1,0 +1,101 @@
+"""The operator's view (issue "The GUI as a CAD-based task environment"):
+a template's parameter form, Start / Stop, the phase in words, the outcome
+banner and the key figures; nothing of the formalism (no constraint,
+Jacobian or chart) and no edit but the template's parameters."""
+
+from __future__ import annotations
+
+import time
+
+import pytest
+
+from taskspec.app import TaskspecApp
+from taskspec.app.operator import OperatorSession
+
+from conftest import free_port
+
+EXPERT_WORDS = ("jacobian", "J_Z", "chart", "priority", "constraint", "feature")
+
+
+@pytest.fixture
+def operator_app(tmp_path):
+    import viser
+
+    made = []
+
+    def make(file, **kw):
+        server = viser.ViserServer(host="127.0.0.1", port=free_port(), verbose=False)
+        app = TaskspecApp(server, file, tmp_path / "tasks", operator=True, **kw)
+        app.attach()
+        made.append((app, server))
+        return app
+
+    yield make
+    for app, server in made:
+        app.stop()
+        server.stop()
+
+
+def _labels(gui) -> list[str]:
+    """Every label, markdown and button text the session's GUI holds (viser's handles, read by the test)."""
+    out = []
+    for h in list(gui._gui_input_handle_from_uuid.values()):
+        out.append(str(getattr(h, "label", "") or ""))
+    return out
+
+
+def test_a_template_gets_its_parameter_form_and_no_expert_panel(operator_app):
+    app = operator_app("peg_in_hole", start=False)
+    ui = app.ui
+    assert isinstance(ui, OperatorSession) and app.operator_template == "peg_in_hole.json"
+    assert ui.form is not None and ui.form.fields, "the template's parameters"
+    assert not ui.form.template.visible  # no choice of another template
+    labels = _labels(app.server.gui)
+    assert "Start" in labels and "Stop" in labels and "Apply" in labels
+    for word in EXPERT_WORDS:
+        assert not any(word.lower() in lab.lower() for lab in labels), (word, labels)
+    for what in ("gizmos", "frames", "labels", "lines"):
+        assert ui.tab_scene.visible[what] is False
+    ui.pick("object", "plate")  # a click in the scene selects nothing and edits nothing
+    assert ui.tab_scene.selection is None
+
+
+def test_apply_builds_the_task_with_the_parameters(operator_app):
+    app = operator_app("peg_in_hole", start=False)
+    form = app.ui.form
+    name = next(p.name for p in form.params if p.type not in ("choice", "boolean"))
+    p = next(p for p in form.params if p.name == name)
+    new = p.max if p.max is not None and p.max != p.default else p.default
+    form.fields[name].value = float(new)
+    form._changed(p, form.fields[name])
+    assert form.do_build()
+    assert app.state.spec is not None and "peg" in app.state.spec.name.lower()
+
+
+def test_start_runs_the_template_to_its_success_banner_in_words(operator_app):
+    app = operator_app("peg_in_hole")
+    ui = app.ui
+    app.state.set_speed(50.0)
+    ui.start()
+    deadline = time.monotonic() + 300.0
+    seen_phases = set()
+    while app.state.sim.finished is None and time.monotonic() < deadline:
+        ui.update()
+        if "Now: **" in ui.phase.content:
+            seen_phases.add(ui.phase.content.split("**")[1])
+        time.sleep(0.05)
+    ui.update()
+    assert app.state.sim.finished is not None, "the peg never finished"
+    assert app.state.sim.finished[0] == "success", app.state.sim.finished
+    assert ui.banner.visible and "Done" in ui.banner.content
+    assert len(seen_phases) >= 2, seen_phases  # the phases were told in words as they came
+    assert " N" in ui.figures.content  # the contact force, as a large number
+    assert ui.start_button.disabled is False and ui.stop_button.disabled is True  # paused at the end
+
+
+def test_a_plain_task_runs_without_a_form(operator_app):
+    from conftest import ROOT
+
+    app = operator_app(ROOT / "saved_tasks" / "seam_following.json", start=False)
+    assert app.ui.form is None and app.operator_template is None
+    assert "seam_following" in app.ui.title.content
