@@ -49,7 +49,7 @@ def test_a_template_gets_its_parameter_form_and_no_expert_panel(operator_app):
     ui = app.ui
     assert isinstance(ui, OperatorSession) and app.operator_template == "peg_in_hole.json"
     assert ui.form is not None and ui.form.fields, "the template's parameters"
-    assert not ui.form.template.visible  # no choice of another template
+    assert not ui.form.template.visible and not ui.form.description.visible  # no other template, no author text
     labels = _labels(app.server.gui)
     assert "Start" in labels and "Stop" in labels and "Apply" in labels
     for word in EXPERT_WORDS:

@@ -70,7 +70,8 @@ class TemplateForm:
             names = [fixed] if fixed else (state.parametric_templates() or [NONE])
             self.template = gui.add_dropdown("template", names, hint="the parametric templates in "
                                              f"{state.templates / 'templates'}", visible=not fixed)
-            self.description = gui.add_markdown("")
+            # (the operator's form leaves out the template's description: it is written for task authors)
+            self.description = gui.add_markdown("", visible=not fixed)
             self.form = gui.add_folder("parameters")
             if fixed:
                 self.build = gui.add_button("Apply", hint="the task with these values, from its start")
