@@ -9,7 +9,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from test_browser import ARGS, CHROMIUM, ROOT, free_port, wait_for
+from test_browser import ARGS, CHROMIUM, ROOT, free_port, slowness, wait_for
 
 pytestmark = [
     pytest.mark.browser,
@@ -50,7 +50,7 @@ def test_replay_scrubbing_puts_the_robot_at_the_logs_q(browser, tmp_path):
     try:
         page.goto(url)
         thumb = page.get_by_role("slider").first
-        thumb.wait_for(timeout=60_000)
+        thumb.wait_for(timeout=int(60_000 * slowness()))
         thumb.focus()
         page.keyboard.press("End")  # the last tick
         last = viewer.main.ticks - 1
@@ -83,7 +83,7 @@ def test_the_operator_starts_a_template_in_the_page_and_sees_it_done(browser, tm
     try:
         page.goto(url)
         start = page.get_by_role("button", name="Start", exact=True)
-        start.wait_for(timeout=60_000)
+        start.wait_for(timeout=int(60_000 * slowness()))
         page.get_by_role("button", name="Apply", exact=True).wait_for(timeout=10_000)
         try:
             start.click(timeout=30_000)
