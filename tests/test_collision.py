@@ -222,3 +222,38 @@ def test_bad_collision_input_names_its_json_path(edit, path):
     issues = validate(d)
     assert issues, "accepted"
     assert any(i.path == path for i in issues), [str(i) for i in issues]
+
+
+def test_obstacle_reach_in_acceleration_mode_keeps_d_safe():
+    """Second order: d'' >= K_D (d'_min - d') - Jdot_d qdot, the drift from the kinematics of the rows."""
+    d = _doc()
+    d["control"]["mode"] = "acceleration"
+    d["constraints"][0]["gain"] = 100.0  # K_D = 20 /s
+    d["constraints"][1].update(gain=16.0)
+    d["constraints"][1].pop("max_rate")
+    spec = parse_task(d)
+    task = compile_task(spec)
+    log = simulate(task, progress=False)
+    assert _exact_min(task, log["q"]).min() >= spec.constraints[0].collision.d_safe
+    assert np.linalg.norm(log["tip_at_target/error"][-1]) < 1e-3
+
+
+TALOS = Path(__file__).resolve().parent / "data" / "talos_self_collision.json"
+"""not shipped: coal's GJK keeps state between calls, so the public loop is not bit for bit the simulation on it"""
+
+
+def test_talos_self_collision_keeps_every_pair_apart_and_stops_the_crossing_hands():
+    spec = load_task(TALOS)
+    task = compile_task(spec)
+    assert task.collision.n_pairs > 800  # every pair the SRDF leaves
+    log = simulate(task, progress=False)
+    d_safe = spec.robots[0].self_collision.d_safe
+    d = _exact_min(task, log["q"])
+    assert d.min() >= d_safe, d.min()
+    for name in ("left_reach", "right_reach"):  # blocked by the other arm: short of its target
+        assert np.linalg.norm(log[f"{name}/error"][-1]) > 0.1
+    free = json.loads(TALOS.read_text())
+    free["robots"][0]["self_collision"] = False
+    log_free = simulate(compile_task(parse_task(free)), progress=False)
+    assert _exact_min(task, log_free["q"]).min() < -0.05  # the arms would cross
+    print(f"talos_self_collision: min distance {d.min() * 1000:.2f} mm (d_safe {d_safe * 1000:.0f} mm)")
