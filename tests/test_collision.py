@@ -238,8 +238,7 @@ def test_obstacle_reach_in_acceleration_mode_keeps_d_safe():
     assert np.linalg.norm(log["tip_at_target/error"][-1]) < 1e-3
 
 
-TALOS = Path(__file__).resolve().parent / "data" / "talos_self_collision.json"
-"""not shipped: coal's GJK keeps state between calls, so the public loop is not bit for bit the simulation on it"""
+TALOS = TASKS / "talos_self_collision.json"
 
 
 def test_talos_self_collision_keeps_every_pair_apart_and_stops_the_crossing_hands():

@@ -5,8 +5,8 @@ After ``computeJointJacobians`` (the kinematics stage's one call), per tick:
 1. broad phase, batched: every geometry's bounding sphere in the world (its joint's placement), and
    for every pair the lower bound ``|c_a - c_b| - r_a - r_b`` on its distance; a pair whose bound is
    at or above its constraint's ``d_influence`` costs nothing more;
-2. coal's distance (GJK/EPA on the convex geometry; ``pin.computeDistance``), one call per remaining
-   pair: d, the witness points w_a, w_b (world) and the normal n (w_b - w_a = d n);
+2. coal's distance (GJK/EPA on the convex geometry; ``coal.distance``, stateless), one call per
+   remaining pair: d, the witness points w_a, w_b (world) and the normal n (w_b - w_a = d n);
 3. per constraint, its ``rows`` closest pairs within d_influence become its rows; spare rows go to
    the witness points of the last tick of those pairs, where they moved on their bodies (a polytope's
    face turning against a face: one witness per pair would let the face turn in about it), with the
@@ -23,6 +23,7 @@ it free). ``pair_of_row`` says which pair each row holds (-1: none), ``witness``
 
 from __future__ import annotations
 
+import coal
 import numpy as np
 import pinocchio as pin
 
@@ -36,7 +37,15 @@ class CollisionDistances:
         self.model = model
         self.cc = cc
         self.gm = cc.geometry
-        self.gd = pin.GeometryData(self.gm)
+        self._geo = [o.geometry for o in self.gm.geometryObjects]
+        self._Rg = np.array([o.placement.rotation for o in self.gm.geometryObjects]).reshape(-1, 3, 3)
+        self._pg = np.array([o.placement.translation for o in self.gm.geometryObjects]).reshape(-1, 3)
+        """each geometry's placement in its joint's frame"""
+        self._req = coal.DistanceRequest()
+        """one request for every query: coal's default initial guess, no cached guess (each query is a
+        function of the two placements alone: pinocchio's GeometryData keeps GJK's guesses and support
+        hints from query to query, and a distance then depends on the queries before it, ~1e-10)"""
+        self._al, self._bl = cc.pair_a.tolist(), cc.pair_b.tolist()
         used = sorted(set(int(j) for j in cc.joint))
         self._joints = used
         slot = {j: k for k, j in enumerate(used)}
@@ -127,9 +136,18 @@ class CollisionDistances:
         pair_of_row = self.pair_of_row
         results = {}
         if len(cand):
-            pin.updateGeometryPlacements(self.model, data, self.gm, self.gd)
-            gm, gd, cd = self.gm, self.gd, pin.computeDistance
-            res = [cd(gm, gd, k) for k in cand.tolist()]
+            gs = np.unique(np.concatenate((self._a[cand], self._b[cand])))
+            sl = s[gs]
+            Rw = np.matmul(Rj[sl], self._Rg[gs])
+            pw = np.einsum("nij,nj->ni", Rj[sl], self._pg[gs]) + pj[sl]
+            T3 = coal.Transform3s
+            tf = {g: T3(Rw[i], pw[i]) for i, g in enumerate(gs.tolist())}
+            geo, req, dist, DR, A, B = self._geo, self._req, coal.distance, coal.DistanceResult, self._al, self._bl
+            res = []
+            for k in cand.tolist():  # coal's free function: a solver of its own per query (no state kept)
+                a, b, r = A[k], B[k], DR()
+                dist(geo[a], tf[a], geo[b], tf[b], req, r)
+                res.append(r)
             d_pairs[cand] = [r.min_distance for r in res]
             results = dict(zip(cand.tolist(), res))
         picked = []
