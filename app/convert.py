@@ -158,3 +158,11 @@ def parse_float_list(text: str) -> list[float]:
 
 def format_json(v) -> str:
     return json.dumps(v)
+
+
+def display_scales(c) -> np.ndarray:
+    """Per coordinate of compiled constraint ``c``: the factor to the unit the GUI shows, from the chart's
+    unit (rad -> deg, m -> mm, anything else as it is). By unit, not by the chart's ``angular`` (the
+    coordinates wrapped at +-pi): a rotation vector's components are radians that are not wrapped."""
+    table = {"rad": 180.0 / np.pi, "m": 1000.0}
+    return np.array([table.get(c.chart.unit(x), 1.0) for x in c.coords])

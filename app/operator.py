@@ -25,6 +25,7 @@ import time
 import numpy as np
 
 from .binding import set_markdown
+from .convert import display_scales
 from .panels.template_form import TemplateForm
 from .scene_tab import TabScene
 from .session import aim_camera
@@ -140,8 +141,9 @@ class OperatorSession:
                 lines.append(f"### {c.name}: {_join(F, '{:.1f}')} N  \n<small>target {_join(Fd, '{:.1f}')} N</small>")
             else:
                 e = rec.error[c.rows]
-                ang = np.asarray(c.angular, dtype=bool)
-                pos = float(np.linalg.norm(e[~ang])) * 1000.0 if (~ang).any() else None
+                scales = display_scales(c)
+                ang, lin = scales == 180.0 / math.pi, scales == 1000.0
+                pos = float(np.linalg.norm(e[lin])) * 1000.0 if lin.any() else None
                 rot = float(np.linalg.norm(e[ang])) * 180.0 / math.pi if ang.any() else None
                 parts = ([f"{pos:.1f} mm"] if pos is not None else []) + ([f"{rot:.1f}°"] if rot is not None else [])
                 lines.append(f"### {c.name}: {' · '.join(parts)} off")

@@ -38,3 +38,15 @@ def test_a_row_its_phase_does_not_activate_says_inactive(make_app):
         assert mine and all(r[3] == f"inactive in {phase.name}" for r in mine), mine
     on = [r for r in rows if r[0].split(".")[0] in phase.constraints]
     assert on and all(r[3] != f"inactive in {phase.name}" for r in on)
+
+
+def test_a_force_constraints_damping_is_edited_in_its_panel(make_app):
+    app = make_app()
+    panel = app.ui.constraints
+    panel.choose("contact_a")
+    panel.damping.value = "25"
+    c = next(c for c in app.state.spec.constraints if c.name == "contact_a")
+    assert c.force.damping == 25.0
+    panel.damping.value = "-1"  # refused with the schema's reason, the task unchanged
+    c = next(c for c in app.state.spec.constraints if c.name == "contact_a")
+    assert c.force.damping == 25.0 and "damping" in " ".join(app.ui.binder.errors().values())

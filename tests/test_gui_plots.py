@@ -110,3 +110,23 @@ def test_estimate_plots_follow_the_same_window(make_app):
         x = chart.data[0]
         assert chart.scales["x"]["range"] == (-0.5, 0.0)
         assert x[-1] == 0.0 and -0.5 - 1e-9 <= x[0] <= -0.45
+
+
+def test_a_rotation_vector_is_plotted_in_degrees_not_as_millimetres(make_app):
+    """rx ry rz of the rotation chart are radians the chart does not wrap (not 'angular'): the plots
+    scale by the chart's unit, so they are in degrees."""
+    app = make_app()
+    st = app.state
+    st.edit("a rotation constraint", lambda d: d["constraints"].append(
+        {"name": "turn", "f1": "f1a", "f2": "f2a", "chart": "rotation", "coords": ["rx", "ry", "rz"],
+         "relation": "<=", "target": {"type": "constant", "value": [3.0, 3.0, 3.0]}}))
+    assert "turn" in [c.name for c in st.spec.constraints], "the rotation constraint was refused"
+    c = st.task.constraint("turn")
+    run(app, 0.05)
+    plots = app.ui.plots
+    plots.refresh(st.spec)
+    plots.select.value = "turn"
+    plots.update(force=True)
+    z = plots.z_plot.data[1]
+    hist = st.history
+    assert z[-1] == pytest.approx(hist.z[hist.window()[-1], c.rows][0] * 180.0 / np.pi)

@@ -153,7 +153,7 @@ class ConstraintsPanel(ItemPanel):
                                put("max_rate", parse_optional_number), same=_same_opt)
 
     def _force_fields(self) -> None:
-        """The stiffness model (k, sign) and the simulated contact (k_real, surface offset, opening)."""
+        """The contact model (k, sign, c) and the simulated contact (k_real, c_real, surface offset, opening)."""
         gui, b, item, cdict, contact = self.gui, self.binder, self.item, self.item_dict, self._contact
         self.stiffness = b.bind_scalars(gui.add_text("stiffness k [N/m]", "1000"), "force stiffness",
                                         lambda s: item(s).force.stiffness,
@@ -161,9 +161,18 @@ class ConstraintsPanel(ItemPanel):
         self.sign = b.bind(gui.add_dropdown("sign", ("-1", "1"), hint="-1: pushing (decreasing z) increases F"),
                            "force sign", lambda s: str(item(s).force.sign),
                            lambda d, v: cdict(d)["force"].__setitem__("sign", int(v)))
+        self.damping = b.bind_scalars(gui.add_text("damping c [N s/m]", "0",
+                                                   hint="the contact model F = sign (k z + c zdot); 0: none"),
+                                      "force damping", lambda s: item(s).force.damping,
+                                      lambda d, v: cdict(d)["force"].__setitem__("damping", v))
         self.k_real = b.bind(gui.add_text("simulated k_real [N/m]", "", hint="the real environment; empty: k"),
                              "contact stiffness", lambda s: _opt(contact(s).stiffness if contact(s) else None),
                              lambda d, v: self._set_contact(d, "stiffness", parse_optional_number(v)),
+                             same=_same_opt)
+        self.c_real = b.bind(gui.add_text("simulated c_real [N s/m]", "", hint="the real contact's damping; "
+                                          "empty: the model's c"),
+                             "contact damping", lambda s: _opt(contact(s).damping if contact(s) else None),
+                             lambda d, v: self._set_contact(d, "damping", parse_optional_number(v)),
                              same=_same_opt)
         self.surface = b.bind(gui.add_number("simulated surface offset [m]", 0.0, step=1e-4), "contact offset",
                               lambda s: contact(s).offset if contact(s) else 0.0,

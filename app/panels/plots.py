@@ -19,6 +19,7 @@ import numpy as np
 from taskspec.solver import TaskSpec
 
 from ..binding import is_syncing, set_options
+from ..convert import display_scales
 from ..state import AppState
 from .estimate_plots import EstimatePlots
 from .timeline import (WINDOW_DEFAULT, WINDOW_MAX, WINDOW_MIN, X_LABEL, clamp_window, window_indices, x_of,
@@ -91,7 +92,7 @@ class PlotsPanel:
             idx = window_indices(hist, self.seconds)
             t = x_of(hist.t[idx])
             if c is not None:
-                unit = np.where(c.angular, 180.0 / np.pi, 1000.0)  # mm and degrees
+                unit = display_scales(c)  # mm and degrees
                 z = hist.z[idx][:, c.rows] * unit if len(idx) else np.zeros((1, len(c.coords)))
                 zd = hist.z_d[idx][:, c.rows] * unit if len(idx) else np.zeros((1, len(c.coords)))
                 if c.force_slice is not None and len(idx):

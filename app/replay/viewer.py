@@ -28,7 +28,7 @@ import trimesh
 
 from taskspec.solver.inspect import feature_poses, frame_placements
 
-from ..convert import node_name, se3_wxyz
+from ..convert import display_scales, node_name, se3_wxyz
 from ..geometry import robot_geometry
 from ..panels.plots import COLORS, MIN_SPAN, axes_for
 from .run import Run
@@ -176,7 +176,7 @@ class ReplayViewer:
         """Per coordinate: value and desired of the main run (and of the ghost's, at the main run's times),
         then one cursor series per curve, in mm / deg / N."""
         idx = self._idx
-        unit = np.where(c.angular, 180.0 / np.pi, 1000.0) if which == "z" else np.ones(len(c.coords))
+        unit = display_scales(c) if which == "z" else np.ones(len(c.coords))
         out = []
         for i in range(len(c.coords)):
             for r_i, run in enumerate(self.runs):
@@ -253,7 +253,7 @@ class ReplayViewer:
                 rows.append(f"| {c.name} F [N] | {', '.join(f'{v:.2f}' for v in F)} |")
             e = a.get(f"{c.name}/error")
             if e is not None and c.force_slice is None:
-                unit = np.where(c.angular, 180.0 / np.pi, 1000.0)
+                unit = display_scales(c)
                 rows.append(f"| {c.name} error [mm, deg] | {', '.join(f'{v:+.3f}' for v in e[k] * unit)} |")
         return "\n".join(rows)
 
