@@ -311,7 +311,7 @@ def test_ctrl_c_writes_a_valid_partial_log(tmp_path, capsys, monkeypatch):
     assert len(log["t"]) == 250 and log["t"][-1] == pytest.approx(0.249)
     s = json.loads((tmp_path / "summary.json").read_text())
     assert s["outcome"] == "interrupted" and s["ticks"] == 250 and "tick 250" in s["reason"]
-    assert set(s["files"]) == {"log.npz", "log.csv"}  # no plots of an interrupted run
+    assert set(s["files"]) == {"log.npz", "task.json", "log.csv"}  # no plots of an interrupted run
     assert not list(tmp_path.glob(".*.tmp"))
 
 
