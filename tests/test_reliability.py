@@ -327,9 +327,9 @@ def test_ctrl_c_while_writing_leaves_no_half_written_file(tmp_path, monkeypatch)
     monkeypatch.setattr(outputs, "write_csv", interrupted_csv)
     with pytest.raises(KeyboardInterrupt):
         runner.write_outputs(log, tmp_path, plots=False)
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["log.npz", "summary.json"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["log.npz", "summary.json", "task.json"]
     s = json.loads((tmp_path / "summary.json").read_text())
-    assert s["files"] == ["log.npz"] and s["ticks"] == 50
+    assert s["files"] == ["log.npz", "task.json"] and s["ticks"] == 50
     assert s["outcome"] == "interrupted" and s["complete"] is False and s["not_written"] == ["log.csv"]
     assert len(np.load(tmp_path / "log.npz")["t"]) == 50
 
