@@ -35,9 +35,12 @@ ROOT = Path(__file__).resolve().parent.parent
 OUT = ROOT / "out"
 DEBUG = bool(__import__("os").environ.get("TASKSPEC_BROWSER_DEBUG"))
 T_RE = re.compile(r"t = (\d+\.\d{3}) s")
-UPLOTS = """() => Object.entries((window.__viserTestpoints || {}).uplots || {}).map(
-    ([id, u]) => ({id: id, n: u.chart.data[0].length, w: u.chart.width, x0: u.chart.data[0][0],
-                   x1: u.chart.data[0][u.chart.data[0].length - 1]}))"""
+UPLOTS = """() => Object.entries((window.__viserTestpoints || {}).uplots || {}).map(([id, u]) => {
+    const x = u.chart.data[0], y = u.chart.data[1] || [];
+    const valued = [...Array(x.length).keys()].filter(i => Number.isFinite(y[i]));
+    return {id: id, n: valued.length, w: u.chart.width, x0: valued.length ? x[valued[0]] : null,
+            x1: x[x.length - 1]}; })"""
+"""per chart: the samples with a value (the plots pad every push to one length with samples without)"""
 
 pytestmark = [
     pytest.mark.browser,
@@ -503,14 +506,21 @@ def _curves(ui: Page, min_points: int = 10):
     ui.last_curves = charts
     if not charts or min(c["n"] for c in charts) < min_points or min(c["w"] for c in charts) < 50:
         return None
-    box = ui.page.locator(".uplot-container canvas").filter(visible=True).first.bounding_box()
-    if box is None:
-        return None
-    # a page screenshot cropped to the plot (an element screenshot waits for the panel to hold still)
-    img = pixels(ui.page.screenshot(clip=box))
-    near = np.min(np.abs(img[:, :, None, :] - SERIES[None, None]).max(axis=3), axis=2) < 40
-    ui.last_curves = (charts, int(near.sum()))
-    return charts if near.sum() > 30 else None
+    best = 0
+    canvases = ui.page.locator(".uplot-container canvas").filter(visible=True)
+    for i in range(canvases.count()):  # every chart's canvas in the page (not only the first in the DOM)
+        box = canvases.nth(i).bounding_box()
+        if box is None or box["width"] < 50 or box["height"] < 20:
+            continue
+        # a page screenshot cropped to the plot (an element screenshot waits for the panel to hold still)
+        img = pixels(ui.page.screenshot(clip=box))
+        # within 80 of a series colour: a flat curve that lies on a pixel boundary (the symmetric y range
+        # puts a constant 0 there) is drawn as two anti-aliased rows at ~3/4 of its colour, no pixel of it
+        # within 40; the background and the grid are >= 150 away from every series colour
+        near = np.min(np.abs(img[:, :, None, :] - SERIES[None, None]).max(axis=3), axis=2) < 80
+        best = max(best, int(near.sum()))
+    ui.last_curves = (charts, best)
+    return charts if best > 30 else None
 
 
 PLOT_BOUND = 2.0
@@ -560,7 +570,7 @@ def test_plots_show_curves_after_an_edit_and_after_open(gui):
             ui.shot("debug_plots.png")
             raise AssertionError(f"no curves {PLOT_BOUND:g} s after the edit: {getattr(ui, 'last_curves', None)}") \
                 from None
-        assert all(c["x0"] >= 0 for c in charts)
+        assert all(c["x1"] == 0.0 for c in charts)  # the newest sample at the right edge
         ui.shot("gui_plots.png")
 
         # Open, in the page: the mode change is unsaved, so the modal asks first; Discard opens
@@ -589,16 +599,19 @@ def test_plots_show_curves_after_an_edit_and_after_open(gui):
 
 SCALES = """() => Object.entries((window.__viserTestpoints || {}).uplots || {}).map(([id, u]) => {
     const x = u.chart.data[0], y = u.chart.data[1];
-    return {id: id, n: x.length, x0: x[0], x1: x[x.length - 1], lo: u.chart.scales.x.min, hi: u.chart.scales.x.max,
-            y1: y[y.length - 1]}; })"""
+    const first = y.findIndex(v => Number.isFinite(v));
+    return {id: id, n: x.length, x0: first >= 0 ? x[first] : null, x1: x[x.length - 1], lo: u.chart.scales.x.min,
+            hi: u.chart.scales.x.max, y1: y[y.length - 1], i1: u.chart.series[1].idxs ? u.chart.series[1].idxs[1] : null};
+    })"""
 SCROLL_S = 40.0
 """[s of sim] the plots are watched for (the blank plots came after ~15 s, when the history wrapped)"""
 
 
 def test_plots_scroll_for_40_s_of_simulated_time(gui):
     """The default seam plays for 40 s of simulated time (its duration made longer: set-up); every
-    second, uPlot's own state in the page has the x range at the plot window [-T, 0], the newest
-    sample inside it and every sample inside it; once T has gone by the data spans the window; and the
+    second, uPlot's own state in the page has the x range within the plot window [-T, 0] (a step of
+    its zoom-out at first), the newest sample at 0 and every sample inside; once T has gone by the
+    range is the window and the data spans it; and the
     curves keep changing (the page is still drawn to). Then pause, Reset and Play: the same holds for
     the new data. Before the fix the x range drifted off the data once the rolling history wrapped."""
     ui = gui
@@ -611,13 +624,16 @@ def test_plots_scroll_for_40_s_of_simulated_time(gui):
     seen: list[dict] = []
 
     def holds(min_t: float):
+        if not st.playing:  # (set-up: the seam pauses in its final phase at ~34 s; Play runs on there)
+            st.set_playing(True)
         charts = ui.page.evaluate(SCALES)
         if not charts:
             return None
         t = st.sim.t
         for c in charts:
-            assert (c["lo"], c["hi"]) == (-window, 0.0), (t, c)
-            assert c["x1"] == 0.0 and -window - 1e-6 <= c["x0"] <= 0.0, (t, c)  # newest and oldest inside
+            assert c["hi"] == 0.0 and -window - 1e-9 <= c["lo"] < 0.0, (t, c)  # [-T, 0], or a step on the way
+            assert c["x1"] == 0.0 and c["lo"] - 1e-6 <= c["x0"] <= 0.0, (t, c)  # newest and oldest inside
+            assert c["i1"] in (None, c["n"] - 1), (t, c)  # and uPlot draws up to the newest
         seen.append({"t": t, "charts": charts})
         return t >= min_t or None
 
@@ -625,7 +641,8 @@ def test_plots_scroll_for_40_s_of_simulated_time(gui):
         st.set_playing(True)
         wait_for(lambda: holds(SCROLL_S), SCROLL_S * 5.0, f"{SCROLL_S:g} s of simulated time", poll=1.0)
         full = [s for s in seen if s["t"] > window + 1.0]
-        assert full and all(c["x0"] <= -0.95 * window for s in full for c in s["charts"]), full[-1:]
+        assert full and all(c["x0"] <= -0.95 * window and c["lo"] == -window for s in full for c in s["charts"]), \
+            full[-1:]
         late = [tuple(c["y1"] for c in s["charts"]) for s in seen if s["t"] > SCROLL_S - 10.0]
         assert len(set(late)) > 1, "the curves stopped changing"
         st.set_playing(False)

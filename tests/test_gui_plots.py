@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from taskspec.app.panels.timeline import MAX_POINTS, WINDOW_DEFAULT, WINDOW_MAX, WINDOW_MIN, window_indices
+from taskspec.app.panels.timeline import MAX_POINTS, WINDOW_DEFAULT, WINDOW_MAX, WINDOW_MIN, window_indices, x_span
 from taskspec.app.runstate import HISTORY_PERIOD, HISTORY_SAMPLES
 
 from conftest import ROOT
@@ -28,6 +28,11 @@ class _Ring:
 
     def window(self) -> np.ndarray:
         return self._idx
+
+
+def valued(chart) -> np.ndarray:
+    """The chart's x of the samples with a value (a push is padded to one length with samples without)."""
+    return chart.data[0][np.isfinite(chart.data[1])]
 
 
 def run(app, seconds: float) -> None:
@@ -49,6 +54,12 @@ def test_window_indices_take_the_last_seconds_oldest_first_and_thin_long_windows
     assert np.allclose(steps, steps[0]) and hist.t[long][0] <= t[-1] - 60.0 + steps[0] + 1e-9
 
 
+def test_the_x_range_zooms_out_in_steps_until_it_is_the_window():
+    assert [x_span(d, 10.0) for d in (0.0, 0.3, 0.5, 0.7, 1.5, 4.0, 9.99, 10.0, 30.0)] == \
+        [0.5, 0.5, 0.5, 1.0, 2.0, 5.0, 10.0, 10.0, 10.0]
+    assert x_span(3.0, 3.0) == 3.0 and x_span(50.0, 60.0) == 60.0  # a window between the steps is itself
+
+
 def test_the_history_covers_the_longest_window():
     assert HISTORY_SAMPLES * HISTORY_PERIOD >= WINDOW_MAX
 
@@ -62,7 +73,8 @@ def test_plots_show_the_last_window_as_time_before_the_newest_sample(make_app):
     run(app, 1.5)
     plots.update(force=True)
     for chart in (plots.z_plot, plots.f_plot):
-        x = chart.data[0]
+        x = valued(chart)
+        assert len(chart.data[0]) == MAX_POINTS  # every push as long as the chart's first data
         assert chart.scales["x"]["range"] == (-1.0, 0.0) and chart.scales["x"].get("auto") is not True
         assert x[-1] == 0.0 and np.all(np.diff(x) > 0)
         assert -1.0 - 1e-9 <= x[0] <= -0.98  # the whole window, and nothing older
@@ -71,9 +83,9 @@ def test_plots_show_the_last_window_as_time_before_the_newest_sample(make_app):
     assert plots.z_plot.data[1][-1] == pytest.approx(hist.z[newest, c.rows][0] * 1000.0)  # [mm]
     assert plots.f_plot.data[1][-1] == pytest.approx(hist.F[newest, c.force_slice][0])
 
-    plots.set_window(5.0)  # longer than the run so far: all of it, on the new range
-    x = plots.z_plot.data[0]
-    assert plots.z_plot.scales["x"]["range"] == (-5.0, 0.0)
+    plots.set_window(5.0)  # longer than the run so far: all of it, on the step that holds it (2 s)
+    x = valued(plots.z_plot)
+    assert plots.z_plot.scales["x"]["range"] == (-2.0, 0.0)
     assert x[0] == pytest.approx(-(hist.t[newest] - hist.t[hist.window()[0]]))
 
 
@@ -84,9 +96,9 @@ def test_the_plots_restart_after_reset_on_the_same_range(make_app):
     app.ui.sim.press("Reset")
     run(app, 0.05)
     plots.update(force=True)
-    x = plots.z_plot.data[0]
+    x = valued(plots.z_plot)
     assert x[-1] == 0.0 and x[0] >= -0.06  # only what came after the reset
-    assert plots.z_plot.scales["x"]["range"] == (-WINDOW_DEFAULT, 0.0)
+    assert plots.z_plot.scales["x"]["range"] == (-0.5, 0.0)  # the first step: the stub is a tenth of the plot
 
 
 @pytest.mark.parametrize("given, shown", [(1e9, WINDOW_MAX), (0.0, WINDOW_MIN), (float("nan"), WINDOW_DEFAULT),
@@ -95,7 +107,7 @@ def test_a_window_out_of_bounds_is_clamped_not_taken(make_app, given, shown):
     app = make_app()
     app.ui.plots.set_window(given)
     assert app.ui.plots.seconds == shown and app.ui.plots.window.value == shown
-    assert app.ui.plots.z_plot.scales["x"]["range"] == (-shown, 0.0)
+    assert app.ui.plots.z_plot.scales["x"]["range"] == (-min(0.5, shown), 0.0)  # no data yet: the first step
 
 
 def test_estimate_plots_follow_the_same_window(make_app):
@@ -107,7 +119,7 @@ def test_estimate_plots_follow_the_same_window(make_app):
     est = plots.estimates.plots
     assert est, "the uncertain seam has estimate plots"
     for chart in est:
-        x = chart.data[0]
+        x = valued(chart)
         assert chart.scales["x"]["range"] == (-0.5, 0.0)
         assert x[-1] == 0.0 and -0.5 - 1e-9 <= x[0] <= -0.45
 

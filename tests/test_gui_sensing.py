@@ -644,6 +644,8 @@ def test_plots_show_estimate_truth_and_a_three_sigma_band(make_app):
     assert len(est) > 10
     for i, p in enumerate(ep.plots):
         t, e, truth, hi, lo = p.data
+        keep = np.isfinite(e)  # (each push is padded to one length with samples without a value)
+        t, e, truth, hi, lo = t[keep], e[keep], truth[keep], hi[keep], lo[keep]
         assert len(t) == len(est) and len(p.series) == 5
         assert np.allclose(e, 1000 * est[:, i]) and np.allclose(truth, 1000 * tru[:, i])
         assert np.allclose(hi, 1000 * (est[:, i] + 3 * sig[:, i]))
@@ -651,10 +653,12 @@ def test_plots_show_estimate_truth_and_a_three_sigma_band(make_app):
         (band,) = p.bands  # uPlot fills between the +3 sigma and -3 sigma series
         assert tuple(band["series"]) == (3, 4) and band["fill"] == BAND_FILL
     # the file's truth: the barrel 12 mm along its x, -16 mm along y, 2 cm bigger
-    assert np.allclose(ep.plots[0].data[2], 12.0) and np.allclose(ep.plots[1].data[2], -16.0)
-    assert np.allclose(ep.plots[2].data[2], 20.0)
+    truths = [p.data[2][np.isfinite(p.data[2])] for p in ep.plots[:2]]
+    assert np.allclose(truths[0], 12.0) and np.allclose(truths[1], -16.0)
+    assert np.allclose(ep.plots[2].data[2][np.isfinite(ep.plots[2].data[2])], 20.0)
     # the band starts at the prior's +-90 mm and narrows where the beam looks
-    widths = [(p.data[3][0] - p.data[4][0], p.data[3][-1] - p.data[4][-1]) for p in ep.plots]
+    first = [int(np.argmax(np.isfinite(p.data[3]))) for p in ep.plots]  # (past the padding)
+    widths = [(p.data[3][k] - p.data[4][k], p.data[3][-1] - p.data[4][-1]) for p, k in zip(ep.plots, first)]
     assert all(w0 == pytest.approx(180.0, rel=0.05) for w0, _ in widths)
     assert min(w1 for _, w1 in widths) < 0.5 * 180.0
     # a task without uncertainties has no such plots

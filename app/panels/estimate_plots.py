@@ -13,7 +13,7 @@ from taskspec.solver import TaskSpec
 
 from ..binding import is_syncing, set_options
 from .common import NONE
-from .timeline import WINDOW_DEFAULT, X_LABEL, window_indices, x_of, x_scale
+from .timeline import STEPS, WINDOW_DEFAULT, X_LABEL, padded, window_indices, x_of, x_scale, x_span
 from .uncertainties import ANGULAR
 
 BAND_FILL = "rgba(55, 126, 184, 0.18)"
@@ -40,6 +40,7 @@ class EstimatePlots:
         self._key = None
         self._version = -1
         self._ranges: dict[int, tuple[float, float]] = {}
+        self._spans: dict[int, float] = {}
 
     def refresh(self, spec: TaskSpec) -> None:
         names = [u.name for u in spec.uncertainties] or [NONE]
@@ -76,25 +77,27 @@ class EstimatePlots:
                 t, est, sig, tru = data
                 e, s = est[:, i] * k, sig[:, i] * k
                 cols = [e, tru[:, i] * k, e + 3.0 * s, e - 3.0 * s]
-            plot.data = (np.ascontiguousarray(t), *(np.ascontiguousarray(x) for x in cols))
-            self._range(i, plot, cols)
+            plot.data = padded(np.ascontiguousarray(t), *(np.ascontiguousarray(x) for x in cols))
+            self._range(i, plot, cols, x_span(float(-t[0]), self.seconds()))
 
-    def _range(self, i: int, plot, cols) -> None:
+    def _range(self, i: int, plot, cols, span: float) -> None:
         lo = float(min(np.nanmin(x) for x in cols)) if all(np.isfinite(x).any() for x in cols) else -0.5
         hi = float(max(np.nanmax(x) for x in cols)) if all(np.isfinite(x).any() for x in cols) else 0.5
         if hi - lo < MIN_SPAN:
             mid = 0.5 * (lo + hi)
             lo, hi = mid - 0.5 * MIN_SPAN, mid + 0.5 * MIN_SPAN
         cur = self._ranges.get(i)
-        if cur is None or lo < cur[0] or hi > cur[1] or (hi - lo) < 0.25 * (cur[1] - cur[0]):
-            pad = 0.1 * (hi - lo)
-            cur = (lo - pad, hi + pad)
-            self._ranges[i] = cur
-            plot.scales = {"x": x_scale(self.seconds()), "y": {"auto": False, "range": cur}}
+        rerange = cur is None or lo < cur[0] or hi > cur[1] or (hi - lo) < 0.25 * (cur[1] - cur[0])
+        if rerange or span != self._spans.get(i):
+            if rerange:
+                pad = 0.1 * (hi - lo)
+                cur = (lo - pad, hi + pad)
+            self._ranges[i], self._spans[i] = cur, span
+            plot.scales = {"x": x_scale(span), "y": {"auto": False, "range": cur}}
 
     def _remake(self, key, u) -> None:
         self._key = key
-        self._ranges = {}
+        self._ranges, self._spans = {}, {}
         for p in self.plots:
             p.remove()
         self.plots = []
@@ -108,7 +111,7 @@ class EstimatePlots:
                           {"label": f"{c} truth", "stroke": "#e41a1c", "width": 1.0, "dash": [6, 4]},
                           {"label": "+3σ", "stroke": "rgba(55, 126, 184, 0.35)", "width": 0.5},
                           {"label": "-3σ", "stroke": "rgba(55, 126, 184, 0.35)", "width": 0.5})
-                empty = tuple(np.zeros(1) for _ in range(5))
+                empty = padded(np.zeros(0), *(np.zeros(0) for _ in range(4)))
                 self.plots.append(self.gui.add_uplot(
                     empty, series, title=f"{u.name}.{c}: estimate, truth, ±3σ [{unit}]", aspect=1.8,
-                    bands=({"series": (3, 4), "fill": BAND_FILL},), scales={"x": x_scale(self.seconds())}))
+                    bands=({"series": (3, 4), "fill": BAND_FILL},), scales={"x": x_scale(STEPS[0])}))

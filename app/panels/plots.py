@@ -22,8 +22,8 @@ from ..binding import is_syncing, set_options
 from ..convert import display_scales
 from ..state import AppState
 from .estimate_plots import EstimatePlots
-from .timeline import (WINDOW_DEFAULT, WINDOW_MAX, WINDOW_MIN, X_LABEL, clamp_window, window_indices, x_of,
-                       x_scale)
+from .timeline import (STEPS, WINDOW_DEFAULT, WINDOW_MAX, WINDOW_MIN, X_LABEL, clamp_window, window_indices,
+                       padded, x_of, x_scale, x_span)
 
 COLORS = ("#e41a1c", "#377eb8", "#4daf4a", "#984ea3", "#ff7f00", "#a65628")
 MIN_SPAN = 1.0
@@ -49,6 +49,8 @@ class PlotsPanel:
         self._key = None
         self._version = -1
         self._ranges: dict[str, tuple[float, float]] = {}
+        self._spans: dict[str, float] = {}
+        """[s] the x range each chart shows (see timeline.x_span)"""
         self.folder = gui.add_folder("plots", expand_by_default=True)
         self.estimates = EstimatePlots(gui, state, lambda: self.seconds)
         """estimate vs truth, +-3 sigma, per coordinate of an uncertainty (tasks with estimators)"""
@@ -108,25 +110,29 @@ class PlotsPanel:
             self._show(self.f_plot, "F", t, F, Fd)
 
     def _show(self, plot, which: str, t, a, b) -> None:
-        plot.data = (t, *_interleave(a, b))
+        plot.data = padded(t, *_interleave(a, b))
         lo, hi = float(min(a.min(), b.min())), float(max(a.max(), b.max()))
         if hi - lo < MIN_SPAN:
             mid = 0.5 * (lo + hi)
             lo, hi = mid - 0.5 * MIN_SPAN, mid + 0.5 * MIN_SPAN
         cur = self._ranges.get(which)
-        # re-range only when the data leaves the range or fills under a quarter of it
-        if cur is None or lo < cur[0] or hi > cur[1] or (hi - lo) < 0.25 * (cur[1] - cur[0]):
-            pad = 0.1 * (hi - lo)
-            cur = (lo - pad, hi + pad)
+        span = x_span(float(-t[0]), self.seconds)
+        # re-range y only when the data leaves the range or fills under a quarter of it, x by steps
+        if (cur is None or lo < cur[0] or hi > cur[1] or (hi - lo) < 0.25 * (cur[1] - cur[0])
+                or span != self._spans.get(which)):
+            if cur is None or lo < cur[0] or hi > cur[1] or (hi - lo) < 0.25 * (cur[1] - cur[0]):
+                pad = 0.1 * (hi - lo)
+                cur = (lo - pad, hi + pad)
             self._ranges[which] = cur
-            plot.scales = {"x": x_scale(self.seconds), "y": {"auto": False, "range": cur}}
+            self._spans[which] = span
+            plot.scales = {"x": x_scale(span), "y": {"auto": False, "range": cur}}
             axes = axes_for(cur)
             if plot.axes != axes:
                 plot.axes = axes
 
     def _remake(self, key, c) -> None:
         self._key = key
-        self._ranges = {}
+        self._ranges, self._spans = {}, {}
         for p in (self.z_plot, self.f_plot):
             if p is not None:
                 p.remove()
@@ -134,14 +140,14 @@ class PlotsPanel:
         if c is None:
             return
         k = len(c.coords)
-        empty = tuple(np.zeros(1) for _ in range(2 * k + 1))
+        empty = padded(np.zeros(0), *(np.zeros(0) for _ in range(2 * k)))  # (as long as every push: see padded)
         with self.folder:
             self.z_plot = self.gui.add_uplot(empty, self._series(c.coords, ""), title=f"{c.name}: z and z_d [mm, deg]",
-                                             aspect=1.6, scales={"x": x_scale(self.seconds)})
+                                             aspect=1.6, scales={"x": x_scale(STEPS[0])})
             if c.force_slice is not None:
                 self.f_plot = self.gui.add_uplot(empty, self._series(c.coords, " F"),
                                                  title=f"{c.name}: F and F_d [N]", aspect=1.6,
-                                                 scales={"x": x_scale(self.seconds)})
+                                                 scales={"x": x_scale(STEPS[0])})
 
 
 def label_width(lo: float, hi: float) -> int:

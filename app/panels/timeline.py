@@ -44,8 +44,34 @@ def x_of(t: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(t - t[-1]) if len(t) else np.zeros(1)
 
 
+def padded(x: np.ndarray, *series: np.ndarray) -> tuple[np.ndarray, ...]:
+    """(x, *series) made exactly MAX_POINTS long by samples without values (NaN) just before the
+    first one. Why: uPlot draws the index range it found when the x scale last changed, and on a
+    fixed x range a data push does not change it, so while a restarted history grows, its newest
+    samples would not be drawn. With every push as long as the chart's first data, the range
+    stays all of it. (NaN is no value to uPlot's paths: the padding draws nothing.)"""
+    n = MAX_POINTS - len(x)
+    if n <= 0:
+        return (x, *series)
+    x0 = float(x[0]) if len(x) else 0.0
+    pad_x = x0 - np.arange(n, 0, -1) * 1e-6
+    nan = np.full(n, np.nan)
+    return (np.concatenate([pad_x, x]), *(np.concatenate([nan, s]) for s in series))
+
+
+STEPS = (0.5, 1.0, 2.0, 5.0, 10.0, 20.0, 30.0, 60.0)
+"""[s] the x ranges shown while the history is shorter than the window (a restarted plot zooms out in
+these steps, so a second of data after an edit fills half the plot, not a tenth of it)"""
+
+
+def x_span(data_span: float, seconds: float) -> float:
+    """[s] the x range to show for ``data_span`` s of data in a window of ``seconds``: the smallest step
+    that holds the data, at most the window (a few changes after a restart, then none)."""
+    return float(min(next((s for s in STEPS if s >= data_span - 1e-9), seconds), seconds))
+
+
 def x_scale(seconds: float) -> dict:
-    """uPlot's x scale for a window of ``seconds``: fixed, never auto."""
+    """uPlot's x scale showing the last ``seconds``: fixed, never auto."""
     return {"time": False, "range": (-float(seconds), 0.0)}
 
 
