@@ -46,6 +46,10 @@ class KinematicPlant(Plant):
         self.mode = task.mode(task)
         self.world = RealWorld(task)
         self.stops = JointStops(task)
+        # the controller's own first-order command cannot pass a stop (its bounds close at most
+        # limit_gain <= 1 of the distance per tick): only second-order ticks, and any command given
+        # from outside (apply), are stopped
+        self._own_stops = self.mode.order == 2
         self._kin: Kinematics | None = None
         self.reset()
 
@@ -85,7 +89,7 @@ class KinematicPlant(Plant):
     def advance(self, ctx: TickContext) -> tuple[np.ndarray, np.ndarray | None]:
         """Integrate the tick's command (ctx.x, ctx.tau) from ctx's state: (the qdot and qddot to log)."""
         q, qdot, qdot_log, qddot = self.mode.integrate(ctx.q, ctx.qdot, ctx.x, ctx.tau)
-        self.q, self.qdot = self.stops.apply(ctx.q, q, qdot)
+        self.q, self.qdot = self.stops.apply(ctx.q, q, qdot) if self._own_stops else (q, qdot)
         self.n += 1
         return qdot_log, qddot
 

@@ -27,10 +27,18 @@ class JointStops:
         self._q = task.q_index[lim]
         self._lo = task.q_lower[self._v]
         self._hi = task.q_upper[self._v]
+        self._mid = 0.5 * (self._lo + self._hi)
+        self._half = 0.5 * (self._hi - self._lo) + SLACK
+        n = len(self._q)
+        contiguous = n and np.array_equal(self._q, np.arange(self._q[0], self._q[0] + n))
+        self._qs = slice(int(self._q[0]), int(self._q[0]) + n) if contiguous else self._q
+        """the limited q coordinates as a slice where they are contiguous (a view, not a copy)"""
 
     def apply(self, q_from: np.ndarray, q: np.ndarray, qdot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(q, qdot) of a tick from ``q_from``, stopped at the limits."""
         if not len(self._q):
+            return q, qdot
+        if (np.abs(q[self._qs] - self._mid) <= self._half).all():  # inside every range: the usual tick
             return q, qdot
         qi, q0 = q[self._q], q_from[self._q]
         lo = np.minimum(self._lo, q0)
