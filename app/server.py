@@ -311,19 +311,8 @@ def run_gui(file: str | None, host: str = "127.0.0.1", port: int = 8080, folder:
     network, so it is said, with the token, that the traffic is plain http."""
     if file and (not operator or Path(file).exists()):  # (an operator may name a library template)
         load_task(file)
-    access = Access(host, token)
-    with contextlib.redirect_stdout(io.StringIO()):  # viser's banner: its URL has no token, which would not open
-        server = guarded_server(host, port, access, label="taskspec", verbose=False)
-    app = TaskspecApp(server, file, folder, operator=operator)
-    print(banner(host, server.get_port(), access.token, folder), flush=True)
-    try:
-        while True:
-            time.sleep(1.0)
-    except KeyboardInterrupt:
-        pass
-    finally:
-        app.stop()
-        server.stop()
+    _serve(host, port, token, "taskspec", lambda server: TaskspecApp(server, file, folder, operator=operator),
+           lambda port_, token_: banner(host, port_, token_, folder))
 
 
 def run_replay(folders: list[str], host: str = "127.0.0.1", port: int = 8080, *, token: str | None = None) -> None:
@@ -331,19 +320,26 @@ def run_replay(folders: list[str], host: str = "127.0.0.1", port: int = 8080, *,
     until Ctrl-C. A folder that is not a replayable run raises :class:`ReplayError` before anything is
     served."""
     runs = [load_run(f) for f in folders]
+    _serve(host, port, token, "taskspec replay", lambda server: ReplayViewer(server, runs),
+           lambda port_, token_: f"taskspec replay of {', '.join(str(r.folder) for r in runs)} on "
+                                 f"{page_url(host, port_, token_)}\n  (open this URL; Ctrl-C stops)")
+
+
+def _serve(host: str, port: int, token: str | None, label: str, make, says) -> None:
+    """A guarded server (:mod:`app.access`) with ``make(server)`` on it (anything with ``stop()``), what
+    ``says(port, token)`` printed, until Ctrl-C; then both stopped."""
     access = Access(host, token)
-    with contextlib.redirect_stdout(io.StringIO()):
-        server = guarded_server(host, port, access, label="taskspec replay", verbose=False)
-    viewer = ReplayViewer(server, runs)
-    print(f"taskspec replay of {', '.join(str(r.folder) for r in runs)} on "
-          f"{page_url(host, server.get_port(), access.token)}\n  (open this URL; Ctrl-C stops)", flush=True)
+    with contextlib.redirect_stdout(io.StringIO()):  # viser's banner: its URL has no token, which would not open
+        server = guarded_server(host, port, access, label=label, verbose=False)
+    served = make(server)
+    print(says(server.get_port(), access.token), flush=True)
     try:
         while True:
             time.sleep(1.0)
     except KeyboardInterrupt:
         pass
     finally:
-        viewer.stop()
+        served.stop()
         server.stop()
 
 

@@ -108,9 +108,9 @@ def make_app(tmp_path):
 
     made = []
 
-    def make(file=TIMED_SEAM, *, start=False):
+    def make(file=TIMED_SEAM, *, start=False, **kw):
         server = viser.ViserServer(host="127.0.0.1", port=free_port(), verbose=False)
-        app = TaskspecApp(server, file, tmp_path / "tasks", start=start)
+        app = TaskspecApp(server, file, tmp_path / "tasks", start=start, **kw)
         app.attach()
         made.append((app, server))
         return app

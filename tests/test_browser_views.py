@@ -9,22 +9,12 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from test_browser import ARGS, CHROMIUM, ROOT, free_port, slowness, wait_for
+from test_browser import CHROMIUM, ROOT, browser, free_port, slowness, wait_for  # noqa: F401 (browser: the fixture)
 
 pytestmark = [
     pytest.mark.browser,
     pytest.mark.skipif(not CHROMIUM.exists(), reason="needs Debian's chromium at /usr/bin/chromium"),
 ]
-
-
-@pytest.fixture(scope="module")
-def browser():
-    from playwright.sync_api import sync_playwright
-
-    with sync_playwright() as p:
-        b = p.chromium.launch(executable_path=str(CHROMIUM), args=ARGS)
-        yield b
-        b.close()
 
 
 def _serve():

@@ -9,31 +9,15 @@ import time
 
 import pytest
 
-from taskspec.app import TaskspecApp
 from taskspec.app.operator import OperatorSession
-
-from conftest import free_port
 
 EXPERT_WORDS = ("jacobian", "J_Z", "chart", "priority", "constraint", "feature")
 
 
 @pytest.fixture
-def operator_app(tmp_path):
-    import viser
-
-    made = []
-
-    def make(file, **kw):
-        server = viser.ViserServer(host="127.0.0.1", port=free_port(), verbose=False)
-        app = TaskspecApp(server, file, tmp_path / "tasks", operator=True, **kw)
-        app.attach()
-        made.append((app, server))
-        return app
-
-    yield make
-    for app, server in made:
-        app.stop()
-        server.stop()
+def operator_app(make_app):
+    """The shared factory (conftest), every tab the operator's; the simulation loop runs unless start=False."""
+    return lambda file, start=True: make_app(file, start=start, operator=True)
 
 
 def _labels(gui) -> list[str]:
