@@ -640,9 +640,13 @@ def test_plots_scroll_for_40_s_of_simulated_time(gui):
     try:
         st.set_playing(True)
         wait_for(lambda: holds(SCROLL_S), SCROLL_S * 5.0, f"{SCROLL_S:g} s of simulated time", poll=1.0)
-        full = [s for s in seen if s["t"] > window + 1.0]
-        assert full and all(c["x0"] <= -0.95 * window and c["lo"] == -window for s in full for c in s["charts"]), \
-            full[-1:]
+        # once the page's data has spanned the window (the page lags the simulation by up to seconds of
+        # simulated time on a loaded machine: sim.t does not say when), it keeps spanning it, on [-T, 0]
+        spans = [all(c["x0"] <= -0.95 * window and c["lo"] == -window for c in s["charts"]) for s in seen]
+        assert True in spans, seen[-1:]
+        first = spans.index(True)
+        assert all(spans[first:]), [s for s, ok in zip(seen[first:], spans[first:]) if not ok][:1]
+        assert seen[first]["t"] < SCROLL_S - 5.0, seen[first]  # and it got there with seconds to spare
         late = [tuple(c["y1"] for c in s["charts"]) for s in seen if s["t"] > SCROLL_S - 10.0]
         assert len(set(late)) > 1, "the curves stopped changing"
         st.set_playing(False)
