@@ -1,4 +1,4 @@
-"""``taskspec``: run | gui | validate | schema | analyze | instantiate | frames.
+"""``taskspec``: run | sweep | gui | validate | schema | analyze | instantiate | frames.
 
 The benchmarks are scripts of their own (``bench/``), not a subcommand.
 
@@ -308,12 +308,14 @@ def build_parser() -> argparse.ArgumentParser:
     f.set_defaults(func=cmd_frames)
 
     from .analyze import add_parser as add_analyze
+    from .sweep import add_parser as add_sweep
     from .templates import add_param_option, add_parser as add_instantiate
 
     add_param_option(r)
     add_param_option(v)
     add_analyze(sub)
     add_instantiate(sub)
+    add_sweep(sub)
 
     return p
 

@@ -8,13 +8,14 @@ what a user needs to load, check, run and extend a task.
     rec = sim.step()            # a TickRecord: z, z_d, errors, forces, Status, Flag, the phase
     log = ts.simulate(spec)     # the whole run; ts.run_task writes the log, summary and plots
 
-Three surfaces, nothing else is public:
+Four surfaces, nothing else is public:
 
 - ``taskspec.solver`` (this module): task files, running, analysis, and the
   ``register_*`` functions with the base class of each kind;
 - ``taskspec.solver.model``: every value object of a task file;
 - ``taskspec.solver.inspect``: what viewers and tools ask about a task (robot
-  frames and joints, object poses, the registries, file locations).
+  frames and joints, object poses, the registries, file locations);
+- ``taskspec.solver.sweep``: Monte-Carlo sweeps of a task (``taskspec sweep``).
 """
 
 from __future__ import annotations

@@ -4,7 +4,7 @@ hides inside a function to dodge a cycle.
 
 The layers, bottom first (README, "Layout"):
 
-    spec -> compile -> control -> sensing -> estimation -> tick -> plants -> run -> (api, model, inspect)
+    spec -> compile -> control -> sensing -> estimation -> tick -> plants -> run -> sweep -> (api, model, inspect)
 
 A module may import its own layer and the layers below it. The facades at
 the top (``api``, ``model``, ``inspect``, the package ``__init__``) may import
@@ -20,7 +20,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 SOLVER = ROOT / "solver"
-LAYERS = ("spec", "compile", "control", "sensing", "estimation", "tick", "plants", "run")
+LAYERS = ("spec", "compile", "control", "sensing", "estimation", "tick", "plants", "run", "sweep")
 FACADES = {"api", "model", "inspect", ""}
 
 
@@ -174,8 +174,9 @@ def test_the_checker_sees_a_cycle_and_an_upward_import():
 
 @pytest.mark.parametrize("top", ["app", "cli"])
 def test_app_and_cli_import_only_the_public_api(top):
-    """app/ and cli/ are clients of taskspec.solver, taskspec.solver.model and taskspec.solver.inspect."""
-    public = {"taskspec.solver", "taskspec.solver.model", "taskspec.solver.inspect"}
+    """app/ and cli/ are clients of taskspec.solver, taskspec.solver.model, taskspec.solver.inspect and
+    taskspec.solver.sweep."""
+    public = {"taskspec.solver", "taskspec.solver.model", "taskspec.solver.inspect", "taskspec.solver.sweep"}
     bad = []
     for f in sorted((ROOT / top).rglob("*.py")):
         for node in ast.walk(ast.parse(f.read_text())):
