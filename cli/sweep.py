@@ -48,6 +48,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--plant", help="run every run on this plant (kinematic, mujoco)")
     p.add_argument("--kpi", action="append", default=[], metavar="KPI", help="a KPI to draw in the report (default all)")
     p.add_argument("--worst-by", default="", metavar="KPI", help="ranks the worst runs (default: the first peak force)")
+    p.add_argument("--require", action="append", default=[], metavar="'KPI<=VALUE'",
+                   help="success also asks this of a run (e.g. 'peak_force.contact_a<=30'; <, <=, >, >=)")
     p.add_argument("--cases", type=int, default=100, help="case files for at most this many failed runs (default 100)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_sweep)
@@ -88,7 +90,8 @@ def _sweeps(args):
         raise _Bad(f"{args.file}: no such task, template or sweep file (nor a shipped template of that name)")
     if is_sweep_file(path):
         given = [o for o, v in (("--runs", args.runs), ("--vary", args.vary), ("--plant", args.plant),
-                                ("--kpi", args.kpi), ("--worst-by", args.worst_by)) if v]
+                                ("--kpi", args.kpi), ("--worst-by", args.worst_by),
+                                ("--require", args.require)) if v]
         if given:
             raise _Bad(f"{', '.join(given)}: given by the sweep file {path}, not on the command line")
         sweeps = load_sweeps(path)
@@ -101,7 +104,8 @@ def _sweeps(args):
     if args.workers is not None and args.workers < 1:
         raise _Bad(f"--workers: must be >= 1 (got {args.workers})")
     s = make_sweep(path, _vary(args.vary), runs=args.runs, seed=args.seed, truth=args.truth, noise=args.noise,
-                   plant=args.plant, kpis=args.kpi, worst_by=args.worst_by, max_cases=args.cases)
+                   plant=args.plant, kpis=args.kpi, worst_by=args.worst_by, max_cases=args.cases,
+                   require=args.require)
     return [(s, Path(args.out))]
 
 

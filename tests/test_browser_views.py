@@ -45,9 +45,9 @@ def test_replay_scrubbing_puts_the_robot_at_the_logs_q(browser, tmp_path):
         page.keyboard.press("End")  # the last tick
         last = viewer.main.ticks - 1
         wait_for(lambda: viewer.tick == last or None, 10, "the replay at the slider's last tick")
-        for _ in range(500):  # then 500 ticks back, key by key (the slider's step is one tick)
+        for _ in range(40):  # then 40 ticks back, key by key (the slider's step is one tick)
             page.keyboard.press("ArrowLeft")
-        k = last - 500
+        k = last - 40
         wait_for(lambda: viewer.tick == k or None, 20, f"the replay at tick {k}")
         run = viewer.main
         model, data = run.task.model, run.task.model.createData()

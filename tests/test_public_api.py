@@ -22,10 +22,12 @@ import pytest
 import taskspec.solver as ts
 from taskspec.solver import inspect as ts_inspect
 from taskspec.solver import model as ts_model
+from taskspec.solver import sweep as ts_sweep
 from taskspec.solver.spec.registry import MONITORS, SENSORS
 
 ROOT = Path(__file__).resolve().parents[1]
-SURFACES = {"taskspec.solver": ts, "taskspec.solver.model": ts_model, "taskspec.solver.inspect": ts_inspect}
+SURFACES = {"taskspec.solver": ts, "taskspec.solver.model": ts_model, "taskspec.solver.inspect": ts_inspect,
+            "taskspec.solver.sweep": ts_sweep}
 MAX_CLASS, MAX_FUNCTION = 300, 80
 
 

@@ -296,3 +296,29 @@ def test_a_failed_runs_case_file_reproduces_its_row(tmp_path):
     assert np.array_equal(log["q"], ref["q"])
     html = (out / "report.html").read_text()
     assert "1/2" in html and "cases/run_0000001.json" in html
+
+
+def test_requirements_turn_a_finished_run_into_a_failure_with_the_reason():
+    """The peg at its defaults is inserted (the task's verdict) but its height error peaks at ~0.1 m (the
+    approach from above): a requirement of 1 mm fails it and says by how much; one of 1 m passes."""
+    from taskspec.solver.sweep.worker import Worker
+
+    strict = Worker(make_sweep(PEG, [], runs=1, require=["max_error.height <= 0.001"])).run(0)
+    assert strict["task_success"] is True and strict["success"] is False
+    assert strict["unmet"].startswith("max_error.height = 0.10") and "not <= 0.001" in strict["unmet"]
+    assert strict["message"].startswith("requirement not met")
+    loose = Worker(make_sweep(PEG, [], runs=1, require=["max_error.height < 1"])).run(0)
+    assert loose["success"] is True and loose["unmet"] is None
+    with pytest.raises(SweepError, match="--require: 'height < 1' .*unknown KPI|--require: unknown KPI 'height'"):
+        make_sweep(PEG, [SHORT], runs=1, require=["height < 1"])
+    with pytest.raises(SweepError, match="is not a requirement"):
+        make_sweep(PEG, [SHORT], runs=1, require=["max_error.height ~ 1"])
+
+
+@pytest.mark.parametrize("name", sorted(p.name for p in (ROOT / "saved_tasks" / "sweeps").glob("*.json")))
+def test_every_shipped_study_loads_and_builds_its_first_run(name):
+    sweeps = load_sweeps(ROOT / "saved_tasks" / "sweeps" / name)
+    for s in sweeps:
+        assert s.total >= 2 and s.quantities
+        values, spec = s.spec(s.total - 1)  # the last cell too
+        assert set(values) == {q.name for q in s.quantities}

@@ -40,6 +40,7 @@ from ..spec.task import TaskSpec
 from ..spec.taskfile import to_dict
 from ..spec.templates import instantiate, is_template, load_template, template_parameters
 from .dists import Dist, DistError, parse_dist, valid_name
+from .kpis import parse_requirement
 
 POSE = ("x", "y", "z", "roll", "pitch", "yaw")
 MAX_RUNS = 10_000_000
@@ -86,6 +87,8 @@ class Sweep:
     worst_by: str = ""
     max_cases: int = 100
     worst_count: int = 5
+    require: list[tuple[str, str, float]] = field(default_factory=list)
+    """success also asks these (KPI, op, bound): ``peak_force.contact_a <= 30``"""
     base: dict = field(default_factory=dict, repr=False)
     """the task document at the defaults (template parameters at their defaults), to_dict form"""
 
@@ -117,10 +120,12 @@ class Sweep:
                 "vary": [{"name": q.name, "dist": str(q.dist), "kind": q.dist.kind, "args": [_plain(a) for a in q.dist.args],
                           "grid": q.dist.is_grid, "target": q.target} for q in self.quantities],
                 "truth": self.truth if self.uses_prior else "file", "noise": self.noise, "plant": self.plant,
-                "kpis": list(self.kpis), "worst_by": self.worst_by}
+                "kpis": list(self.kpis), "worst_by": self.worst_by,
+                "require": [f"{k} {op} {v:g}" for k, op, v in self.require]}
 
     # ---------------------------------------------------------------- one run
     def cell_values(self, cell: int) -> dict[str, Any]:
+        """The grid quantities' values in grid cell ``cell`` (row-major over the grids in the order given)."""
         sizes = [len(q.dist.grid_values()) for q in self.grids]
         idx = np.unravel_index(cell, sizes) if sizes else ()
         return {q.name: q.dist.grid_values()[int(i)] for q, i in zip(self.grids, idx)}
@@ -150,6 +155,8 @@ class Sweep:
 
     def build(self, values: dict[str, Any], seeds: list[int] | None = None,
               normals: np.ndarray | None = None) -> TaskSpec:
+        """The task with these quantity ``values`` (template parameters, then the sensors' ``seeds``, the prior
+        draws ``normals`` scaled by prior_scale, the document paths, the plant); TaskError if it is invalid."""
         params = {q.name: values[q.name] for q in self.quantities if q.target == "param"}
         doc = self._document(params)
         if seeds is not None and self.noise == "per-run":
@@ -220,7 +227,7 @@ def load_sweep_task(task_file: str | Path) -> dict:
 def make_sweep(task_file: str | Path, vary: list[tuple[str, str]] | dict, *, runs: int, seed: int = 0,
                truth: str = "prior", noise: str = "per-run", plant: str | None = None, kpis=(), worst_by: str = "",
                name: str | None = None, max_cases: int = 100, worst_count: int = 5, where: str = "--vary",
-               check: bool = True) -> Sweep:
+               require=(), check: bool = True) -> Sweep:
     """A sweep of ``task_file`` with ``vary`` ([(NAME, DIST text)], or a dict in order). Everything is checked
     before any run (and before an output folder exists): names, distributions, their values against the
     parameters' limits and the schema, run 0's task. Raises :class:`SweepError` listing every problem."""
@@ -267,9 +274,18 @@ def make_sweep(task_file: str | Path, vary: list[tuple[str, str]] | dict, *, run
                 issues.append(Issue(at, why + " (a name of your own is allowed only as another quantity's argument)"))
             sweep.quantities[i] = Quantity(q.name, q.dist, "free", where=at)
     known = kpi_names(base)
-    for k in list(kpis) + ([worst_by] if worst_by else []):
+    req_at = "--require" if where == "--vary" else where.replace(".vary", ".require")
+    for j, text in enumerate(require):
+        try:
+            sweep.require.append(parse_requirement(text))
+        except ValueError as e:
+            issues.append(Issue(req_at if where == "--vary" else f"{req_at}[{j}]", str(e)))
+    named = [(k, "--kpi" if where == "--vary" else where.replace(".vary", ".kpis")) for k in kpis]
+    named += [(worst_by, "--worst-by" if where == "--vary" else where.replace(".vary", ".worst_by"))] if worst_by else []
+    named += [(r[0], req_at) for r in sweep.require]
+    for k, at in named:
         if k not in known and not k.startswith("status."):
-            issues.append(Issue("--kpi" if where == "--vary" else where.replace(".vary", ".kpis"),
+            issues.append(Issue(at,
                                 f"unknown KPI '{k}'{did_you_mean(k, sorted(known))} (KPIs of this task: "
                                 f"{', '.join(sorted(known))})"))
     if issues:
@@ -287,6 +303,28 @@ def make_sweep(task_file: str | Path, vary: list[tuple[str, str]] | dict, *, run
             problems = e.issues if isinstance(e, TaskError) else [Issue("", str(e))]
             raise SweepError([Issue("run 0", str(i)) for i in problems]) from None
     return sweep
+
+
+def kpi_units(base: dict) -> dict[str, str]:
+    """KPI -> its unit: N for forces and a force constraint's errors, m or rad for geometric ones, s for times."""
+    out = {"time_to_success": "s", "wall_s": "s", "duration_s": "s", "non_optimal_ticks": "ticks"}
+    for c in base.get("constraints", []):
+        force = c.get("kind") == "force"
+        for k in ("final_error", "max_error"):
+            out[f"{k}.{c['name']}"] = "N" if force else "m or rad"
+        if force:
+            out[f"peak_force.{c['name']}"] = out[f"rms_force.{c['name']}"] = "N"
+    for e in base.get("estimators") or []:
+        out[f"nees.{e['name']}"] = "dimensionless"
+    return out
+
+
+def default_worst_by(base: dict) -> str:
+    """The KPI that ranks the worst runs when none is given: the peak force of the task's first force
+    constraint, else the max error of its first constraint."""
+    cs = base.get("constraints", [])
+    force = next((c["name"] for c in cs if c.get("kind") == "force"), None)
+    return f"peak_force.{force}" if force else f"max_error.{cs[0]['name']}" if cs else ""
 
 
 def kpi_names(base: dict) -> set[str]:

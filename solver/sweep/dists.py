@@ -78,7 +78,8 @@ class Dist:
         if self.kind == "grid":
             return list(self.args)
         a, b, n = self.args
-        return [float(x) for x in np.linspace(float(a), float(b), int(n))]
+        # (to 12 significant digits: linspace(0, 1.2, 5) is 0.9, not 0.8999999999999999, in the table too)
+        return [float(f"{x:.12g}") for x in np.linspace(float(a), float(b), int(n))]
 
     def support(self) -> list:
         """Values that bound what it can draw (for checks made before any run): the ends of a uniform,
@@ -146,7 +147,7 @@ def parse_dist(text: str, known: set[str] = frozenset()) -> Dist:
     if not m:
         if "(" in text or ")" in text:
             raise DistError(f"'{text}' is not a distribution: expected one of {', '.join(KINDS[:-1])}(...)")
-        return Dist("fixed", (_literal(text, set()),))
+        return Dist("fixed", (_literal(text, set(known)),))  # (a known name: the same value as that quantity)
     kind, inner = m.group(1).lower(), m.group(2)
     if kind not in KINDS[:-1]:
         raise DistError(f"unknown distribution '{m.group(1)}': expected one of {', '.join(KINDS[:-1])}")

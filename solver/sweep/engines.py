@@ -4,9 +4,9 @@ Both call ``on_row(row)`` in the parent for every finished run, in completion or
 sorted by run afterwards, so it does not depend on the engine, the worker count or the timing.
 
 local
-    ``workers`` processes (default: every core), started with ``spawn`` (no fork of a parent that
-    may hold threads), one :class:`~.worker.Worker` each (the robot models built once per
-    process). Each worker writes its own run files, so a run that finished is kept even if the
+    ``workers`` processes (default: every core), forked from a ``forkserver`` that imported
+    taskspec once (never a fork of the parent, which may hold threads: the GUI's, tqdm's), one
+    :class:`~.worker.Worker` each (the robot models built once per process). Each worker writes its own run files, so a run that finished is kept even if the
     parent dies. BLAS is held to one thread per process: two workers on two cores, not four threads
     fighting over them. Workers ignore SIGINT: Ctrl-C reaches the parent, which stops the pool.
 
@@ -67,7 +67,8 @@ def run_local(sweep: Sweep, indices: list[int], out: Path, on_row: Callable[[dic
     workers = max(1, min(workers or os.cpu_count() or 1, len(indices) or 1))
     saved = {k: os.environ.get(k) for k in ONE_THREAD}
     os.environ.update(ONE_THREAD)  # inherited by the spawned workers, before their numpy loads
-    ctx = mp.get_context("spawn")
+    ctx = mp.get_context("forkserver")
+    ctx.set_forkserver_preload([__name__])  # taskspec imported once, in the server: each worker forks ready
     pool = ctx.Pool(workers, initializer=_init_local, initargs=(sweep, str(out)))
     try:
         for row in pool.imap_unordered(_run_local, indices, chunksize=1):

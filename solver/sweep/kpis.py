@@ -19,6 +19,8 @@ KPIs (``None`` where a run has nothing to say, e.g. a force never active):
 from __future__ import annotations
 
 import math
+import operator
+import re
 
 import numpy as np
 
@@ -50,6 +52,43 @@ def row_of(log, values: dict) -> dict:
     for label, n in s["solver"]["status_counts"].items():
         row[f"status.{label}"] = int(n)
     row["wall_s"] = float(log.wall_s)
+    return row
+
+
+OPS = {"<=": operator.le, "<": operator.lt, ">=": operator.ge, ">": operator.gt}
+_REQ = re.compile(r"^\s*([A-Za-z0-9_.\-/]+)\s*(<=|>=|<|>)\s*([-+0-9.eE]+)\s*$")
+
+
+def parse_requirement(text: str) -> tuple[str, str, float]:
+    """``peak_force.contact_a <= 30`` -> ('peak_force.contact_a', '<=', 30.0); ValueError says why not."""
+    m = _REQ.match(text) if isinstance(text, str) else None
+    if not m:
+        raise ValueError(f"'{text}' is not a requirement: expected KPI <= VALUE (or <, >=, >), "
+                         "e.g. peak_force.contact_a <= 30")
+    try:
+        v = float(m.group(3))
+    except ValueError:
+        raise ValueError(f"'{text}': '{m.group(3)}' is not a number") from None
+    if not math.isfinite(v):
+        raise ValueError(f"'{text}': the bound must be finite")
+    return m.group(1), m.group(2), v
+
+
+def apply_requirements(row: dict, require: list[tuple[str, str, float]]) -> dict:
+    """Success also asks every requirement of the sweep (a KPI without a value fails it): ``task_success`` keeps
+    the task's own verdict, ``unmet`` lists what failed."""
+    if not require:
+        return row
+    unmet = []
+    for kpi, op, bound in require:
+        v = row.get(kpi)
+        if not isinstance(v, (int, float)) or isinstance(v, bool) or not OPS[op](v, bound):
+            unmet.append(f"{kpi} = {'no value' if v is None else f'{v:.4g}'}, not {op} {bound:g}")
+    row["task_success"] = row["success"]
+    row["success"] = bool(row["success"] and not unmet)
+    row["unmet"] = "; ".join(unmet) if unmet else None
+    if unmet and row["task_success"]:
+        row["message"] = f"requirement not met: {row['unmet']}"
     return row
 
 
@@ -108,4 +147,4 @@ def _max(v) -> float | None:
     return max(x) if x else None
 
 
-__all__ = ["invalid_row", "row_of"]
+__all__ = ["OPS", "apply_requirements", "invalid_row", "parse_requirement", "row_of"]

@@ -90,14 +90,16 @@ def _sort_key(v):
     return (0, n, "") if n is not None else (1, 0.0, str(v)) if v is not None else (2, 0.0, "")
 
 
-def _unit(kpi: str) -> str:
+def _unit(kpi: str, units: dict | None = None) -> str:
+    if units and kpi in units:  # the sweep knows: a force constraint's errors are in N
+        return units[kpi]
     head = kpi.split(".", 1)[0]
     return {"peak_force": "N", "rms_force": "N", "final_error": "m or rad", "max_error": "m or rad",
             "nees": "dimensionless", "status": "ticks"}.get(head, "")
 
 
-def _label(kpi: str) -> str:
-    u = _unit(kpi)
+def _label(kpi: str, units: dict | None = None) -> str:
+    u = _unit(kpi, units)
     return f"{kpi} [{u}]" if u else kpi
 
 
@@ -200,7 +202,7 @@ def _kpi_section(files: _Files, meta: dict, rows: list[dict], vary_names: set[st
         good = [v for r in rows if _ok(r) and (v := _num(r.get(k))) is not None]
         bad = [v for r in rows if not _ok(r) and (v := _num(r.get(k))) is not None]
         missing = len(rows) - len(good) - len(bad)
-        parts.append(f"<h3>{_e(_label(k))}</h3>")
+        parts.append(f"<h3>{_e(_label(k, meta.get('units')))}</h3>")
         if not good and not bad:
             parts.append(f"<p>No value of {_e(k)} in any run (not available).</p>")
             continue
@@ -212,7 +214,7 @@ def _kpi_section(files: _Files, meta: dict, rows: list[dict], vary_names: set[st
             np.array([lo - 0.5, lo + 0.5]) if lo == 0 else np.array([lo - abs(lo) * 0.05, lo + abs(lo) * 0.05])
         ax.hist([good, bad], bins=bins, stacked=True, color=[OK_C, FAIL_C],
                 label=[f"successful ({len(good)})", f"failed ({len(bad)})"])
-        ax.set_xlabel(_label(k))
+        ax.set_xlabel(_label(k, meta.get("units")))
         ax.set_ylabel("runs")
         ax.legend(fontsize=8)
         fig.tight_layout()
@@ -285,7 +287,7 @@ def _vary_section(files: _Files, meta: dict, rows: list[dict]) -> str:
         ok = np.array([s for _, s, _ in pts])
         if worst_by:
             ys = np.array([_num(r.get(worst_by)) if _num(r.get(worst_by)) is not None else np.nan for *_, r in pts])
-            ax2.set_ylabel(_label(worst_by), fontsize=8)
+            ax2.set_ylabel(_label(worst_by, meta.get("units")), fontsize=8)
         else:
             ys = ok.astype(float) + np.random.default_rng(0).uniform(-0.08, 0.08, len(ok))
             ax2.set_yticks([0, 1], ["failed", "ok"])

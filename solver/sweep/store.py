@@ -24,7 +24,7 @@ from ..run.outputs import atomic_write
 
 _RUN = re.compile(r"^r(\d{7,})\.json$")
 FIRST = ["run", "cell", "rep"]
-OUTCOME = ["success", "outcome", "final_phase", "error_phase", "exit_code", "time_to_success", "ticks", "duration_s",
+OUTCOME = ["success", "task_success", "unmet", "outcome", "final_phase", "error_phase", "exit_code", "time_to_success", "ticks", "duration_s",
            "non_optimal_ticks"]
 LAST = ["wall_s", "message", "case"]
 KPI_ORDER = ("peak_force.", "rms_force.", "final_error.", "max_error.", "nees.", "status.")
@@ -73,9 +73,10 @@ def columns(rows: list[dict], varied: list[str]) -> list[str]:
     for r in rows:
         keys.update(dict.fromkeys(r))
     fixed = FIRST + varied + OUTCOME + LAST
+    outcome = [c for c in OUTCOME if c in keys or c not in ("task_success", "unmet")]
     kpis = sorted((k for k in keys if k not in fixed),
                   key=lambda k: (next((i for i, p in enumerate(KPI_ORDER) if k.startswith(p)), len(KPI_ORDER)), k))
-    return FIRST + varied + OUTCOME + kpis + LAST
+    return FIRST + varied + outcome + kpis + LAST
 
 
 def write_table(out: Path, rows: list[dict], varied: list[str]) -> list[str]:

@@ -16,7 +16,7 @@ from pathlib import Path
 
 from ..spec.errors import Issue
 from ..spec.taskfile import save_task
-from .definition import Sweep, SweepError
+from .definition import Sweep, SweepError, default_worst_by, kpi_units
 from .report import write_report
 from .engines import EngineError, check_address, ray_module, run_local, run_ray
 from .store import RunStore, read_meta, table_kind, write_meta, write_table
@@ -24,6 +24,9 @@ from .store import RunStore, read_meta, table_kind, write_meta, write_table
 
 @dataclass
 class SweepResult:
+    """What a sweep came to: where, how many runs of how many, the successes, whether it was interrupted, the
+    files written and the time it took [s]."""
+
     out: Path
     total: int
     done: int
@@ -135,7 +138,7 @@ def run_sweep(sweep: Sweep, out: str | os.PathLike, *, engine: str = "local", wo
 def finish(sweep: Sweep, out: Path, rows: list[dict], *, engine: str, workers: int | None, elapsed: float,
            report: bool = True) -> list[str]:
     """The table, the case files of the failed and worst runs, and the report, from the runs done."""
-    worst_by = sweep.worst_by or default_worst_by(rows)
+    worst_by = sweep.worst_by or default_worst_by(sweep.base)
     worst = worst_runs(rows, worst_by, sweep.worst_count)
     failed = [r["run"] for r in rows if not r.get("success")]
     cases = set(failed[: sweep.max_cases]) | set(worst)
@@ -153,16 +156,9 @@ def finish(sweep: Sweep, out: Path, rows: list[dict], *, engine: str, workers: i
         meta = {**sweep.describe(), "task": str(sweep.task_file), "runs_per_cell": sweep.runs, "done": len(rows),
                 "complete": len(rows) == sweep.total, "worst_by": worst_by, "worst": worst, "engine": engine,
                 "workers": workers or os.cpu_count() or 1, "elapsed_s": elapsed, "table": table_kind(),
-                "kpis": list(sweep.kpis), "max_cases": sweep.max_cases}
+                "kpis": list(sweep.kpis), "max_cases": sweep.max_cases, "units": kpi_units(sweep.base)}
         files += write_report(out, meta, rows)
     return files
-
-
-def default_worst_by(rows: list[dict]) -> str:
-    """The KPI that ranks the worst runs when none is given: the first peak force, else the first max error."""
-    keys = sorted({k for r in rows for k in r})
-    return next((k for k in keys if k.startswith("peak_force.")), next((k for k in keys if k.startswith("max_error.")),
-                                                                        ""))
 
 
 def worst_runs(rows: list[dict], kpi: str, n: int) -> list[int]:
@@ -201,4 +197,4 @@ class _Progress:
             self.bar.close()
 
 
-__all__ = ["SweepResult", "check_out", "default_worst_by", "finish", "prepare", "run_sweep", "worst_runs"]
+__all__ = ["SweepResult", "check_out", "finish", "prepare", "run_sweep", "worst_runs"]

@@ -37,6 +37,8 @@ MAX_FILE_BYTES = 1 << 20
 
 
 class SweepEntry(BaseModel):
+    """One sweep of a sweep file: its task, runs, seed, what varies and how, what it reports."""
+
     model_config = ConfigDict(extra="forbid")
 
     name: str = Field(pattern=r"^[A-Za-z0-9_][A-Za-z0-9_.\-]{0,63}$")
@@ -49,11 +51,14 @@ class SweepEntry(BaseModel):
     plant: str | None = None
     kpis: list[str] = Field(default_factory=list)
     worst_by: str = ""
+    require: list[str] = Field(default_factory=list, description="success also asks these: 'KPI <= VALUE'")
     cases: int = Field(100, ge=0, le=100_000, description="at most this many failed runs get a case file")
     worst: int = Field(5, ge=0, le=1000, description="the worst runs listed (and saved as cases)")
 
 
 class SweepFile(BaseModel):
+    """A sweep file: ``format`` 1 and its ``sweeps``."""
+
     model_config = ConfigDict(extra="forbid")
 
     format: Literal[1] = 1
@@ -61,6 +66,7 @@ class SweepFile(BaseModel):
 
 
 def is_sweep_file(path: str | Path) -> bool:
+    """Whether the file looks like a sweep file (a ``"sweeps"`` key near its start), not a task."""
     try:
         with open(path, "rb") as f:
             head = f.read(1 << 16)
@@ -96,7 +102,7 @@ def load_sweeps(path: str | Path) -> list[Sweep]:
         try:
             out.append(make_sweep(task, s.vary, runs=s.runs, seed=s.seed, truth=s.truth, noise=s.noise, plant=s.plant,
                                   kpis=s.kpis, worst_by=s.worst_by, name=s.name, max_cases=s.cases, worst_count=s.worst,
-                                  where=f"sweeps[{i}].vary"))
+                                  require=s.require, where=f"sweeps[{i}].vary"))
         except SweepError as e:
             issues.extend(Issue(x.path if x.path.startswith("sweeps[") else f"sweeps[{i}]" +
                                 (f" ({x.path})" if x.path else ""), x.message) for x in e.issues)

@@ -14,7 +14,7 @@ from ..run.summary import json_safe
 from ..spec.errors import TaskError
 from .definition import Sweep
 from .dists import DistError
-from .kpis import invalid_row, row_of
+from .kpis import apply_requirements, invalid_row, row_of
 
 
 class Worker:
@@ -42,11 +42,11 @@ class Worker:
             task = compile_task(spec)
         except (TaskError, DistError) as e:
             why = "; ".join(str(i) for i in e.issues[:3]) if isinstance(e, TaskError) else str(e)
-            return json_safe({**head, **invalid_row(values, why)})
+            return json_safe({**head, **apply_requirements(invalid_row(values, why), sw.require)})
         log = simulate(task, progress=False)
         if log.outcome == "interrupted":
             raise KeyboardInterrupt
-        return json_safe({**head, **row_of(log, values)})
+        return json_safe({**head, **apply_requirements(row_of(log, values), sw.require)})
 
 
 __all__ = ["Worker"]
