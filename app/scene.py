@@ -13,6 +13,7 @@ an anchor is exactly the pose the task file holds):
     /lines/<constraint>                         world coordinates, every frame (:mod:`app.scene_constraints`)
     /forces/<constraint>
     /forces/contacts/...                        the plant's contact points and forces (:mod:`app.scene_contacts`)
+    /collision/segments                         collision constraints' closest points (:mod:`app.scene_collision`)
 
 An anchor is the frame an object tree hangs from ('world', a robot frame, or
 '<robot>/@com': the robot's centre of mass with world axes); an object on
@@ -53,6 +54,7 @@ from taskspec.solver.inspect import AnchorPlacer, CompiledTask, asset_file, fram
 from .convert import node_name, pose_wxyz_xyz, se3_wxyz
 from .geometry import GeometryPiece, robot_geometry
 from .scene_constraints import ConstraintMarks
+from .scene_collision import CollisionMarks
 from .scene_contacts import ContactMarks
 from .scene_sensing import SensingScene
 from .state import AppState
@@ -63,7 +65,7 @@ MESH_STEP = (4e-4, 4e-4)
 ROOTS = ("/task", "/frames", "/labels")
 """the trees that repeat the anchors"""
 TOGGLED = {"frames": "/frames", "labels": "/labels", "lines": "/lines", "forces": "/forces",
-           "ghosts": "/ghosts", "ellipsoids": "/ellipsoids", "rays": "/rays"}
+           "ghosts": "/ghosts", "ellipsoids": "/ellipsoids", "rays": "/rays", "collision": "/collision"}
 """view toggle -> the root node a tab hides"""
 
 
@@ -129,6 +131,8 @@ class SharedScene:
         """the constraints' lines and force arrows"""
         self.contacts = ContactMarks(self.scene, MESH_STEP[0])
         """the plant's contact points and forces (the robot drawn is the plant's state: ``sim.q``)"""
+        self.collision = CollisionMarks(self.scene, MESH_STEP[0])
+        """the collision constraints' closest-point segments, coloured by distance"""
         self.sensing = SensingScene(self)
         """ghosts of real objects, 3-sigma ellipsoids, range-sensor rays, estimated object poses"""
 
@@ -318,6 +322,7 @@ class SharedScene:
                             self._push_mesh((parent, j), h, wxyz, M.translation, force)
                 self.marks.update(task, R, p, last, force)
                 self.contacts.update(st.sim, force)
+                self.collision.update(st.sim, force)
                 self.sensing.update(force)
             self.updates += 1
             return True

@@ -46,7 +46,7 @@ class TabScene:
         """the session whose edits the drags are"""
         self.on_grab = on_grab
         self.visible = {"gizmos": True, "frames": True, "labels": True, "lines": True, "forces": True,
-                        "ghosts": True, "ellipsoids": True, "rays": True}
+                        "ghosts": True, "ellipsoids": True, "rays": True, "collision": True}
         self.all_gizmos = False
         self.selection: tuple[str, str] | None = None
         """(kind, name) the gizmo is shown on unless all are"""

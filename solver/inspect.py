@@ -19,7 +19,8 @@ from .compile.robots import CATALOG, joint_limits
 from .compile.task import CompiledTask, compile_task
 from .control.kinematics import Kinematics
 from .estimation.status import EstimatorStatus
-from .run.display import Ellipsoid, ObjectPose, estimate_ellipsoids, object_poses, sensor_rays
+from .run.display import (CollisionSegment, Ellipsoid, ObjectPose, collision_segments, estimate_ellipsoids,
+                          object_poses, sensor_rays)
 from .run.introspect import (AnchorPlacer, JointInfo, LimitHit, anchor_placements, binding_limits, frame_placements,
                              robot_frames, robot_joints, singular_constraints)
 from .run.recorder import Recorder
@@ -65,6 +66,7 @@ __all__ = [
     "LimitHit", "binding_limits", "singular_constraints", "joint_limits", "feature_poses",
     # sensing, for drawing
     "ObjectPose", "object_poses", "Ellipsoid", "estimate_ellipsoids", "sensor_rays", "EstimatorStatus",
+    "CollisionSegment", "collision_segments",
     # the registries, and what monitors read
     "kinds", "on_kinds_change", "DEFAULT_CHART", "describe_monitor", "SIGNALS", "SENSOR_SIGNALS",
     "UNCERTAINTY_SIGNALS",

@@ -293,11 +293,11 @@ def test_each_tab_has_its_own_selection_and_gizmos_the_task_is_shared(make_app):
     assert len(a.tab_scene.gizmos) == 7 and len(b.tab_scene.gizmos) == 1
     a.view.toggles["gizmos"].value = False
     assert not a.tab_scene.gizmos
-    for key in ("labels", "frames", "lines", "forces", "ghosts", "ellipsoids", "rays"):
+    for key in ("labels", "frames", "lines", "forces", "ghosts", "ellipsoids", "rays", "collision"):
         a.view.toggles[key].value = False
         assert not a.tab_scene.roots[key].visible  # (a browser tab's roots are its own: client-scoped)
     assert {h.name for h in a.tab_scene.roots.values()} == {"/labels", "/frames", "/lines", "/forces", "/ghosts",
-                                                            "/ellipsoids", "/rays"}
+                                                            "/ellipsoids", "/rays", "/collision"}
     assert all(n.name.startswith("/frames/") for n in app.scene.feature_nodes.values())
     # an edit in one tab shows in the other
     a.constraints.choose("perpendicular")

@@ -20,6 +20,8 @@ TOGGLES = (
                                         "translucent green, next to the modelled / estimated one"),
     ("ellipsoids", "3-sigma ellipsoids", "the uncertainty of each estimated position (blue)"),
     ("rays", "distance rays", "each distance sensor's beam to its hit point (red), or to max range (grey)"),
+    ("collision", "closest points", "each collision constraint's nearest pair inside d_influence: the segment "
+                                    "between its closest points, red at d_safe, green at d_influence"),
 )
 
 

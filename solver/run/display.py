@@ -110,4 +110,43 @@ def sensor_rays(sim) -> dict[str, tuple[np.ndarray, np.ndarray, bool]]:
     return dict(system.record.rays)
 
 
-__all__ = ["Ellipsoid", "ObjectPose", "estimate_ellipsoids", "object_poses", "sensor_rays"]
+__all__ = ["CollisionSegment", "Ellipsoid", "ObjectPose", "collision_segments", "estimate_ellipsoids", "object_poses",
+           "sensor_rays"]
+
+
+@dataclass
+class CollisionSegment:
+    """The closest points of one collision constraint's nearest pair, as its last tick saw them."""
+
+    constraint: str
+    a: np.ndarray
+    """[m] world witness point on the first body"""
+    b: np.ndarray
+    """[m] world witness point on the second body"""
+    distance: float
+    """[m] the pair's distance d (negative: penetration)"""
+    d_safe: float
+    d_influence: float
+
+
+def collision_segments(sim) -> list[CollisionSegment]:
+    """Per collision constraint with a pair within its d_influence at the last tick: the segment between
+    the witness points of its nearest pair (the row the velocity damper bounds hardest). Constraints
+    whose pairs are all beyond d_influence have no segment (their rows are free)."""
+    dist = getattr(sim.kin, "collision", None)
+    cc = getattr(sim.task, "collision", None)
+    if dist is None or cc is None:
+        return []
+    out = []
+    for g in cc.groups:
+        rows = np.arange(g.rows.start, g.rows.stop)
+        held = rows[dist.pair_of_row[rows] >= 0]
+        if not len(held):
+            continue
+        # the witness row of the nearest pair: its segment is the shortest (a face's support rows are longer)
+        seg = dist.witness[held, 1] - dist.witness[held, 0]
+        k = int(held[int(np.argmin(np.einsum("ij,ij->i", seg, seg)))])
+        wa, wb = dist.witness[k]
+        out.append(CollisionSegment(sim.task.constraints[g.constraint].name, wa.copy(), wb.copy(),
+                                    float(dist.d_pairs[dist.pair_of_row[k]]), g.d_safe, g.d_influence))
+    return out
