@@ -322,3 +322,14 @@ def test_every_shipped_study_loads_and_builds_its_first_run(name):
         assert s.total >= 2 and s.quantities
         values, spec = s.spec(s.total - 1)  # the last cell too
         assert set(values) == {q.name for q in s.quantities}
+
+
+def test_sigterm_stops_a_sweep_as_ctrl_c_does_with_exit_143(tmp_path):
+    out = tmp_path / "sweep"
+    p = subprocess.Popen(_sweep_cmd(out), stderr=subprocess.PIPE, text=True, start_new_session=True)
+    wait_for(lambda: (out / "runs").is_dir() and any((out / "runs").glob("r*.json")), 120, "the first run file")
+    os.kill(p.pid, signal.SIGTERM)
+    _, err = p.communicate(timeout=120)
+    assert p.returncode == 143, err
+    done = len(list((out / "runs").glob("r*.json")))
+    assert len(table(out)) == done and f"{done} of 6 runs done" in err

@@ -114,24 +114,26 @@ def run_sweep(sweep: Sweep, out: str | os.PathLike, *, engine: str = "local", wo
     bar = _Progress(sweep.total, len(done), rows_ok, sweep.name,
                     sys.stderr.isatty() if progress is None else progress)
     t0 = time.perf_counter()
-    interrupted = False
+    interrupted: KeyboardInterrupt | None = None
     try:
         if todo:
             if engine == "ray":
                 run_ray(sweep, todo, out, bar.row, workers=workers, address=addr)
             else:
                 run_local(sweep, todo, out, bar.row, workers=workers)
-    except KeyboardInterrupt:
-        interrupted = True
+    except KeyboardInterrupt as e:
+        interrupted = e
     finally:
         bar.close()
     elapsed = time.perf_counter() - t0
     rows = store.rows()
     files = finish(sweep, out, rows, engine=engine, workers=workers, elapsed=elapsed, report=report)
-    result = SweepResult(out, sweep.total, len(rows), sum(1 for r in rows if r.get("success")), interrupted,
-                         files, elapsed)
-    if interrupted:
-        raise KeyboardInterrupt(result)
+    result = SweepResult(out, sweep.total, len(rows), sum(1 for r in rows if r.get("success")),
+                         interrupted is not None, files, elapsed)
+    if interrupted is not None:
+        stop = KeyboardInterrupt(result)
+        stop.signum = getattr(interrupted, "signum", 2)  # SIGTERM exits 143, Ctrl-C 130
+        raise stop
     return result
 
 
