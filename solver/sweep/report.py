@@ -23,13 +23,14 @@ from __future__ import annotations
 
 import html
 import math
-import os
 import re
 from collections import Counter
 from pathlib import Path
 
 import numpy as np
 from matplotlib.figure import Figure
+
+from ..run.outputs import atomic_write
 
 Z95 = 1.959963984540054
 MAX_FAILED = 50  # failed runs listed by name
@@ -126,17 +127,6 @@ def _table(head: list[str], rows: list[list[str]]) -> str:
     return f"<table><tr>{h}</tr>{b}</table>"
 
 
-def _atomic(path: Path, write) -> None:
-    tmp = path.with_name(f".{path.name}.tmp")
-    try:
-        with open(tmp, "wb") as f:
-            write(f)
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
-
-
 class _Files:
     """The PNGs of one report: unique, safe names (case-insensitively: not every file system tells A from a)."""
 
@@ -155,7 +145,7 @@ class _Files:
         """Write ``fig``; the <img> of it (or a note saying why it could not be drawn)."""
         name = self.name(kind, label)
         try:
-            _atomic(self.out / name, lambda f: fig.savefig(f, format="png", dpi=100))
+            atomic_write(self.out / name, lambda f: fig.savefig(f, format="png", dpi=100))
         except Exception as exc:  # noqa: BLE001 - a report never fails on a figure
             return f'<p class="warn">Could not draw {_e(label)}: {_e(exc)}</p>'
         self.written.append(name)
@@ -431,7 +421,7 @@ def write_report(out: Path, meta: dict, rows: list[dict]) -> list[str]:
     body.append(_runs_sections(meta, rows))
     page = (f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>Sweep {_e(meta.get('name', ''))}</title>"
             f"<style>{CSS}</style></head><body>{''.join(body)}</body></html>\n")
-    _atomic(out / "report.html", lambda f: f.write(page.encode("utf-8")))
+    atomic_write(out / "report.html", lambda f: f.write(page.encode("utf-8")))
     for stale in out.glob("report_*.png"):
         if stale.name not in files.written:
             stale.unlink(missing_ok=True)
