@@ -9,6 +9,7 @@ cluster reachable).
 from __future__ import annotations
 
 import os
+import sys
 import tempfile
 import time
 from dataclasses import dataclass
@@ -100,8 +101,6 @@ def run_sweep(sweep: Sweep, out: str | os.PathLike, *, engine: str = "local", wo
     """Run every index of ``sweep`` not yet done in ``out``; write the table, the cases and the report, also
     when interrupted (Ctrl-C: KeyboardInterrupt is re-raised after they are written, with the result as
     its argument). Raises SweepError (nothing created) for a sweep that cannot start."""
-    import sys
-
     out = Path(out)
     done, addr = prepare(sweep, out, engine=engine, address=address, resume=resume)
     out.mkdir(parents=True, exist_ok=True)
