@@ -58,12 +58,26 @@ from _problems import (  # noqa: E402
 from taskspec.solver import Simulation, load_task  # noqa: E402
 from taskspec.solver.compile.robots import PROJECT_ROOT  # noqa: E402
 
-SIDES = {"taskspec": "taskspec", "taskspec_qp": "taskspec (QP)", "pink_piqp": "Pink+piqp", "pink_daqp": "Pink+daqp"}
+SIDES = {"taskspec": "taskspec", "taskspec_py": "taskspec (Python)", "taskspec_qp": "taskspec (QP)",
+         "pink_piqp": "Pink+piqp", "pink_daqp": "Pink+daqp"}
 SEAM_TASKS = ("seam_following_geometric.json", "seam_following.json", "seam_following_uncertain.json")
 PACKAGES = ("numpy", "pin", "pin-pink", "qpsolvers", "piqp", "daqp", "example-robot-data")
 
 
 # --------------------------------------------------------------------------- building and running
+
+
+def python_path_side(spec) -> TaskspecSide:
+    """taskspec on its reference path (TASKSPEC_TICK=python: no compiled stage), for the ratio of the two paths."""
+    old = os.environ.get("TASKSPEC_TICK")
+    os.environ["TASKSPEC_TICK"] = "python"
+    try:
+        return TaskspecSide(spec)
+    finally:
+        if old is None:
+            os.environ.pop("TASKSPEC_TICK")
+        else:
+            os.environ["TASKSPEC_TICK"] = old
 
 
 def build_sides(sc: Scenario):
@@ -73,6 +87,7 @@ def build_sides(sc: Scenario):
     poses = frame_poses(model, q0, task_frames(sc))
     sides = {
         "taskspec": TaskspecSide(taskspec_spec(sc, q0, poses)),
+        "taskspec_py": python_path_side(taskspec_spec(sc, q0, poses)),
         "taskspec_qp": TaskspecSide(taskspec_spec(sc, q0, poses, shortcut=False)),
         "pink_piqp": PinkSide(sc, model, q0, poses, "piqp"),
         "pink_daqp": PinkSide(sc, model, q0, poses, "daqp"),
@@ -118,6 +133,7 @@ def bench_scenario(sc: Scenario, *, blocks: int, steps: int, warmup: int) -> tup
     for key, t in times.items():
         stats[f"{key}_us"] = float(np.median(t)) / 1e3
         stats[f"{key}_p99_us"] = float(np.percentile(t, 99)) / 1e3
+    stats["ratio_python_path"] = stats["taskspec_us"] / stats["taskspec_py_us"]
     for pink_key, ratio_key in (("pink_piqp", "ratio_piqp"), ("pink_daqp", "ratio_daqp")):
         stats[ratio_key] = stats["taskspec_us"] / stats[f"{pink_key}_us"]
         stats[f"{ratio_key}_p99"] = stats["taskspec_p99_us"] / stats[f"{pink_key}_p99_us"]
@@ -190,11 +206,13 @@ def machine() -> dict:
 def print_times(stats: dict, checks: dict, blocks: int, steps: int) -> None:
     print(f"\nStep time [us], median / p99 over {blocks} interleaved blocks x {steps} steps per side")
     head = f"{'scenario':<9}{'nv':>4}" + "".join(f"{label:>20}" for label in SIDES.values())
-    print(head + f"{'ts/piqp':>9}{'ts/daqp':>9}")
+    print(head + f"{'ts/piqp':>9}{'ts/daqp':>9}{'ts/py':>7}")
     for name, r in stats.items():
         cells = "".join(f"{r[f'{k}_us']:>11.1f} /{r[f'{k}_p99_us']:>7.1f}" for k in SIDES)
-        print(f"{name:<9}{checks[name]['nv']:>4}{cells}{r['ratio_piqp']:>9.2f}{r['ratio_daqp']:>9.2f}")
-    print("ratios: taskspec median / Pink median; required <= 0.5 (piqp) and <= 1.0 (daqp), aim 0.35 (piqp)")
+        print(f"{name:<9}{checks[name]['nv']:>4}{cells}{r['ratio_piqp']:>9.2f}{r['ratio_daqp']:>9.2f}"
+              f"{r['ratio_python_path']:>7.2f}")
+    print("ratios: taskspec median / Pink median; required <= 0.5 (piqp) and <= 1.0 (daqp), aim 0.35 (piqp);"
+          "\nts/py: taskspec (its compiled kinematics stage) / taskspec on the Python path (TASKSPEC_TICK=python)")
     for name, r in checks.items():
         print(f"{name}: taskspec called the QP solver in {r['taskspec_qp_ticks']} of {r['ticks']} ticks "
               f"(closed form otherwise: no limit active); non-optimal ticks: {r['taskspec_non_optimal_ticks']}")

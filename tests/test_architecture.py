@@ -20,7 +20,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 SOLVER = ROOT / "solver"
-LAYERS = ("spec", "compile", "control", "sensing", "estimation", "tick", "plants", "run", "sweep")
+LAYERS = ("spec", "compile", "native", "control", "sensing", "estimation", "tick", "plants", "run", "sweep")
 FACADES = {"api", "model", "inspect", ""}
 
 

@@ -24,13 +24,16 @@ import pinocchio as pin
 
 from ..compile.task import CompiledTask
 from ..spec.relations import EQ
-from .hierarchy import HardRows, LevelProblem, solve_raw
+from .hierarchy import BOUND_TOL, HardRows, LevelProblem, solve_raw
 from .laws import Law, RowTargets, get_law
 from .laws.feedback import feedback
 from ..compile.gains import default_kd
 from .modes import Mode
+from .native_stage import native_hierarchy
 from .qp import QPBackend
-from .status import Status
+from .status import Flag, Status
+
+_LIMIT = Flag.LIMIT.value
 
 
 def _rows_index(rows: list[int]):
@@ -106,6 +109,37 @@ class QPController:
             trace = H0.trace() if not len(eq) else None
             self._levels.append((_rows_index(list(eq)), len(eq), _rows_index(list(ineq)), len(ineq),
                                  lv.posture, H0, w, w_full, trace))
+        self._native, self.why_python = self._native_hierarchy()
+        """the compiled closed form of the levels (None: the hierarchy runs in Python), and why not"""
+        self.path = "python" if self._native is None else "native"
+        self._native_posture = any(lv[4] for lv in self._levels)
+
+    def _native_hierarchy(self):
+        """(the compiled closed form of this plan's levels, '') when every level has equality rows only,
+        there are no hard rows and the closed-form shortcut is on; else (None, why). The compiled
+        hierarchy settles the ticks whose closed-form points are inside the bounds with well-conditioned
+        holds (the common tick); the others (a bound active: the QP, relaxation, fallback; nearly
+        dependent holds) run in Python, as on the Python path."""
+        if not self._levels:
+            return None, "no priority level"
+        if any(lv[3] for lv in self._levels):
+            return None, "inequality rows (they need the QP)"
+        if self._hard_rows is not None or self._law_hard:
+            return None, "hard rows (torque limits or hard collision rows: they need the QP)"
+        if not self.shortcut:
+            return None, "control.shortcut = false"
+        held_rows = sum(lv[1] for lv in self._levels[:-1])
+        if self._posture_rows is not None:
+            held_rows += len(self._posture_rows)
+        if held_rows > self.task.nv:
+            return None, (f"{held_rows} rows held for lower levels on {self.task.nv} joints (dependent holds "
+                          "need the SVD split)")
+        rows = np.arange(self.task.n_rows)
+        held = [] if self._posture_rows is None else np.nonzero(self._posture_rows.any(axis=0))[0].tolist()
+        levels = [(rows[eq_rows].tolist() if n_eq else [], w, np.diagonal(H0).copy(), bool(with_posture),
+                   held if with_posture else [])
+                  for eq_rows, n_eq, _, _, with_posture, H0, w, _, _ in self._levels]
+        return native_hierarchy(levels, self.posture_diag, self._w_q, self.lm_damping)
 
     def posture_rate(self, q: np.ndarray, qdot: np.ndarray) -> np.ndarray:
         diff = pin.difference(self.task.model, q, self.task.q_rest)
@@ -170,10 +204,18 @@ class QPController:
                 out.rate_lo[ineq] -= zu[ineq]
                 out.rate_hi[ineq] -= zu[ineq]
             lb, ub = self.mode.bounds(ctx.q, ctx.qdot)
-            hard = self._hard_rows(ctx.q, ctx.qdot) if self._hard_rows is not None else None
-            if self._law_hard:
-                hard = _stack_hard([hard] + [law.hard_rows(ctx) for law in self._law_hard])
-            x, status, flags = solve_raw(self.levels(ctx), lb, ub, self.backend, hard, self.shortcut)
+            settled = False
+            if self._native is not None:  # the common tick in one native call; any other in Python below
+                x = np.empty(self.task.nv)
+                pr = self.posture_rate(ctx.q, ctx.qdot) if self._native_posture else None
+                settled, slack = self._native.solve(ctx.kin.J, self.out.rate, self.out.err_z, pr, lb, ub, x)
+                if settled:
+                    status, flags = 0, (_LIMIT if slack <= BOUND_TOL else 0)
+            if not settled:
+                hard = self._hard_rows(ctx.q, ctx.qdot) if self._hard_rows is not None else None
+                if self._law_hard:
+                    hard = _stack_hard([hard] + [law.hard_rows(ctx) for law in self._law_hard])
+                x, status, flags = solve_raw(self.levels(ctx), lb, ub, self.backend, hard, self.shortcut)
             ctx.x = x
             if self._torque is not None:
                 ctx.tau = self._torque(x)

@@ -21,6 +21,7 @@ import pinocchio as pin
 from ..compile.charts import PairPlan
 from ..compile.task import CompiledTask
 from .distances import CollisionDistances
+from . import native_stage
 
 
 class Kinematics:
@@ -39,7 +40,7 @@ class Kinematics:
     def __init__(self, task: CompiledTask):
         self.task = task
         self.model = task.model
-        self.data = task.model.createData()
+        self._data = task.model.createData()
         nv = task.model.nv
         self.z = np.zeros(task.n_rows)
         self.J = np.zeros((task.n_rows, nv))
@@ -67,7 +68,47 @@ class Kinematics:
         self.collision = CollisionDistances(task.model, task.collision, task.n_rows) \
             if task.collision is not None else None
         """the rows of the collision constraints (None: the task has none)"""
-        """the plans :meth:`update_partial` evaluates (see :meth:`defer`)"""
+        self._native, why = native_stage.build(task, self.plans, self.z, self.J)
+        self.path = "native" if self._native is not None else "python"
+        """which path computes this stage: 'native' (the compiled extension) or 'python'"""
+        self.why_python = why
+        """why the stage runs in Python ('' on the native path)"""
+        self.python_plans = self.plans
+        """the pair plans evaluated in Python (on the native path: those of charts without a compiled twin)"""
+        self._stale = False
+        """the native path ran since Pinocchio's Data was last brought up to date (see :attr:`data`)"""
+        if self._native is not None:
+            nat = self._native
+            for k, i in enumerate(nat.robot):  # persistent views, overwritten by every update
+                self.R[i], self.p[i], self.Jv[i], self.Jw[i] = nat.R[k], nat.p[k], nat.Jv[k], nat.Jw[k]
+            self.python_plans = [pl for pl, nid in zip(self.plans, nat.plan_ids) if nid is None]
+            self._q = np.zeros(task.model.nq)
+        self._python_partial = self.python_plans
+        self._partial_flag = False
+
+    def describe(self) -> dict:
+        """Which path computes this stage, for a run's summary: ``path`` ('native' or 'python'),
+        ``why_python`` (why not native, '' if it is) and ``python_charts`` (the charts whose rows run
+        in Python on the native path: no compiled twin)."""
+        charts = sorted({pl.chart.name for pl in self.python_plans}) if self._native is not None else []
+        return {"path": self.path, "why_python": self.why_python, "python_charts": charts}
+
+    @property
+    def data(self):
+        """Pinocchio's Data at the configuration of the last update: joint placements (oMi), joint
+        Jacobians (J), the placements of the feature frames and the centres of mass of the
+        centre-of-mass features' subtrees (com). On the native path the compiled stage
+        keeps its own Data; this one is brought up to date when asked for (sensing, the world, the
+        collision rows), so a task that never asks pays nothing."""
+        if self._stale:
+            self._stale = False
+            model, data = self.model, self._data
+            pin.computeJointJacobians(model, data, self._q)
+            for _, fid in self._robot:
+                pin.updateFramePlacement(model, data, fid)
+            for _, root, _ in self._com:  # data.com[root], as the Python path leaves it
+                pin.jacobianSubtreeCenterOfMass(model, data, root)
+        return self._data
 
     def update(self, q: np.ndarray) -> None:
         """Every feature pose and Jacobian, then every chart's rows, at q."""
@@ -82,9 +123,17 @@ class Kinematics:
         """Leave the plans on these features out of :meth:`update_partial`."""
         fs = set(features)
         self._partial = [pl for pl in self.plans if pl.f1 not in fs and pl.f2 not in fs]
+        if self._native is not None:
+            keep = [pl.f1 not in fs and pl.f2 not in fs for pl in self.plans]
+            self._native.ext.set_partial([nid for nid, k in zip(self._native.plan_ids, keep) if k and nid is not None])
+            self._python_partial = [pl for pl, nid, k in zip(self.plans, self._native.plan_ids, keep)
+                                    if k and nid is None]
 
     def _update(self, q: np.ndarray, plans: list[PairPlan]) -> None:
-        model, data = self.model, self.data
+        if self._native is not None:
+            self._update_native(q, plans is not self.plans)
+            return
+        model, data = self.model, self._data
         pin.computeJointJacobians(model, data, q)
         lwa = pin.LOCAL_WORLD_ALIGNED
         R, p, Jv, Jw = self.R, self.p, self.Jv, self.Jw
@@ -108,6 +157,19 @@ class Kinematics:
         if self.collision is not None:
             self.collision.update(data, z, J)
 
+    def _update_native(self, q: np.ndarray, partial: bool) -> None:
+        """:meth:`_update` on the compiled path: one native call, then the Python-only plans."""
+        singular = self._native.ext.update(q, partial)
+        np.copyto(self._q, q)
+        self._stale = True
+        R, p, Jv, Jw, z, J = self.R, self.p, self.Jv, self.Jw, self.z, self.J
+        for plan in (self._python_partial if partial else self.python_plans):
+            if plan.evaluate(R, p, Jv, Jw, z, J):
+                singular = True
+        self.singular = singular
+        if self.collision is not None:
+            self.collision.update(self.data, z, J)
+
     def move_feature(self, i: int, R: np.ndarray, p: np.ndarray) -> None:
         """Place world-fixed feature i at (R, p) [world] from the next
         :meth:`update` on (an object whose pose is being estimated)."""
@@ -115,6 +177,8 @@ class Kinematics:
             raise ValueError(f"feature '{self.task.features[i].name}' is on a robot: move its frame in the model")
         self.R[i] = np.array(R, dtype=float)
         self.p[i] = np.array(p, dtype=float)
+        if self._native is not None:
+            self._native.ext.set_world(i, self.R[i], self.p[i])
         for plan in self.plans:
             if plan.f1 == i or plan.f2 == i:
                 plan.refresh(self.R, self.p)
@@ -130,6 +194,8 @@ class Kinematics:
             if R[i] is not Ri or p[i] is not pi:  # the same arrays as last time: nothing moved
                 R[i], p[i] = Ri, pi
                 moved.add(i)
+                if self._native is not None:
+                    self._native.ext.set_world(i, Ri, pi)
         singular = False
         for plan in self.plans:
             if plan.f1 in poses or plan.f2 in poses:

@@ -73,6 +73,8 @@ class RunLog:
     the arrays, not in them (log.npz holds it as ``C/no_reading``)"""
     signal: int | None = None
     """the signal that interrupted the run (outcome 'interrupted')"""
+    tick_path: dict | None = None
+    """which code ran the controller's tick (:attr:`Controller.tick_path`: the compiled or the Python path)"""
 
     def __getitem__(self, key: str) -> np.ndarray:
         return self.arrays[key]
@@ -250,7 +252,7 @@ def simulate(task: CompiledTask | TaskSpec, *, duration: float | None = None, pr
         arrays = {k: v[:keep] for k, v in arrays.items()}
         unread = None if unread is None else unread[:keep]
     return RunLog(task, arrays, wall, list(rec.messages), list(sim.events), sim.finished, outcome, reason,
-                  sim.plant.name, unread, signum)
+                  sim.plant.name, unread, signum, sim.controller.tick_path)
 
 
 def _loop(task: CompiledTask, sim: Simulation, rec: Recorder, T: int, bar) -> tuple[str, str, int | None]:

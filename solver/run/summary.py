@@ -236,6 +236,9 @@ def summarize(log) -> dict:
         out["signal"] = signal_name(signum)
     out["constraints"] = constraint_summary(log)
     out["solver"] = solver_summary(log)
+    path = getattr(log, "tick_path", None)
+    if path is not None:
+        out["solver"]["path"] = path
     if task.spec.phases:
         out["phases"] = phase_summary(log)
     sensing = summarize_sensing(log) if T else None

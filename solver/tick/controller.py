@@ -84,6 +84,19 @@ class Controller:
         self.kin.update(self.q0 if q0 is None else q0)
 
     @property
+    def tick_path(self) -> dict:
+        """Which code runs this controller's tick: ``kinematics`` (the stage's :meth:`Kinematics.describe`:
+        native or python, and why), ``hierarchy`` (per plan: the whole task, or each phase: 'native'
+        where its one level's closed form is compiled, the ticks with an active bound then still run
+        the QP in Python; or 'python' and why) and ``rest`` (the laws, the bounds and the other stages:
+        'python', the reference implementation, until they have compiled twins)."""
+        qps = [self._qp] if self.phases is None else [pl.controller for pl in self.phases.plans]
+        names = ["task"] if self.phases is None else [pl.name for pl in self.phases.plans]
+        hier = {n: ({"path": q.path} if q.path == "native" else {"path": "python", "why_python": q.why_python})
+                for n, q in zip(names, qps)}
+        return {"kinematics": self.kin.describe(), "hierarchy": hier, "rest": "python"}
+
+    @property
     def qp(self) -> QPController:
         """The QP controller commanding the next tick (the active phase's, in a task with phases)."""
         return self.phases.controller if self.phases is not None else self._qp

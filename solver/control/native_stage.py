@@ -1,0 +1,115 @@
+"""The kinematics stage on the compiled path (:mod:`taskspec.solver.native`): what of a task's
+kinematics has a compiled twin, and the native object that computes it.
+
+One native call per tick does ``computeJointJacobians``, the world pose and LOCAL_WORLD_ALIGNED
+Jacobian of every robot-attached feature, and the rows of every pair plan whose chart is the
+built-in pose, distance, cylindrical or spherical chart (centre-of-mass features included). The
+plans of other charts (rotation, pose6, a user's own) run in Python after it, on the same arrays. A joint kind the extension does not know keeps the whole stage in Python.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..native import extension, wanted
+from ..compile.charts.cylindrical import CylindricalChart
+from ..compile.charts.distance import DistanceChart, PositionPlan
+from ..compile.charts.pose import PoseChart, PosePlan
+from ..compile.charts.spherical import SphericalChart
+
+
+class NativeStage:
+    """The compiled kinematics of one task: ``update(q, partial) -> singular``.
+
+    The feature arrays it writes are persistent: ``R[k]`` (3, 3), ``p[k]`` (3,), ``Jv[k]``, ``Jw[k]``
+    (3, nv) for the k-th robot-attached feature (``robot``: their feature indices), overwritten by
+    every update (as the TickRecord's contract allows: views valid until the next step)."""
+
+    def __init__(self, ext, robot: list[int], plan_ids: list[int | None], nv: int):
+        self.ext = ext
+        self.robot = robot
+        n = len(robot)
+        self.R = np.zeros((n, 3, 3))
+        self.p = np.zeros((n, 3))
+        self.Jv = np.zeros((n, 3, nv))
+        self.Jw = np.zeros((n, 3, nv))
+        self.plan_ids = plan_ids
+        """per pair plan of the Kinematics: its native id, or None (evaluated in Python)"""
+
+
+def _joints(model) -> list[tuple]:
+    out = []
+    for j in range(1, model.njoints):
+        jm = model.joints[j]
+        kind = jm.shortname()
+        axis = np.zeros(3)
+        if "Unaligned" in kind:
+            axis = np.array(jm.extract().axis, dtype=float)
+        I = model.inertias[j]
+        out.append((kind, int(model.parents[j]), model.jointPlacements[j].homogeneous, axis, float(I.mass),
+                    np.array(I.lever, dtype=float), np.array(I.inertia, dtype=float)))
+    return out
+
+
+def _chart_id(plan, ext) -> int | None:
+    """The native chart of a pair plan, or None (it stays in Python)."""
+    if type(plan) is PosePlan and type(plan.chart) is PoseChart:
+        return ext.POSE
+    if type(plan) is PositionPlan:
+        return {DistanceChart: ext.DISTANCE, CylindricalChart: ext.CYLINDRICAL,
+                SphericalChart: ext.SPHERICAL}.get(type(plan.chart))
+    return None
+
+
+def build(task, plans, z: np.ndarray, J: np.ndarray) -> tuple[NativeStage | None, str]:
+    """(the native stage of ``task``'s kinematics, '') or (None, why it runs in Python)."""
+    use, why = wanted()
+    if not use:
+        return None, why
+    model = task.model
+    ext = extension()
+    # the compiled model assigns q and v indices in joint order: refuse a model that does not
+    sizes_q = [model.joints[j].nq for j in range(1, model.njoints)]
+    sizes_v = [model.joints[j].nv for j in range(1, model.njoints)]
+    if list(model.idx_qs[1:]) != list(np.cumsum([0] + sizes_q[:-1])) or \
+            list(model.idx_vs[1:]) != list(np.cumsum([0] + sizes_v[:-1])):
+        return None, "the model's joints are not stored in q order"
+    feats = []
+    for f in task.features:
+        M = np.eye(4)
+        M[:3, :3], M[:3, 3] = f.R_off, f.p_off
+        if f.com_root is not None:
+            feats.append((2, int(f.com_root), M))
+        elif f.frame_id is not None:
+            fr = model.frames[f.frame_id]
+            feats.append((1, int(fr.parentJoint), fr.placement.homogeneous))
+        else:
+            feats.append((0, -1, M))
+    try:
+        obj = ext.NativeKinematics(_joints(model), feats, model.nq, model.nv)
+    except ValueError as e:  # a joint kind without a compiled twin
+        return None, str(e)
+    stage = NativeStage(obj, list(obj.robot_features()), [], model.nv)
+    obj.bind(z, J, stage.R, stage.p, stage.Jv, stage.Jw)
+    for pl in plans:
+        cid = _chart_id(pl, ext)
+        stage.plan_ids.append(None if cid is None else
+                              obj.add_plan(cid, pl.f1, pl.f2, [int(c) for c in pl.coords], [int(r) for r in pl.rows]))
+    return stage, ""
+
+
+def native_hierarchy(levels: list[tuple], posture_diag: np.ndarray, w_q: np.ndarray, lm_damping: float):
+    """(the compiled closed form of a plan's priority levels, '') or (None, why it runs in Python).
+    ``levels``: per level (its equality rows, their weights, the diagonal of its constant Hessian part,
+    the posture is in it, the joints held below it); see ``NativeHierarchy`` in src/tick.cpp and
+    :meth:`QPController._native_hierarchy`."""
+    use, why = wanted()
+    if not use:
+        return None, why
+    lv = [([int(i) for i in eq], np.asarray(w, dtype=float), np.asarray(h0, dtype=float), bool(post),
+           [int(j) for j in held]) for eq, w, h0, post, held in levels]
+    return extension().NativeHierarchy(lv, np.asarray(posture_diag, dtype=float), np.asarray(w_q, dtype=float),
+                                       float(lm_damping)), ""
+
+
+__all__ = ["NativeStage", "build", "native_hierarchy"]

@@ -1,0 +1,68 @@
+"""The compiled tick: the controller side of a tick in native code (``src/tick.cpp``, C++ on
+Pinocchio's headers, bound with pybind11, built by ``pip install .``).
+
+Python stays the reference implementation; this package only says whether the extension is
+there and whether to use it:
+
+- :data:`AVAILABLE`: the extension imported; else :data:`WHY_NOT` says why (not built, or it
+  failed to load).
+- :func:`wanted`: the environment variable ``TASKSPEC_TICK`` chooses the path: ``auto`` (the
+  default: native where the task has compiled twins for what it uses), ``python`` (always the
+  reference path), ``native`` (like auto, but a missing extension is an error, not a fallback).
+
+What runs natively today: the kinematics stage (joint Jacobians, the placement and Jacobian of
+every robot-attached feature, the rows of the pose and distance charts). Everything else of the
+tick runs in Python. :class:`taskspec.solver.control.kinematics.Kinematics` says in ``path``
+which path it took and why.
+"""
+
+from __future__ import annotations
+
+import importlib
+import importlib.util
+import os
+
+_tick = None
+if importlib.util.find_spec(f"{__name__}._tick") is None:  # installed without a C++ compiler
+    WHY_NOT = "the compiled extension taskspec.solver.native._tick was not built (pip install . needs g++)"
+else:
+    try:
+        _tick = importlib.import_module(f"{__name__}._tick")
+    except ImportError as e:  # built, but it does not load here
+        WHY_NOT = f"the compiled extension taskspec.solver.native._tick does not load: {e}"
+    else:
+        WHY_NOT = ""
+
+AVAILABLE = _tick is not None
+
+ENV = "TASKSPEC_TICK"
+CHOICES = ("auto", "python", "native")
+
+
+def choice() -> str:
+    """The path ``TASKSPEC_TICK`` asks for (auto, python or native); ValueError naming the choices."""
+    v = os.environ.get(ENV, "auto").strip().lower() or "auto"
+    if v not in CHOICES:
+        raise ValueError(f"{ENV}={v!r}: use one of {', '.join(CHOICES)}")
+    return v
+
+
+def wanted() -> tuple[bool, str]:
+    """(use the compiled path where it can run, why not if not). ``TASKSPEC_TICK=native`` without
+    the extension raises RuntimeError: asked for, and not there, is not a silent fallback."""
+    c = choice()
+    if c == "python":
+        return False, f"{ENV}=python"
+    if not AVAILABLE:
+        if c == "native":
+            raise RuntimeError(f"{ENV}=native, but {WHY_NOT}")
+        return False, WHY_NOT
+    return True, ""
+
+
+def extension():
+    """The compiled module (None when not :data:`AVAILABLE`)."""
+    return _tick
+
+
+__all__ = ["AVAILABLE", "CHOICES", "ENV", "WHY_NOT", "choice", "extension", "wanted"]

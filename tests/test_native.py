@@ -1,0 +1,281 @@
+"""The compiled tick (taskspec.solver.native) against the Python path, its reference.
+
+* The extension is built: the project's own install must compile it (a user's install without a
+  compiler falls back to Python, and says so).
+* The kinematics stage on random configurations: z, J_Z, every feature's pose and Jacobian, the
+  singular flag and Pinocchio's Data the rest of the tick reads, equal on both paths to 1e-12, on a
+  Panda, a UR5, two arms and a free-flyer Talos, for the compiled charts (pose, distance,
+  cylindrical, spherical), a chart without a compiled twin (rotation: rows computed in Python from
+  the native feature arrays), centre-of-mass features, world features moved by an estimator and deferred plans.
+* Whole runs of shipped tasks and templates: q within 1e-9 rad and the same status, flag and phase
+  sequences on both paths; the summary says which path ran.
+* The path is chosen by TASKSPEC_TICK; a bad value and ``native`` without the extension are clear errors.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from conftest import random_configuration
+from test_charts import SCENES, compiled
+from test_com_and_bases import COM_TASKS
+import taskspec.solver as api
+from taskspec.solver.run.summary import summarize
+from taskspec.solver import native
+from taskspec.solver.compile.task import compile_task
+from taskspec.solver.control.kinematics import Kinematics
+from taskspec.solver.spec.assets import SAVED_TASKS
+
+PYTHON_ONLY = {"rotation", "pose6"}
+"""built-in charts without a compiled twin yet: their rows run in Python on the native feature arrays"""
+TOL = 1e-12
+TOL_Q = 1e-9
+
+
+def test_the_extension_is_built():
+    assert native.AVAILABLE, native.WHY_NOT
+
+
+def _both(d: dict, monkeypatch):
+    """(task, python Kinematics, native Kinematics) of one task dict."""
+    monkeypatch.setenv("TASKSPEC_TICK", "python")
+    task, kp = compiled(d)
+    monkeypatch.setenv("TASKSPEC_TICK", "native")
+    kn = Kinematics(task)
+    assert kp.path == "python" and kn.path == "native", kn.why_python
+    return task, kp, kn
+
+
+def _assert_same(kp: Kinematics, kn: Kinematics):
+    np.testing.assert_allclose(kn.z, kp.z, rtol=0, atol=TOL)
+    np.testing.assert_allclose(kn.J, kp.J, rtol=0, atol=TOL)
+    assert kn.singular == kp.singular
+    for i in range(len(kp.R)):
+        np.testing.assert_allclose(kn.R[i], kp.R[i], rtol=0, atol=TOL)
+        np.testing.assert_allclose(kn.p[i], kp.p[i], rtol=0, atol=TOL)
+        np.testing.assert_allclose(kn.Jv[i], kp.Jv[i], rtol=0, atol=TOL)
+        np.testing.assert_allclose(kn.Jw[i], kp.Jw[i], rtol=0, atol=TOL)
+
+
+@pytest.mark.parametrize("chart", ["pose", "distance", "cylindrical", "spherical", "rotation"])
+@pytest.mark.parametrize("scene_name", list(SCENES))
+def test_kinematics_stage_equals_the_python_stage(chart, scene_name, monkeypatch):
+    task, kp, kn = _both(SCENES[scene_name](chart), monkeypatch)
+    assert kn.describe()["python_charts"] == ([chart] if chart in PYTHON_ONLY else [])
+    rng = np.random.default_rng(7)
+    for _ in range(5):
+        q = random_configuration(task.model, rng)
+        kp.update(q)
+        kn.update(q)
+        _assert_same(kp, kn)
+        # the Data the sensing and the world read (brought up to date on demand on the native path)
+        dp, dn = kp.data, kn.data
+        for j in range(1, task.model.njoints):
+            np.testing.assert_allclose(dn.oMi[j].homogeneous, dp.oMi[j].homogeneous, rtol=0, atol=TOL)
+        np.testing.assert_allclose(dn.J, dp.J, rtol=0, atol=TOL)
+
+
+def test_a_feature_on_a_singular_pose_is_flagged_alike(monkeypatch):
+    """beta = pi/2: both paths flag the tick, clamp 1/cos(beta) and stay finite. alpha and gamma are
+    not defined there (only their difference is, and it is computed from entries of R1^T R2 ~ 1e-8:
+    rounding decides it), so only the position rows and beta are compared."""
+    d = SCENES["panda"]("pose")
+    task, kp, kn = _both(d, monkeypatch)
+    q = task.q0.copy()
+    kp.update(q)
+    kn.update(q)
+    # turn the world feature w so that ee's orientation in w has beta = +90 deg
+    i_w = [f.name for f in task.features].index("w")
+    i_ee = [f.name for f in task.features].index("ee")
+    R_ee = kp.R[i_ee]
+    R_w = R_ee @ pin.utils.rotate("y", np.pi / 2).T
+    kp.move_feature(i_w, R_w, kp.p[i_w])
+    kn.move_feature(i_w, R_w, kn.p[i_w])
+    kp.update(q)
+    kn.update(q)
+    assert kp.singular and kn.singular
+    rows = task.constraints[0].rows  # (w, ee): x y z alpha beta gamma
+    assert np.isfinite(kn.z).all() and np.isfinite(kn.J).all()
+    np.testing.assert_allclose(kn.z[rows][:3], kp.z[rows][:3], rtol=0, atol=TOL)
+    np.testing.assert_allclose(kn.J[rows][:3], kp.J[rows][:3], rtol=0, atol=TOL)
+    np.testing.assert_allclose(kn.z[rows][4], np.pi / 2, atol=1e-7)
+    np.testing.assert_allclose(kp.z[rows][4], np.pi / 2, atol=1e-7)
+
+
+@pytest.mark.parametrize("scene", list(COM_TASKS))
+def test_centre_of_mass_features(scene, monkeypatch):
+    r = COM_TASKS[scene][-1]["name"]
+    d = {"format": 1, "name": "com", "robots": COM_TASKS[scene],
+         "objects": [{"name": "ground"}, {"name": "c", "parent": f"{r}/@com", "pose": {"xyz": [0.0, 0.0, -0.1]}}],
+         "features": [{"name": "g", "object": "ground"}, {"name": "com", "object": "c"}],
+         "constraints": [{"name": "balance", "f1": "g", "f2": "com", "coords": ["x", "y", "z"],
+                          "target": {"type": "constant", "value": 0.0}}]}
+    task, kp, kn = _both(d, monkeypatch)
+    rng = np.random.default_rng(3)
+    for _ in range(3):
+        q = random_configuration(task.model, rng)
+        kp.update(q)
+        kn.update(q)
+        _assert_same(kp, kn)
+        assert np.abs(kn.J).max() > 0.1  # a real Jacobian, not zeros on both sides
+        root = task.features[1].com_root  # the subtree's centre of mass the sensing reads from Data
+        np.testing.assert_allclose(kn.data.com[root], kp.data.com[root], rtol=0, atol=TOL)
+
+
+def test_moved_world_features_and_deferred_plans(monkeypatch):
+    """An estimator moves a world feature (place_features) and defers the plans on it
+    (update_partial leaves their rows alone): both paths agree on every row at every step."""
+    task, kp, kn = _both(SCENES["panda"]("pose"), monkeypatch)
+    i_w = [f.name for f in task.features].index("w")
+    for k in (kp, kn):
+        k.defer([i_w])
+    rng = np.random.default_rng(11)
+    for step in range(4):
+        q = random_configuration(task.model, rng)
+        kp.update_partial(q)
+        kn.update_partial(q)
+        _assert_same(kp, kn)
+        R = pin.utils.rotate("z", 0.3 * step) @ kp.R[i_w]
+        p = kp.p[i_w] + np.array([0.01, -0.02, 0.005]) * step
+        assert kp.place_features({i_w: (R, p)}) == kn.place_features({i_w: (R.copy(), p.copy())})
+        _assert_same(kp, kn)
+        kp.update(q)
+        kn.update(q)
+        _assert_same(kp, kn)
+
+
+def test_a_wrong_configuration_is_refused_with_its_size(monkeypatch):
+    _, _, kn = _both(SCENES["panda"]("pose"), monkeypatch)
+    with pytest.raises(ValueError, match="q must have 7 entries"):
+        kn.update(np.zeros(5))
+
+
+RUNS = [
+    ("seam_following.json", 4.0),           # phases, force constraints, the approach and contact
+    ("seam_following_uncertain.json", 2.0),  # an EKF moving world features, deferred plans
+    ("contour_following_laser.json", 2.0),   # a laser through ray casting, the cylindrical chart
+    ("template:humanoid_reach", 1.0),        # Talos, free-flyer, centre of mass, priorities
+    ("template:peg_in_hole", 2.0),
+]
+
+
+def _spec(name: str):
+    if name.startswith("template:"):
+        return api.instantiate(SAVED_TASKS / "templates" / f"{name.split(':')[1]}.json")
+    return api.load_task(SAVED_TASKS / name)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name,duration", RUNS, ids=[r[0] for r in RUNS])
+def test_a_run_is_the_same_on_both_paths(name, duration, monkeypatch):
+    spec = _spec(name)
+    logs = {}
+    for path in ("python", "native"):
+        monkeypatch.setenv("TASKSPEC_TICK", path)
+        logs[path] = api.simulate(spec, duration=duration, progress=False)
+    a, b = logs["python"], logs["native"]
+    assert a.tick_path["kinematics"]["path"] == "python" and b.tick_path["kinematics"]["path"] == "native"
+    assert np.max(np.abs(a.arrays["q"] - b.arrays["q"])) <= TOL_Q
+    for k in a.arrays:
+        if k.endswith(("status", "flags")) or k == "phase":
+            np.testing.assert_array_equal(a.arrays[k], b.arrays[k], err_msg=k)
+    assert a.outcome == b.outcome and [e["to"] for e in a.events] == [e["to"] for e in b.events]
+
+
+def test_the_summary_names_the_path(monkeypatch):
+    spec = _spec("planar_unfold.json")
+    monkeypatch.setenv("TASKSPEC_TICK", "native")
+    s = summarize(api.simulate(spec, duration=0.05, progress=False))
+    assert s["solver"]["path"]["kinematics"] == {"path": "native", "why_python": "", "python_charts": []}
+    assert s["solver"]["path"]["rest"] == "python"
+    assert s["solver"]["path"]["hierarchy"] == {"task": {"path": "native"}}
+    monkeypatch.setenv("TASKSPEC_TICK", "python")
+    s = summarize(api.simulate(spec, duration=0.05, progress=False))
+    assert s["solver"]["path"]["kinematics"]["path"] == "python"
+    assert s["solver"]["path"]["kinematics"]["why_python"] == "TASKSPEC_TICK=python"
+
+
+def test_the_choice_of_path(monkeypatch):
+    task = compile_task(_spec("planar_unfold.json"))
+    monkeypatch.setenv("TASKSPEC_TICK", "fast")
+    with pytest.raises(ValueError, match="TASKSPEC_TICK='fast': use one of auto, python, native"):
+        Kinematics(task)
+    monkeypatch.setenv("TASKSPEC_TICK", "auto")
+    assert Kinematics(task).path == "native"
+    # without the extension: auto falls back and says why, native refuses
+    monkeypatch.setattr(native, "AVAILABLE", False)
+    monkeypatch.setattr(native, "WHY_NOT", "the compiled extension was not built")
+    k = Kinematics(task)
+    assert k.path == "python" and k.why_python == "the compiled extension was not built"
+    monkeypatch.setenv("TASKSPEC_TICK", "native")
+    with pytest.raises(RuntimeError, match="TASKSPEC_TICK=native, but the compiled extension was not built"):
+        Kinematics(task)
+
+
+# --------------------------------------------------------------------------- the compiled closed-form hierarchy
+
+
+def _qp_controller(name: str, monkeypatch, path: str):
+    from taskspec.solver.control.controller import QPController
+
+    monkeypatch.setenv("TASKSPEC_TICK", path)
+    task = compile_task(_spec(name))
+    return task, QPController(task)
+
+
+def test_the_hierarchy_path_and_why(monkeypatch):
+    _, qc = _qp_controller("planar_unfold.json", monkeypatch, "auto")
+    assert qc.path == "native" and qc.why_python == ""
+    _, qc = _qp_controller("conflict_priorities.json", monkeypatch, "auto")  # three levels, equalities
+    assert qc.path == "native"
+    _, qc = _qp_controller("template:peg_in_hole", monkeypatch, "auto")  # 9 rows on 7 joints, then the posture
+    assert qc.path == "python"
+    assert qc.why_python == "9 rows held for lower levels on 7 joints (dependent holds need the SVD split)"
+    _, qc = _qp_controller("obstacle_reach.json", monkeypatch, "auto")  # collision rows: inequalities
+    assert qc.path == "python" and qc.why_python == "inequality rows (they need the QP)"
+    spec = _spec("planar_unfold.json").model_copy(deep=True)
+    spec.control.shortcut = False
+    monkeypatch.setenv("TASKSPEC_TICK", "auto")
+    from taskspec.solver.control.controller import QPController
+
+    qc = QPController(compile_task(spec))
+    assert qc.path == "python" and qc.why_python == "control.shortcut = false"
+
+
+@pytest.mark.parametrize("name", ["seam_following_geometric.json", "conflict_priorities.json", "redundant_height.json"])
+def test_the_compiled_hierarchy_solves_what_the_python_hierarchy_solves(name, monkeypatch):
+    """The same x as solve_raw (levels held lexicographically, the posture below) on random rows and
+    rates; a tick whose closed-form point leaves the bounds, or whose data is not finite, is left to
+    Python (settled False)."""
+    from taskspec.solver.control.hierarchy import solve_raw
+
+    task, qc = _qp_controller(name, monkeypatch, "auto")
+    assert qc.path == "native" and len(qc._levels) >= 2
+    nv, n = task.nv, task.n_rows
+    rng = np.random.default_rng(5)
+
+    class Ctx:  # what QPController.levels reads
+        pass
+
+    for trial in range(20):
+        ctx = Ctx()
+        ctx.q = random_configuration(task.model, rng)
+        ctx.qdot = np.zeros(nv)
+        ctx.kin = type("K", (), {"J": rng.normal(size=(n, nv))})()
+        qc.out.rate[:] = rng.normal(size=n) * 0.1
+        qc.out.err_z[:] = rng.normal(size=n) * 0.01
+        wide = trial % 2 == 0
+        lb, ub = (np.full(nv, -1e3), np.full(nv, 1e3)) if wide else (np.full(nv, -1e-4), np.full(nv, 1e-4))
+        x_py, status, flags = solve_raw(qc.levels(ctx), lb, ub, qc.backend, None, True)
+        x = np.empty(nv)
+        pr = qc.posture_rate(ctx.q, ctx.qdot) if qc._native_posture else None
+        settled, slack = qc._native.solve(ctx.kin.J, qc.out.rate, qc.out.err_z, pr, lb, ub, x)
+        if wide:
+            assert settled and status == 0
+            np.testing.assert_allclose(x, x_py, rtol=0, atol=1e-10 * max(1.0, np.abs(x_py).max()))
+        else:  # the closed form breaks a bound: the QP in Python decides
+            assert not settled and flags & 8  # Flag.QP
+    qc.out.rate[0] = np.nan
+    assert qc._native.solve(ctx.kin.J, qc.out.rate, qc.out.err_z, pr, lb, ub, np.empty(nv))[0] is False
