@@ -212,7 +212,7 @@ def print_times(stats: dict, checks: dict, blocks: int, steps: int) -> None:
         print(f"{name:<9}{checks[name]['nv']:>4}{cells}{r['ratio_piqp']:>9.2f}{r['ratio_daqp']:>9.2f}"
               f"{r['ratio_python_path']:>7.2f}")
     print("ratios: taskspec median / Pink median; required <= 0.5 (piqp) and <= 1.0 (daqp), aim 0.35 (piqp);"
-          "\nts/py: taskspec (its compiled kinematics stage) / taskspec on the Python path (TASKSPEC_TICK=python)")
+          "\nts/py: taskspec (its compiled stages) / taskspec on the Python path (TASKSPEC_TICK=python)")
     for name, r in checks.items():
         print(f"{name}: taskspec called the QP solver in {r['taskspec_qp_ticks']} of {r['ticks']} ticks "
               f"(closed form otherwise: no limit active); non-optimal ticks: {r['taskspec_non_optimal_ticks']}")

@@ -1,8 +1,9 @@
 """The package installs as a user installs it: a wheel built from the checkout
 (what ``pip install .`` builds), installed into a fresh virtual environment,
-gives a working ``taskspec`` command, runs a shipped task whose robot is a
-URDF of the shipped assets, and runs every example, all from a folder that is
-not the checkout.
+gives a working ``taskspec`` command with its compiled tick, runs a shipped task
+whose robot is a URDF of the shipped assets, and runs every example, all from a
+folder that is not the checkout. (The wheel's build reuses the compiled tick
+the editable install built from the same source, headers and flags: see setup.py.)
 
 The wheel's own code and data come from the wheel; its dependencies (pin,
 viser, ... : hundreds of MB) are taken from this project's environment
@@ -77,10 +78,15 @@ def _env() -> dict:
 def test_the_wheel_is_the_package(installed: Path, tmp_path: Path):
     """taskspec imports from the venv's site-packages, not from the checkout, with its data beside it."""
     code = ("import taskspec.solver as s, taskspec.app, taskspec.cli; from taskspec.solver.spec import assets; "
-            "print(s.__file__); print(assets.ASSETS / 'robots' / 'planar_3r.urdf'); print(assets.SAVED_TASKS)")
+            "from taskspec.solver import native; "
+            "print(s.__file__); print(assets.ASSETS / 'robots' / 'planar_3r.urdf'); print(assets.SAVED_TASKS); "
+            "print(native.extension().__file__ if native.AVAILABLE else 'none:' + native.WHY_NOT.replace(' ', '_'))")
     proc = _run([str(installed / "python"), "-c", code], cwd=tmp_path, env=_env())
     assert proc.returncode == 0, proc.stderr[-3000:]
-    solver_file, urdf, library = proc.stdout.split()
+    solver_file, urdf, library, extension = proc.stdout.split()
+    # the compiled tick is in the wheel, and loads from it
+    assert not extension.startswith("none:"), extension
+    assert Path(extension).resolve().is_relative_to(installed.parent.resolve()), extension
     venv_root = installed.parent.resolve()
     assert Path(solver_file).resolve().is_relative_to(venv_root), solver_file
     assert Path(urdf).is_file() and Path(urdf).resolve().is_relative_to(venv_root)
