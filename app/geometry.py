@@ -1,4 +1,4 @@
-"""Robot visual geometry for the scene, as GLB bytes placed relative to frames.
+"""Robot visual (and collision) geometry for the scene, as GLB bytes placed relative to frames.
 
 The solver builds no visual model (the runner needs none). Placements in a
 URDF's geometry model are relative to the parent joint of that robot's
@@ -64,10 +64,15 @@ class _UrdfPiece:
     primitive: tuple | None
 
 
+COLLISION_COLOR = (1.0, 0.55, 0.1, 0.45)
+"""the collision geometry's colour: translucent orange over the visual meshes"""
+
+
 @functools.cache
-def _urdf_pieces(urdf: str, package_dirs: tuple[str, ...]) -> tuple[_UrdfPiece, ...]:
+def _urdf_pieces(urdf: str, package_dirs: tuple[str, ...], kind: str = "visual") -> tuple[_UrdfPiece, ...]:
     single = pin.buildModelFromUrdf(urdf)
-    geom = pin.buildGeomFromUrdf(single, urdf, pin.GeometryType.VISUAL, package_dirs=list(package_dirs))
+    gtype = pin.GeometryType.COLLISION if kind == "collision" else pin.GeometryType.VISUAL
+    geom = pin.buildGeomFromUrdf(single, urdf, gtype, package_dirs=list(package_dirs))
     out = []
     for g in geom.geometryObjects:
         frame = single.frames[g.parentFrame]
@@ -106,8 +111,15 @@ def _bounds(obj) -> tuple:
 
 
 @functools.cache
-def _mesh(path: str, scale: tuple[float, float, float], color: tuple[float, float, float, float]) -> tuple:
+def _mesh(path: str, scale: tuple[float, float, float], color: tuple[float, float, float, float],
+          flat: bool = False) -> tuple:
+    """(GLB, bounds) of a mesh file; ``flat``: every face in ``color`` (the collision view), its own
+    materials ignored."""
     loaded = trimesh.load(path)
+    if flat:
+        meshes = list(loaded.dump()) if isinstance(loaded, trimesh.Scene) else [loaded]
+        loaded = trimesh.util.concatenate([m for m in meshes if isinstance(m, trimesh.Trimesh)])
+        loaded.visual = trimesh.visual.ColorVisuals(loaded, face_colors=np.array(color) * 255)
     if isinstance(loaded, trimesh.Trimesh):
         if not getattr(loaded.visual, "defined", True):
             loaded.visual.face_colors = np.array(color) * 255
@@ -141,24 +153,28 @@ def _primitive_mesh(primitive: tuple, color: tuple[float, float, float, float]) 
     return _glb(trimesh.Scene(mesh)), _bounds(mesh)
 
 
-def robot_geometry(task: CompiledTask) -> list[GeometryPiece]:
-    """Every drawable visual element of every robot of the task."""
+def robot_geometry(task: CompiledTask, kind: str = "visual") -> list[GeometryPiece]:
+    """Every drawable element of every robot of the task: its visual geometry, or (``kind``
+    'collision') the collision geometry its URDF gives (what collision constraints and the MuJoCo
+    plant use), in :data:`COLLISION_COLOR`."""
     model = task.model
     out: list[GeometryPiece] = []
+    flat = kind == "collision"
     for robot in task.system.robot_names:
         urdf, package_dirs = task.system.urdfs[robot]
         roots = robot_mesh_roots(urdf, package_dirs)
-        for p in _urdf_pieces(str(urdf), tuple(package_dirs)):
+        for p in _urdf_pieces(str(urdf), tuple(package_dirs), kind):
             frame = f"{robot}/{p.frame}"
             if not model.existFrame(frame):
                 continue
             try:
                 # only a mesh inside the robot's allowed folders is read and sent to the tabs (validation
                 # refuses the others; this holds for a file changed or linked away since)
+                color = COLLISION_COLOR if flat else p.color
                 if p.mesh and Path(p.mesh).is_file() and mesh_within(p.mesh, roots):
-                    glb, bounds = _mesh(p.mesh, p.scale, p.color)
+                    glb, bounds = _mesh(p.mesh, p.scale, color, flat)
                 elif p.primitive is not None:
-                    glb, bounds = _primitive_mesh(p.primitive, p.color)
+                    glb, bounds = _primitive_mesh(p.primitive, color)
                 else:
                     continue
             except Exception:  # an unreadable mesh must not stop the GUI: draw the rest

@@ -14,6 +14,7 @@ an anchor is exactly the pose the task file holds):
     /forces/<constraint>
     /forces/contacts/...                        the plant's contact points and forces (:mod:`app.scene_contacts`)
     /collision/segments                         collision constraints' closest points (:mod:`app.scene_collision`)
+    /robot_collision/<geometry>                 the robots' collision geometry (made when a tab first shows it)
 
 An anchor is the frame an object tree hangs from ('world', a robot frame, or
 '<robot>/@com': the robot's centre of mass with world axes); an object on
@@ -65,7 +66,8 @@ MESH_STEP = (4e-4, 4e-4)
 ROOTS = ("/task", "/frames", "/labels")
 """the trees that repeat the anchors"""
 TOGGLED = {"frames": "/frames", "labels": "/labels", "lines": "/lines", "forces": "/forces",
-           "ghosts": "/ghosts", "ellipsoids": "/ellipsoids", "rays": "/rays", "collision": "/collision"}
+           "ghosts": "/ghosts", "ellipsoids": "/ellipsoids", "rays": "/rays", "collision": "/collision",
+           "collision_geometry": "/robot_collision"}
 """view toggle -> the root node a tab hides"""
 
 
@@ -103,6 +105,10 @@ class SharedScene:
         self.state = state
         self.on_pick = on_pick
         self.robot_nodes: list[tuple[GeometryPiece, object]] = []
+        self.collision_nodes: list[tuple[GeometryPiece, object]] = []
+        """the robots' collision geometry, placed like the visual meshes (built while :attr:`show_collision`)"""
+        self.show_collision = False
+        """some tab shows the collision geometry: it is built (and kept up to date) only then"""
         self.anchors: dict[str, list] = {}
         """parent frame ('world' or '<robot>/<frame>') -> its node under each root"""
         self.object_nodes: dict[str, object] = {}
@@ -197,6 +203,29 @@ class SharedScene:
                                    cast_shadow=False, receive_shadow=False)
             self._clickable(h, "link", piece.frame)
             self.robot_nodes.append((piece, h))
+        self._build_collision(task)
+
+    def _build_collision(self, task: CompiledTask) -> None:
+        """The collision geometry's nodes under /robot_collision (none while no tab shows it)."""
+        self._remove(h for _, h in self.collision_nodes)
+        self.collision_nodes = []
+        if not self.show_collision:
+            return
+        for piece in robot_geometry(task, "collision"):
+            h = self.scene.add_glb(f"/robot_collision/{node_name(piece.name)}", glb_data=piece.glb,
+                                   cast_shadow=False, receive_shadow=False)
+            self.collision_nodes.append((piece, h))
+
+    def set_show_collision(self, flag: bool) -> None:
+        """Build (or drop) the robots' collision geometry: a tab's View toggle turned it on (off in
+        every tab)."""
+        st = self.state
+        with st.lock:
+            if bool(flag) == self.show_collision:
+                return
+            self.show_collision = bool(flag)
+            self._build_collision(st.task)
+        self.update(force=True)
 
     def _build_objects(self, spec: TaskSpec) -> None:
         for root in ROOTS:
@@ -314,6 +343,11 @@ class SharedScene:
                     if M is not None:
                         M = M * piece.offset
                         self._push_mesh(i, h, se3_wxyz(M), M.translation, force)
+                for i, (piece, h) in enumerate(self.collision_nodes):
+                    M = placed.get(piece.frame)
+                    if M is not None:
+                        M = M * piece.offset
+                        self._push_mesh(("collision", i), h, se3_wxyz(M), M.translation, force)
                 for parent, nodes in self.anchors.items():
                     M = placed.get(parent)
                     if M is not None:
@@ -330,7 +364,8 @@ class SharedScene:
     def _placer(self, task: CompiledTask) -> AnchorPlacer:
         """The placements of the robot meshes' frames and the object trees' anchors, for ``task``
         (made again when the task or the nodes changed: a recompile, a rebuild)."""
-        frames = tuple([piece.frame for piece, _ in self.robot_nodes] + [a for a in self.anchors if a != "world"])
+        frames = tuple(dict.fromkeys([piece.frame for piece, _ in self.robot_nodes + self.collision_nodes]
+                                     + [a for a in self.anchors if a != "world"]))
         placer = self._placers
         if placer is None or placer[0] is not task or placer[1] != frames:
             placer = self._placers = (task, frames, AnchorPlacer(task, frames))

@@ -46,12 +46,16 @@ class TabScene:
         """the session whose edits the drags are"""
         self.on_grab = on_grab
         self.visible = {"gizmos": True, "frames": True, "labels": True, "lines": True, "forces": True,
-                        "ghosts": True, "ellipsoids": True, "rays": True, "collision": True}
+                        "ghosts": True, "ellipsoids": True, "rays": True, "collision": True,
+                        "collision_geometry": False}
         self.all_gizmos = False
         self.selection: tuple[str, str] | None = None
         """(kind, name) the gizmo is shown on unless all are"""
         self.roots = ({key: scene_api.add_frame(path, show_axes=False) for key, path in TOGGLED.items()}
                       if own_scene else _roots(scene_api))
+        for key, root in self.roots.items():  # what a tab starts without (the collision geometry)
+            if not self.visible.get(key, True):
+                root.visible = False
         self.gizmos: dict[tuple[str, str], object] = {}
         self.gizmo_callbacks: dict[tuple[str, str], Callable] = {}
         """(kind, name) -> the gizmo's on_update callback (tests call it as viser would)"""
@@ -68,6 +72,8 @@ class TabScene:
 
     def set_visible(self, what: str, flag: bool) -> None:
         self.visible[what] = bool(flag)
+        if what == "collision_geometry" and flag:  # built on first use (loading meshes costs)
+            self.shared.set_show_collision(True)
         if what in self.roots:
             self.roots[what].visible = bool(flag)
         else:

@@ -57,7 +57,7 @@ from _problems import (  # noqa: E402
     tracking_errors,
 )
 
-SIDES = {"taskspec": "taskspec", "taskspec_qp": "taskspec (QP)", "placo": "placo"}
+SIDES = {"taskspec": "taskspec", "taskspec_py": "taskspec (Python)", "taskspec_qp": "taskspec (QP)", "placo": "placo"}
 PACKAGES = ("numpy", "pin", "placo", "piqp", "example-robot-data")
 
 
@@ -66,12 +66,26 @@ def placo_scenario(sc: Scenario) -> Scenario:
     return dataclasses.replace(sc, limit_gain=1.0)
 
 
+def python_path_side(spec) -> TaskspecSide:
+    """taskspec on its reference path (TASKSPEC_TICK=python: no compiled stage)."""
+    old = os.environ.get("TASKSPEC_TICK")
+    os.environ["TASKSPEC_TICK"] = "python"
+    try:
+        return TaskspecSide(spec)
+    finally:
+        if old is None:
+            os.environ.pop("TASKSPEC_TICK")
+        else:
+            os.environ["TASKSPEC_TICK"] = old
+
+
 def build_sides(sc: Scenario):
     """(model, initial poses, {side key: side}); checks that both start from the same model and q."""
     model, q0 = pink_model(sc)
     poses = frame_poses(model, q0, task_frames(sc))
     sides = {
         "taskspec": TaskspecSide(taskspec_spec(sc, q0, poses)),
+        "taskspec_py": python_path_side(taskspec_spec(sc, q0, poses)),
         "taskspec_qp": TaskspecSide(taskspec_spec(sc, q0, poses, shortcut=False)),
         "placo": PlacoSide(sc, model, q0, poses),
     }
@@ -121,6 +135,7 @@ def bench_scenario(sc: Scenario, *, blocks: int, steps: int, warmup: int) -> tup
         stats[name] = stats["taskspec_us"] / stats[f"{ref}_us"]
         stats[f"{name}_p99"] = stats["taskspec_p99_us"] / stats[f"{ref}_p99_us"]
         stats[f"{name}_qp"] = stats["taskspec_qp_us"] / stats[f"{ref}_us"]
+        stats[f"{name}_python_path"] = stats["taskspec_py_us"] / stats[f"{ref}_us"]
     checks = {
         "nv": model.nv,
         "ticks": sides["taskspec"].n,
@@ -142,12 +157,14 @@ def print_times(stats: dict, checks: dict, blocks: int, steps: int) -> None:
     print(f"\nStep time [us], median / p99 over {blocks} interleaved blocks x {steps} steps per side")
     cols = {**SIDES, "placo_core": "placo core"}
     print(f"{'scenario':<9}{'nv':>4}" + "".join(f"{label:>18}" for label in cols.values())
-          + f"{'ts/placo':>10}{'ts/core':>9}")
+          + f"{'ts/placo':>10}{'ts/core':>9}{'py/core':>9}")
     for name, r in stats.items():
         cells = "".join(f"{r[f'{k}_us']:>10.1f} /{r[f'{k}_p99_us']:>6.1f}" for k in cols)
-        print(f"{name:<9}{checks[name]['nv']:>4}{cells}{r['ratio']:>10.2f}{r['ratio_core']:>9.2f}")
+        print(f"{name:<9}{checks[name]['nv']:>4}{cells}{r['ratio']:>10.2f}{r['ratio_core']:>9.2f}"
+              f"{r['ratio_core_python_path']:>9.2f}")
     print("ratios: taskspec median / placo median (placo: its step with the gains set through its targets;\n"
-          "core: solve(True) + update_kinematics() alone, placo's own cost)")
+          "core: solve(True) + update_kinematics() alone, placo's own cost); py/core: taskspec on its Python\n"
+          "path (TASKSPEC_TICK=python) / placo core")
     for name, r in checks.items():
         print(f"{name}: taskspec called the QP solver in {r['taskspec_qp_ticks']} of {r['ticks']} ticks "
               f"(closed form otherwise: no limit active); non-optimal ticks: {r['taskspec_non_optimal_ticks']}")

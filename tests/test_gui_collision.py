@@ -59,3 +59,37 @@ def test_obstacle_reach_draws_the_arm_to_box_segment_at_the_distance_it_reports(
 
 MESH_STEP_M = 4e-4 + 1e-9
 """[m] a segment point is sent again once it moved this far (the scene's MESH_STEP)"""
+
+
+def test_the_view_toggle_shows_the_robots_collision_geometry_where_the_links_are(make_app):
+    """Off in a new tab, and nothing built until a tab asks. On: one translucent node per collision
+    element of the robot's URDF (not its visual meshes), each at oMf[link] * its offset at the current q,
+    following the arm as it moves; off again hides it in that tab."""
+    import pinocchio as pin
+
+    from taskspec.app.geometry import robot_geometry
+    from taskspec.app.convert import se3_wxyz
+
+    app = make_app(LIBRARY / "obstacle_reach.json")
+    tab, shared = app.ui.tab_scene, app.scene
+    assert tab.visible["collision_geometry"] is False and tab.roots["collision_geometry"].visible is False
+    assert shared.collision_nodes == []
+    app.ui.view.toggles["collision_geometry"].value = True
+    assert tab.roots["collision_geometry"].visible is True
+    task = app.state.task
+    pieces = robot_geometry(task, "collision")
+    visual = robot_geometry(task)
+    assert len(shared.collision_nodes) == len(pieces) > 0
+    assert {p.glb for p in pieces}.isdisjoint({p.glb for p in visual})  # other meshes, not the visual ones
+    for _ in range(60):
+        app.step_once()
+    shared.update(force=True)
+    model = task.model
+    data = model.createData()
+    pin.framesForwardKinematics(model, data, app.state.sim.q)
+    for piece, h in shared.collision_nodes:
+        M = data.oMf[model.getFrameId(piece.frame)] * piece.offset
+        assert np.allclose(np.asarray(h.position), M.translation, atol=MESH_STEP_M)
+        assert np.allclose(np.abs(np.dot(np.asarray(h.wxyz), se3_wxyz(M))), 1.0, atol=1e-3)
+    app.ui.view.toggles["collision_geometry"].value = False
+    assert tab.roots["collision_geometry"].visible is False

@@ -22,6 +22,8 @@ TOGGLES = (
     ("rays", "distance rays", "each distance sensor's beam to its hit point (red), or to max range (grey)"),
     ("collision", "closest points", "each collision constraint's nearest pair inside d_influence: the segment "
                                     "between its closest points, red at d_safe, green at d_influence"),
+    ("collision_geometry", "robots' collision geometry", "the shapes collision constraints and the mujoco plant "
+                                                         "use (the URDFs' collision elements), translucent orange"),
 )
 
 
