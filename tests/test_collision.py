@@ -5,6 +5,7 @@ self-collision from the SRDF, and the refusals of bad input with their JSON path
 from __future__ import annotations
 
 import copy
+import math
 import json
 from pathlib import Path
 
@@ -256,3 +257,49 @@ def test_talos_self_collision_keeps_every_pair_apart_and_stops_the_crossing_hand
     log_free = simulate(compile_task(parse_task(free)), progress=False)
     assert _exact_min(task, log_free["q"]).min() < -0.05  # the arms would cross
     print(f"talos_self_collision: min distance {d.min() * 1000:.2f} mm (d_safe {d_safe * 1000:.0f} mm)")
+
+
+# --------------------------------------------------------------------------- the analysis names the bound
+
+
+def _into_the_box(priority: int):
+    """obstacle_reach with the tip's full pose asked inside the top of the box (2 cm deep, hand down): the
+    hand stops on the box at d_safe, and the collision rows are combinations of the tip's six rows."""
+    import json
+
+    from taskspec.solver.run.analysis import analyze_simulation
+    from taskspec.solver.run.simulation import Simulation
+
+    d = json.loads(OBSTACLE.read_text())
+    d["objects"][1]["pose"] = {"xyz": [0.35, -0.2, 0.40], "rpy": [math.pi, 0.0, 0.0]}
+    tip = d["constraints"][1]
+    tip["coords"] = ["x", "y", "z", "alpha", "beta", "gamma"]
+    tip["priority"] = priority
+    sim = Simulation(compile_task(parse_task(d)))
+    d_min = math.inf
+    for _ in range(600):
+        rec = sim.step()
+        d_min = min(d_min, float(rec.z[sim.task.constraints[0].rows].min()))
+    return sim, analyze_simulation(sim), d_min
+
+
+def test_the_analysis_names_an_active_collision_row_as_what_limits_a_reach():
+    """Same level: the active collision rows depend on the tip's rows and the tip pushes them past their
+    bound: 'arm_to_box limits tip_at_target'. The bound holds (d >= d_safe) and the tip stays short."""
+    sim, a, d_min = _into_the_box(0)
+    assert "arm_to_box limits tip_at_target" in a.levels[0].findings()
+    rows = [r for r in a.levels[0].dependent if r.constraint == "arm_to_box"]
+    assert rows and all(r.inequality and r.kind == "conflict" and r.on == ("tip_at_target",) for r in rows)
+    assert d_min >= 0.03 - 1e-3
+    tip = sim.task.constraints[1]
+    assert np.linalg.norm(sim.qp.out.err_z[tip.rows][:3]) > 0.01  # 2 cm deep: it cannot get there
+
+
+def test_a_reach_below_an_active_collision_row_is_limited_by_it():
+    """The reach one priority below: its rows depend on the collision rows above, and conflict with them:
+    'tip_at_target.<coords> are limited by arm_to_box', with limited_by naming the bound."""
+    _, a, d_min = _into_the_box(1)
+    limited = [r for r in a.levels[1].dependent if r.kind == "conflict"]
+    assert limited and all(r.constraint == "tip_at_target" and r.limited_by == ("arm_to_box",) for r in limited)
+    assert any("limited by arm_to_box" in f for f in a.levels[1].findings())
+    assert d_min >= 0.03 - 1e-3

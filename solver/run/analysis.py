@@ -154,6 +154,8 @@ class DependentRow:
     rate_residual: float | None
     """the same on this tick's desired rates"""
     inequality: bool = False
+    limited_by: tuple[str, ...] = ()
+    """the inequality constraints among ``on`` (a conflict with an active bound: that bound limits the row)"""
 
     @property
     def label(self) -> str:
@@ -162,7 +164,8 @@ class DependentRow:
     def to_dict(self) -> dict:
         return {"constraint": self.constraint, "coord": self.coord, "label": self.label, "row": self.row,
                 "kind": self.kind, "on": list(self.on), "coefficients": dict(self.coefficients),
-                "residual": self.residual, "rate_residual": self.rate_residual, "inequality": self.inequality}
+                "residual": self.residual, "rate_residual": self.rate_residual, "inequality": self.inequality,
+                "limited_by": list(self.limited_by)}
 
 
 @dataclass(frozen=True, slots=True)
@@ -207,13 +210,19 @@ class LevelAnalysis:
         return self.posture and not self.constraints
 
     def findings(self) -> list[str]:
-        """'tail_to_goal.z conflicts with tip_at_target', one per group of rows of one constraint."""
+        """'tail_to_goal.z conflicts with tip_at_target', one per group of rows of one constraint. A
+        conflict with an active bound names the bound as what limits: 'arm_to_box limits tip_at_target'
+        (the bound's row depends on the rows it stops), 'reach.z is limited by floor_clearance' (a
+        lower-priority row depends on a bound above it)."""
         groups: dict[tuple, list[str]] = {}
         for d in self.dependent:
-            groups.setdefault((d.constraint, d.kind, d.on), []).append(d.coord)
+            groups.setdefault((d.constraint, d.kind, d.on, d.inequality, d.limited_by), []).append(d.coord)
         out = []
         size = dict(zip(self.constraints, self.sizes))
-        for (name, kind, on), coords in groups.items():
+        for (name, kind, on, ineq, limited_by), coords in groups.items():
+            if kind == CONFLICT and on and ineq:  # an active bound that the rows it depends on push against
+                out.append(f"{name} limits {', '.join(on)}")
+                continue
             many = len(coords) > 1
             if many and len(coords) == size.get(name):
                 rows, many = f"{name} (all {len(coords)} rows)", False
@@ -222,6 +231,11 @@ class LevelAnalysis:
             if not on:
                 out.append(f"{rows} {'are' if many else 'is'} moved by no joint here"
                            + (" (cannot be met)" if kind == CONFLICT else ""))
+                continue
+            if kind == CONFLICT and limited_by:
+                others = [o for o in on if o not in limited_by]
+                out.append(f"{rows} {'are' if many else 'is'} limited by {', '.join(limited_by)}"
+                           + (f" and conflict{'' if many else 's'} with {', '.join(others)}" if others else ""))
                 continue
             verb = {CONFLICT: "conflict" if many else "conflicts",
                     REDUNDANT: "are redundant" if many else "is redundant",
@@ -364,6 +378,11 @@ def _conflict_meaning(d: DependentRow, level_constraints: tuple[str, ...]) -> st
     if all(o.startswith(d.constraint + ".") for o in d.on):
         return (f"{d.label} moves only together with {', '.join(d.on)} here (a singular configuration): "
                 f"the error along that combination cannot be reduced now ({res})")
+    if d.inequality:
+        return (f"{d.constraint} is at its bound and {', '.join(d.on)} would take it past: the bound holds, "
+                f"{', '.join(d.on)} stops short ({res})")
+    if d.limited_by:
+        return f"{d.label} cannot be met: {', '.join(d.limited_by)} is at its bound in the way ({res})"
     if all(o in level_constraints for o in d.on):
         return f"{d.label} and {', '.join(d.on)} ask for the same direction differently: a weighted compromise ({res})"
     return f"{d.label} cannot be met: it is only as good as {', '.join(d.on)} allows ({res})"
@@ -506,6 +525,7 @@ def _dependents(J, rows, dep, indep, higher, d, side, etol, cons, rc, coord_of) 
     level still has to make up, errors and rates; None: unknown)."""
     basis = [rows[k] for k in indep] + higher
     ni = len(indep)
+    inequality_names = {c.name for c in cons if c.relation != EQ}
     if basis:
         B = J[basis]
         coef = np.linalg.lstsq(B.T, J[[rows[i] for i in dep]].T, rcond=None)[0]  # (len(basis), len(dep))
@@ -544,8 +564,9 @@ def _dependents(J, rows, dep, indep, higher, d, side, etol, cons, rc, coord_of) 
             bad = abs(rho) > etol
         else:  # an active bound: it conflicts only if what is left is on the infeasible side
             bad = s * rho > etol
+        limited = tuple(o for o in on_other if o in inequality_names) if bad else ()
         out.append(DependentRow(name, coord, int(r), CONFLICT if bad else REDUNDANT, on, coefficients, rho,
-                                rho_rate, s is not None))
+                                rho_rate, s is not None, limited))
     return out
 
 
