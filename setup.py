@@ -57,7 +57,9 @@ def _extensions():
         # joint variant (25 kinds); no template instantiation declared (header-only use)
         define_macros=[("BOOST_MPL_LIMIT_LIST_SIZE", "30"), ("BOOST_MPL_LIMIT_VECTOR_SIZE", "30"),
                        ("BOOST_MPL_CFG_NO_PREPROCESSED_HEADERS", None), ("NDEBUG", None)],
-        extra_compile_args=["-O2"],
+        # -O2 after Python's own -O3 (no measurable difference, less compile time); -g0: no debug
+        # information for Pinocchio's templates (it doubles the object and slows the build)
+        extra_compile_args=["-O2", "-g0"],
         cxx_std=17,
         optional=True,
     )]

@@ -148,6 +148,26 @@ def _run(args, guard) -> int:
     return int(summary["exit_code"])
 
 
+def _path_line(path: dict) -> str:
+    """Which code ran the tick, from summary.json's solver.path: 'compiled kinematics and hierarchy, the
+    rest in Python' or 'Python (why)'."""
+    kin, plans = path.get("kinematics", {}), list(path.get("hierarchy", {}).values())
+    native = [kin.get("path") == "native"] + [p.get("path") == "native" for p in plans]
+    why = list(dict.fromkeys([kin.get("why_python", "")] + [p.get("why_python", "") for p in plans]))
+    why = [w for w in why if w]
+    if not any(native):
+        return f"Python ({'; '.join(why)})" if why else "Python"
+    parts = []
+    if native[0]:
+        extra = kin.get("python_charts") or []
+        parts.append("kinematics" + (f" (charts {', '.join(extra)} in Python)" if extra else ""))
+    n = sum(native[1:])
+    if n:
+        parts.append("hierarchy" if n == len(plans) else f"hierarchy of {n} of {len(plans)} phases")
+    line = f"compiled {' and '.join(parts)}, the rest in Python"
+    return line + (f" (Python where: {'; '.join(why)})" if why else "")
+
+
 def _print_run(spec, log, summary: dict, out: Path) -> None:
     """The console's account of a run: the figures, the constraint table, where the outputs are, and the
     outcome line (on stdout for 'ok', else on stderr)."""
@@ -157,6 +177,8 @@ def _print_run(spec, log, summary: dict, out: Path) -> None:
               f"{summary['wall_s']:.2f} s ({summary['realtime_factor']:.1f}x real time); tick median "
               f"{s['tick_us_median']:.0f} us, p99 {s['tick_us_p99']:.0f} us; non-optimal ticks: "
               f"{s['non_optimal_ticks']}")
+    if s.get("path"):
+        print(f"  tick: {_path_line(s['path'])}")
     for name, c in summary["constraints"].items():
         print(f"  {name:24s} {_constraint_line(c)}")
     files = ", ".join(summary["files"] + ["summary.json"])

@@ -279,3 +279,16 @@ def test_the_compiled_hierarchy_solves_what_the_python_hierarchy_solves(name, mo
             assert not settled and flags & 8  # Flag.QP
     qc.out.rate[0] = np.nan
     assert qc._native.solve(ctx.kin.J, qc.out.rate, qc.out.err_z, pr, lb, ub, np.empty(nv))[0] is False
+
+
+def test_taskspec_run_says_which_path_ran(tmp_path, monkeypatch, capsys):
+    from taskspec.cli.main import main
+
+    task = SAVED_TASKS / "obstacle_reach.json"  # collision rows: inequalities, so the hierarchy is Python's
+    monkeypatch.setenv("TASKSPEC_TICK", "auto")
+    assert main(["run", str(task), "--out", str(tmp_path / "a"), "--no-plots", "--duration", "0.1"]) == 0
+    assert ("tick: compiled kinematics, the rest in Python (Python where: inequality rows (they need the QP))"
+            in capsys.readouterr().out)
+    monkeypatch.setenv("TASKSPEC_TICK", "python")
+    assert main(["run", str(task), "--out", str(tmp_path / "b"), "--no-plots", "--duration", "0.1"]) == 0
+    assert "tick: Python (TASKSPEC_TICK=python)" in capsys.readouterr().out

@@ -29,7 +29,7 @@ from .laws import Law, RowTargets, get_law
 from .laws.feedback import feedback
 from ..compile.gains import default_kd
 from .modes import Mode
-from .native_stage import native_hierarchy
+from .native_stage import native_hierarchy, native_wanted
 from .qp import QPBackend
 from .status import Flag, Status
 
@@ -120,6 +120,9 @@ class QPController:
         hierarchy settles the ticks whose closed-form points are inside the bounds with well-conditioned
         holds (the common tick); the others (a bound active: the QP, relaxation, fallback; nearly
         dependent holds) run in Python, as on the Python path."""
+        use, why = native_wanted()
+        if not use:  # no extension, or TASKSPEC_TICK=python: that is the reason, whatever the plan
+            return None, why
         if not self._levels:
             return None, "no priority level"
         if any(lv[3] for lv in self._levels):

@@ -112,4 +112,7 @@ def native_hierarchy(levels: list[tuple], posture_diag: np.ndarray, w_q: np.ndar
                                        float(lm_damping)), ""
 
 
-__all__ = ["NativeStage", "build", "native_hierarchy"]
+native_wanted = wanted
+"""(use the compiled path, why not): :func:`taskspec.solver.native.wanted`"""
+
+__all__ = ["NativeStage", "build", "native_hierarchy", "native_wanted"]
