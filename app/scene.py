@@ -55,7 +55,7 @@ from taskspec.solver.inspect import AnchorPlacer, CompiledTask, asset_file, fram
 from .convert import node_name, pose_wxyz_xyz, se3_wxyz
 from .geometry import GeometryPiece, robot_geometry
 from .scene_constraints import ConstraintMarks
-from .scene_collision import CollisionMarks
+from .scene_collision import CollisionGeometry, CollisionMarks
 from .scene_contacts import ContactMarks
 from .scene_sensing import SensingScene
 from .state import AppState
@@ -105,10 +105,6 @@ class SharedScene:
         self.state = state
         self.on_pick = on_pick
         self.robot_nodes: list[tuple[GeometryPiece, object]] = []
-        self.collision_nodes: list[tuple[GeometryPiece, object]] = []
-        """the robots' collision geometry, placed like the visual meshes (built while :attr:`show_collision`)"""
-        self.show_collision = False
-        """some tab shows the collision geometry: it is built (and kept up to date) only then"""
         self.anchors: dict[str, list] = {}
         """parent frame ('world' or '<robot>/<frame>') -> its node under each root"""
         self.object_nodes: dict[str, object] = {}
@@ -139,6 +135,8 @@ class SharedScene:
         """the plant's contact points and forces (the robot drawn is the plant's state: ``sim.q``)"""
         self.collision = CollisionMarks(self.scene, MESH_STEP[0])
         """the collision constraints' closest-point segments, coloured by distance"""
+        self.collision_geometry = CollisionGeometry(self.scene, self._remove)
+        """the robots' collision geometry (built the first time a tab shows it)"""
         self.sensing = SensingScene(self)
         """ghosts of real objects, 3-sigma ellipsoids, range-sensor rays, estimated object poses"""
 
@@ -203,29 +201,14 @@ class SharedScene:
                                    cast_shadow=False, receive_shadow=False)
             self._clickable(h, "link", piece.frame)
             self.robot_nodes.append((piece, h))
-        self._build_collision(task)
-
-    def _build_collision(self, task: CompiledTask) -> None:
-        """The collision geometry's nodes under /robot_collision (none while no tab shows it)."""
-        self._remove(h for _, h in self.collision_nodes)
-        self.collision_nodes = []
-        if not self.show_collision:
-            return
-        for piece in robot_geometry(task, "collision"):
-            h = self.scene.add_glb(f"/robot_collision/{node_name(piece.name)}", glb_data=piece.glb,
-                                   cast_shadow=False, receive_shadow=False)
-            self.collision_nodes.append((piece, h))
+        self.collision_geometry.build(task)
 
     def set_show_collision(self, flag: bool) -> None:
-        """Build (or drop) the robots' collision geometry: a tab's View toggle turned it on (off in
-        every tab)."""
-        st = self.state
-        with st.lock:
-            if bool(flag) == self.show_collision:
-                return
-            self.show_collision = bool(flag)
-            self._build_collision(st.task)
-        self.update(force=True)
+        """A tab's View toggle asks for the robots' collision geometry: built on first use."""
+        with self.state.lock:
+            changed = self.collision_geometry.show(flag, self.state.task)
+        if changed:
+            self.update(force=True)
 
     def _build_objects(self, spec: TaskSpec) -> None:
         for root in ROOTS:
@@ -338,16 +321,13 @@ class SharedScene:
             placed = self._placer(task)(q)  # robot frames and CoM parents
             R, p = st.feature_poses()
             with self.server.atomic():
-                for i, (piece, h) in enumerate(self.robot_nodes):
+                meshes = [*enumerate(self.robot_nodes), *((("collision", i), n) for i, n in
+                                                          enumerate(self.collision_geometry.nodes))]
+                for i, (piece, h) in meshes:
                     M = placed.get(piece.frame)
                     if M is not None:
                         M = M * piece.offset
                         self._push_mesh(i, h, se3_wxyz(M), M.translation, force)
-                for i, (piece, h) in enumerate(self.collision_nodes):
-                    M = placed.get(piece.frame)
-                    if M is not None:
-                        M = M * piece.offset
-                        self._push_mesh(("collision", i), h, se3_wxyz(M), M.translation, force)
                 for parent, nodes in self.anchors.items():
                     M = placed.get(parent)
                     if M is not None:
@@ -364,7 +344,7 @@ class SharedScene:
     def _placer(self, task: CompiledTask) -> AnchorPlacer:
         """The placements of the robot meshes' frames and the object trees' anchors, for ``task``
         (made again when the task or the nodes changed: a recompile, a rebuild)."""
-        frames = tuple(dict.fromkeys([piece.frame for piece, _ in self.robot_nodes + self.collision_nodes]
+        frames = tuple(dict.fromkeys([piece.frame for piece, _ in self.robot_nodes + self.collision_geometry.nodes]
                                      + [a for a in self.anchors if a != "world"]))
         placer = self._placers
         if placer is None or placer[0] is not task or placer[1] != frames:

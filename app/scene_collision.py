@@ -4,6 +4,10 @@
                             between the closest points of its nearest pair, coloured by distance:
                             red at d_safe (or closer), through yellow, to green at d_influence
 
+    /robot_collision/<geometry>
+                            the robots' collision geometry (the URDFs' collision elements), placed
+                            like the visual meshes; built the first time a tab shows it
+
 The points come from the core (:func:`taskspec.solver.inspect.collision_segments`: the controller's
 own distance query of the last tick), never recomputed here. Hidden when no pair is inside its
 d_influence. Sent again only when a point moved by the scene's step or a colour changed.
@@ -14,6 +18,9 @@ from __future__ import annotations
 import numpy as np
 
 from taskspec.solver.inspect import collision_segments
+
+from .convert import node_name
+from .geometry import robot_geometry
 
 THICKNESS = 0.003
 """[m] the segments' line width"""
@@ -62,3 +69,33 @@ class CollisionMarks:
                 self._sent = (points, colours)
         if self.handle.visible != bool(segs):
             self.handle.visible = bool(segs)
+
+
+class CollisionGeometry:
+    """The robots' collision geometry as nodes of ``scene`` under /robot_collision: none until a tab asks
+    (:meth:`show`), then one per collision element of every robot's URDF. The shared scene places them as
+    it places the visual meshes (``nodes``: (GeometryPiece, handle))."""
+
+    def __init__(self, scene, remove):
+        self.scene, self._remove = scene, remove
+        self.shown = False
+        self.nodes: list = []
+
+    def build(self, task) -> None:
+        """The nodes for ``task``'s robots (under the state lock; none while not shown)."""
+        self._remove(h for _, h in self.nodes)
+        self.nodes = []
+        if not self.shown:
+            return
+        for piece in robot_geometry(task, "collision"):
+            h = self.scene.add_glb(f"/robot_collision/{node_name(piece.name)}", glb_data=piece.glb,
+                                   cast_shadow=False, receive_shadow=False)
+            self.nodes.append((piece, h))
+
+    def show(self, flag: bool, task) -> bool:
+        """Build (flag) or drop the nodes; True if that changed anything."""
+        if bool(flag) == self.shown:
+            return False
+        self.shown = bool(flag)
+        self.build(task)
+        return True

@@ -73,13 +73,13 @@ def test_the_view_toggle_shows_the_robots_collision_geometry_where_the_links_are
     app = make_app(LIBRARY / "obstacle_reach.json")
     tab, shared = app.ui.tab_scene, app.scene
     assert tab.visible["collision_geometry"] is False and tab.roots["collision_geometry"].visible is False
-    assert shared.collision_nodes == []
+    assert shared.collision_geometry.nodes == []
     app.ui.view.toggles["collision_geometry"].value = True
     assert tab.roots["collision_geometry"].visible is True
     task = app.state.task
     pieces = robot_geometry(task, "collision")
     visual = robot_geometry(task)
-    assert len(shared.collision_nodes) == len(pieces) > 0
+    assert len(shared.collision_geometry.nodes) == len(pieces) > 0
     assert {p.glb for p in pieces}.isdisjoint({p.glb for p in visual})  # other meshes, not the visual ones
     for _ in range(60):
         app.step_once()
@@ -87,7 +87,7 @@ def test_the_view_toggle_shows_the_robots_collision_geometry_where_the_links_are
     model = task.model
     data = model.createData()
     pin.framesForwardKinematics(model, data, app.state.sim.q)
-    for piece, h in shared.collision_nodes:
+    for piece, h in shared.collision_geometry.nodes:
         M = data.oMf[model.getFrameId(piece.frame)] * piece.offset
         assert np.allclose(np.asarray(h.position), M.translation, atol=MESH_STEP_M)
         assert np.allclose(np.abs(np.dot(np.asarray(h.wxyz), se3_wxyz(M))), 1.0, atol=1e-3)

@@ -297,7 +297,7 @@ def test_each_tab_has_its_own_selection_and_gizmos_the_task_is_shared(make_app):
         a.view.toggles[key].value = False
         assert not a.tab_scene.roots[key].visible  # (a browser tab's roots are its own: client-scoped)
     assert {h.name for h in a.tab_scene.roots.values()} == {"/labels", "/frames", "/lines", "/forces", "/ghosts",
-                                                            "/ellipsoids", "/rays", "/collision"}
+                                                            "/ellipsoids", "/rays", "/collision", "/robot_collision"}
     assert all(n.name.startswith("/frames/") for n in app.scene.feature_nodes.values())
     # an edit in one tab shows in the other
     a.constraints.choose("perpendicular")
