@@ -9,10 +9,14 @@ STAMP  := $(VENV)/.taskspec-installed
 
 install: $(STAMP)
 
-$(STAMP): pyproject.toml
+# The build's own requirements (pyproject's [build-system]) go in first, so that the compiled tick
+# (setup.py, solver/native/src/tick.cpp) is built against the venv's own Pinocchio headers without a
+# second, isolated environment for the build; a change to the C++ rebuilds it.
+$(STAMP): pyproject.toml setup.py solver/native/src/tick.cpp
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
-	$(PY) -m pip install -q -e '.[dev,ray]'
+	$(PY) -m pip install -q 'setuptools>=70.1' wheel 'pybind11>=2.12' 'pin>=4.1,<5' 'cmeel-eigen>=3.4'
+	$(PY) -m pip install -q --no-build-isolation -e '.[dev,ray]'
 	touch $(STAMP)
 
 # The whole suite: everything but the browser tests in two processes (-n 2), then the browser
