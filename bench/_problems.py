@@ -45,6 +45,7 @@ version, so it lives in a venv of its own, usually without Pink).
 from __future__ import annotations
 
 import math
+import os
 import time
 from dataclasses import dataclass
 
@@ -215,6 +216,19 @@ class TaskspecSide:
         # plain ints: Flag & Flag builds an enum member (~1.5 us, more than a tenth of the Panda step)
         self.qp_ticks += (r.flags._value_ & _QP) != 0
         self.non_optimal_ticks += r.status is not Status.OPTIMAL
+
+
+def python_path_side(spec: TaskSpec) -> TaskspecSide:
+    """taskspec on its reference path (TASKSPEC_TICK=python: no compiled stage), for the ratio of the two paths."""
+    old = os.environ.get("TASKSPEC_TICK")
+    os.environ["TASKSPEC_TICK"] = "python"
+    try:
+        return TaskspecSide(spec)
+    finally:
+        if old is None:
+            os.environ.pop("TASKSPEC_TICK")
+        else:
+            os.environ["TASKSPEC_TICK"] = old
 
 
 # --------------------------------------------------------------------------- Pink

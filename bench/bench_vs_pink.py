@@ -52,7 +52,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))  # _problems beside thi
 
 from _problems import (  # noqa: E402
     SCENARIOS, PinkSide, Scenario, TaskspecSide, frame_poses, joint_gap, pink_model, task_frames, taskspec_spec,
-    tracking_errors,
+    python_path_side, tracking_errors,
 )
 
 from taskspec.solver import Simulation, load_task  # noqa: E402
@@ -65,19 +65,6 @@ PACKAGES = ("numpy", "pin", "pin-pink", "qpsolvers", "piqp", "daqp", "example-ro
 
 
 # --------------------------------------------------------------------------- building and running
-
-
-def python_path_side(spec) -> TaskspecSide:
-    """taskspec on its reference path (TASKSPEC_TICK=python: no compiled stage), for the ratio of the two paths."""
-    old = os.environ.get("TASKSPEC_TICK")
-    os.environ["TASKSPEC_TICK"] = "python"
-    try:
-        return TaskspecSide(spec)
-    finally:
-        if old is None:
-            os.environ.pop("TASKSPEC_TICK")
-        else:
-            os.environ["TASKSPEC_TICK"] = old
 
 
 def build_sides(sc: Scenario):

@@ -54,7 +54,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))  # _problems beside thi
 
 from _problems import (  # noqa: E402
     SCENARIOS, PlacoSide, Scenario, TaskspecSide, frame_poses, joint_gap, pink_model, task_frames, taskspec_spec,
-    tracking_errors,
+    python_path_side, tracking_errors,
 )
 
 SIDES = {"taskspec": "taskspec", "taskspec_py": "taskspec (Python)", "taskspec_qp": "taskspec (QP)", "placo": "placo"}
@@ -64,19 +64,6 @@ PACKAGES = ("numpy", "pin", "placo", "piqp", "example-robot-data")
 def placo_scenario(sc: Scenario) -> Scenario:
     """The scenario with placo's position-limit formulation (q_min <= q + dq <= q_max: limit gain 1)."""
     return dataclasses.replace(sc, limit_gain=1.0)
-
-
-def python_path_side(spec) -> TaskspecSide:
-    """taskspec on its reference path (TASKSPEC_TICK=python: no compiled stage)."""
-    old = os.environ.get("TASKSPEC_TICK")
-    os.environ["TASKSPEC_TICK"] = "python"
-    try:
-        return TaskspecSide(spec)
-    finally:
-        if old is None:
-            os.environ.pop("TASKSPEC_TICK")
-        else:
-            os.environ["TASKSPEC_TICK"] = old
 
 
 def build_sides(sc: Scenario):

@@ -20,6 +20,8 @@ from pathlib import Path
 
 import numpy as np
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
 TOL_Q = 1e-9
 SEQUENCES = ("status", "flags", "phase")
 
@@ -50,24 +52,15 @@ def compare_spec(spec, duration) -> dict:
 
 
 def cases(directory: Path):
-    """(key, spec, duration) of every golden case that compiles."""
+    """(key, spec, duration) of every golden case that parses (golden_logs.case_inputs)."""
     import taskspec.solver as api
+    from golden_logs import case_inputs
 
-    for f in sorted(directory.glob("*.json")):
-        text = f.read_text()
-        for label, mode, duration in (("2s", None, 2.0), ("10s", None, 10.0), ("acc1s", "acceleration", 1.0),
-                                      ("tau1s", "torque", 1.0)):
-            data = json.loads(text)
-            if mode is not None:
-                data.setdefault("control", {})["mode"] = mode
-            try:
-                spec = api.parse_task(data, source=f"{f.stem}/{label}")
-            except api.TaskspecError:
-                continue
-            yield f"{f.stem}/{label}", spec, duration
-    seam = directory / "task_seam_following.json"
-    if seam.exists():
-        yield "task_seam_following/all_phases", api.parse_task(json.loads(seam.read_text()), source="seam"), None
+    for key, data, duration in case_inputs(directory):
+        try:
+            yield key, api.parse_task(data, source=key), duration
+        except api.TaskspecError:  # refused alike on both paths
+            continue
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -80,27 +80,35 @@ def _fingerprint(spec, duration) -> dict:
             "events": [{k: e[k] for k in ("tick", "from", "to", "monitor")} for e in log.events]}
 
 
-def run(cases: Path, out: Path) -> None:
-    api = _api()
-    result = {}
-    files = sorted(cases.glob("*.json"))
-    for f in files:
+VARIANTS = (("2s", None, 2.0), ("10s", None, 10.0), ("acc1s", "acceleration", 1.0), ("tau1s", "torque", 1.0))
+"""(label, control mode forced or None, duration [s]) of every case of a task file"""
+
+
+def case_inputs(cases: Path):
+    """(key, task document, duration or None: the task's own) of every case, in order: each task file in
+    each of :data:`VARIANTS`, then the phased seam through all its phases."""
+    for f in sorted(cases.glob("*.json")):
         text = f.read_text()
-        for label, mode, duration in (("2s", None, 2.0), ("10s", None, 10.0), ("acc1s", "acceleration", 1.0),
-                                      ("tau1s", "torque", 1.0)):
+        for label, mode, duration in VARIANTS:
             data = json.loads(text)
             if mode is not None:
                 data.setdefault("control", {})["mode"] = mode
-            key = f"{f.stem}/{label}"
-            try:
-                spec = api.parse_task(data, source=key)
-                result[key] = _fingerprint(spec, duration)
-            except api.TaskspecError as e:  # refused alike before and after
-                result[key] = {"refused": str(e)}
-            print(key, result[key].get("outcome", "refused"), flush=True)
+            yield f"{f.stem}/{label}", data, duration
     seam = cases / "task_seam_following.json"
-    spec = api.parse_task(json.loads(seam.read_text()), source="seam")
-    result["task_seam_following/all_phases"] = _fingerprint(spec, None)
+    if seam.exists():
+        yield "task_seam_following/all_phases", json.loads(seam.read_text()), None
+
+
+def run(cases: Path, out: Path) -> None:
+    api = _api()
+    result = {}
+    for key, data, duration in case_inputs(cases):
+        try:
+            spec = api.parse_task(data, source=key)
+            result[key] = _fingerprint(spec, duration)
+        except api.TaskspecError as e:  # refused alike before and after
+            result[key] = {"refused": str(e)}
+        print(key, result[key].get("outcome", "refused"), flush=True)
     out.write_text(json.dumps(result, indent=1, sort_keys=True))
     print(f"{len(result)} logs -> {out}")
 

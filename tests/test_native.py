@@ -59,17 +59,23 @@ def _assert_same(kp: Kinematics, kn: Kinematics):
         np.testing.assert_allclose(kn.Jw[i], kp.Jw[i], rtol=0, atol=TOL)
 
 
+def _at_random_configurations(task, kp: Kinematics, kn: Kinematics, seed: int, n: int):
+    """Update both paths at n seeded random configurations, check they agree, yield each q."""
+    rng = np.random.default_rng(seed)
+    for _ in range(n):
+        q = random_configuration(task.model, rng)
+        kp.update(q)
+        kn.update(q)
+        _assert_same(kp, kn)
+        yield q
+
+
 @pytest.mark.parametrize("chart", ["pose", "distance", "cylindrical", "spherical", "rotation"])
 @pytest.mark.parametrize("scene_name", list(SCENES))
 def test_kinematics_stage_equals_the_python_stage(chart, scene_name, monkeypatch):
     task, kp, kn = _both(SCENES[scene_name](chart), monkeypatch)
     assert kn.describe()["python_charts"] == ([chart] if chart in PYTHON_ONLY else [])
-    rng = np.random.default_rng(7)
-    for _ in range(5):
-        q = random_configuration(task.model, rng)
-        kp.update(q)
-        kn.update(q)
-        _assert_same(kp, kn)
+    for _ in _at_random_configurations(task, kp, kn, 7, 5):
         # the Data the sensing and the world read (brought up to date on demand on the native path)
         dp, dn = kp.data, kn.data
         for j in range(1, task.model.njoints):
@@ -113,12 +119,7 @@ def test_centre_of_mass_features(scene, monkeypatch):
          "constraints": [{"name": "balance", "f1": "g", "f2": "com", "coords": ["x", "y", "z"],
                           "target": {"type": "constant", "value": 0.0}}]}
     task, kp, kn = _both(d, monkeypatch)
-    rng = np.random.default_rng(3)
-    for _ in range(3):
-        q = random_configuration(task.model, rng)
-        kp.update(q)
-        kn.update(q)
-        _assert_same(kp, kn)
+    for _ in _at_random_configurations(task, kp, kn, 3, 3):
         assert np.abs(kn.J).max() > 0.1  # a real Jacobian, not zeros on both sides
         root = task.features[1].com_root  # the subtree's centre of mass the sensing reads from Data
         np.testing.assert_allclose(kn.data.com[root], kp.data.com[root], rtol=0, atol=TOL)
