@@ -303,3 +303,22 @@ def test_a_reach_below_an_active_collision_row_is_limited_by_it():
     assert limited and all(r.constraint == "tip_at_target" and r.limited_by == ("arm_to_box",) for r in limited)
     assert any("limited by arm_to_box" in f for f in a.levels[1].findings())
     assert d_min >= 0.03 - 1e-3
+
+
+def test_a_robots_self_collision_holds_in_a_phase_that_lists_other_constraints():
+    """self_collision: true belongs to the robot: its implied '<robot>_self_collision' is in every phase's
+    plan, also a phase whose constraint list names only the reach (listed constraints stay as listed)."""
+    from taskspec.solver.run.simulation import Simulation
+
+    d = _doc()
+    d["robots"][0]["self_collision"] = True
+    d["phases"] = [{"name": "reach", "constraints": ["tip_at_target"]}, {"name": "all"}]
+    d["transitions"] = []
+    sim = Simulation(compile_task(parse_task(d)))
+    names = {pl.name: [c.name for c in pl.constraints] for pl in sim.controller.phases.plans}
+    assert names["reach"] == ["tip_at_target", "panda_self_collision"]
+    assert set(names["all"]) == {"arm_to_box", "tip_at_target", "panda_self_collision"}
+    c = sim.task.constraint("panda_self_collision")
+    reach = sim.controller.phases.plans[0].controller
+    in_qp = {int(r) for lv in reach.task.levels for r in lv.rows}
+    assert set(range(c.rows.start, c.rows.stop)) <= in_qp  # its rows are in the reach phase's QP

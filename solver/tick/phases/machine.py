@@ -31,6 +31,7 @@ import dataclasses
 
 import numpy as np
 
+from ...compile.collision import self_collision_constraints
 from ...compile.gains import default_kd
 from ...compile.poses import wrap_angle
 from ...compile.profiles import CompiledProfile, compile_profile
@@ -111,6 +112,9 @@ class PhaseMachine:
         self.sensing = sensing
         """the task's SensingSystem (monitors on sensor readings and estimates read it), or None"""
         by_name = {c.name: c for c in task.constraints}
+        self._implied = [c.name for c in self_collision_constraints(spec) if c.name in by_name]
+        """the robots' implied self-collision constraints: in every phase, listed or not (a robot's
+        ``self_collision: true`` is a property of the robot, not of a phase)"""
         self.plans = [self._plan(i, ph, by_name, mode) for i, ph in enumerate(spec.phases)]
         self.initial = next((i for i, p in enumerate(spec.phases) if p.initial), 0)
         self._out: list[list[tuple[int, Check, list, str]]] = [[] for _ in self.plans]
@@ -131,6 +135,7 @@ class PhaseMachine:
     def _plan(self, i: int, ph, by_name: dict[str, CompiledConstraint], mode: Mode) -> PhasePlan:
         task = self.task
         names = ph.constraints if ph.constraints is not None else list(by_name)
+        names = list(names) + [n for n in self._implied if n not in names]
         cs, blended = [], []
         for name in names:
             c = by_name[name]
