@@ -29,7 +29,8 @@ from .laws import Law, RowTargets, get_law
 from .laws.feedback import feedback
 from ..compile.gains import default_kd
 from .modes import Mode
-from .native_stage import native_hierarchy, native_wanted
+from ..native import wanted as native_wanted
+from .native_stage import native_hierarchy
 from .qp import QPBackend
 from .status import Flag, Status
 

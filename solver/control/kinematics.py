@@ -84,7 +84,6 @@ class Kinematics:
             self.python_plans = [pl for pl, nid in zip(self.plans, nat.plan_ids) if nid is None]
             self._q = np.zeros(task.model.nq)
         self._python_partial = self.python_plans
-        self._partial_flag = False
 
     def describe(self) -> dict:
         """Which path computes this stage, for a run's summary: ``path`` ('native' or 'python'),

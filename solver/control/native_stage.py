@@ -99,20 +99,14 @@ def build(task, plans, z: np.ndarray, J: np.ndarray) -> tuple[NativeStage | None
 
 
 def native_hierarchy(levels: list[tuple], posture_diag: np.ndarray, w_q: np.ndarray, lm_damping: float):
-    """(the compiled closed form of a plan's priority levels, '') or (None, why it runs in Python).
+    """(the compiled closed form of a plan's priority levels, '').
     ``levels``: per level (its equality rows, their weights, the diagonal of its constant Hessian part,
     the posture is in it, the joints held below it); see ``NativeHierarchy`` in src/tick.cpp and
-    :meth:`QPController._native_hierarchy`."""
-    use, why = wanted()
-    if not use:
-        return None, why
+    :meth:`QPController._native_hierarchy`, which asks :func:`taskspec.solver.native.wanted` first."""
     lv = [([int(i) for i in eq], np.asarray(w, dtype=float), np.asarray(h0, dtype=float), bool(post),
            [int(j) for j in held]) for eq, w, h0, post, held in levels]
     return extension().NativeHierarchy(lv, np.asarray(posture_diag, dtype=float), np.asarray(w_q, dtype=float),
                                        float(lm_damping)), ""
 
 
-native_wanted = wanted
-"""(use the compiled path, why not): :func:`taskspec.solver.native.wanted`"""
-
-__all__ = ["NativeStage", "build", "native_hierarchy", "native_wanted"]
+__all__ = ["NativeStage", "build", "native_hierarchy"]
