@@ -166,7 +166,11 @@ class TabScene:
             if drag is None:  # an update without a start (a test, a reconnect): one drag of its own
                 drag = self.dragging[key] = {"id": next(_drag_ids), "moved": False, "start": None}
             pose_now = (tuple(g.wxyz), tuple(g.position))
-            if event.phase == "update" or (event.phase == "end" and pose_now != drag["start"]):
+            # an end that brings no new pose edits nothing: the updates did (and an undo that
+            # came between them and a late end must not be redone by it)
+            if event.phase == "update" or (event.phase == "end" and pose_now not in (drag["start"],
+                                                                                     drag.get("last"))):
+                drag["last"] = pose_now
                 if not drag["moved"]:
                     drag["moved"] = True
                     if self.on_grab is not None:

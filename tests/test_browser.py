@@ -453,6 +453,7 @@ def test_gizmo_drags_left_moves_the_object_right_moves_the_camera(gui):
         ui.field("xyz [m]").input_value()), 10, "the pose field to follow the drag")
     assert abs(float(shown) - x0) > 0.01
     assert len(st.undo_stack) == 1  # the whole drag is one undo step
+    wait_for(lambda: not session.tab_scene.dragging or None, 10, "the drag's end to reach the server")
     ui.shot("gui_drag.png")
 
     ui.page.get_by_text(T_RE).first.click()  # focus outside any text field
@@ -462,7 +463,8 @@ def test_gizmo_drags_left_moves_the_object_right_moves_the_camera(gui):
 
     # right button, starting on the same handle (the gizmo is back where it was): the camera pans
     ui.tab("View")
-
+    box = ui.page.locator("canvas").first.bounding_box()
+    ui.page.mouse.move(box["x"] + 3, box["y"] + 3)  # off the gizmo: a hovered handle is drawn highlighted
     wait_for(lambda: (lambda img: img if np.mean(np.abs(img - picture).max(axis=2)[gizmo] > 24) < 0.05 else None)(
         ui.canvas()), 10, "the gizmo drawn where it was before the drag")
     camera_before = np.array(session.client.camera.position)

@@ -228,6 +228,22 @@ def test_a_drag_that_never_moved_changes_nothing_not_even_the_selection(make_app
     assert ui.tab_scene.selection == ("feature", "f1a") and ui.objects.selected == "plane_a"
 
 
+def test_an_undo_between_a_drags_updates_and_its_late_end_holds(make_app):
+    """The page sends a drag's end after its updates; an undo that lands between them is not
+    redone by the end, and the gizmo goes back with the task."""
+    app = make_app()
+    ui, st = app.ui, app.state
+    ui.objects.choose("plane_a")
+    before = st.spec
+    drag(ui, "object", "plane_a", [(0.36, 0.0, 0.41)], end=False)
+    assert st.spec.objects[0].pose.xyz == (0.36, 0.0, 0.41)
+    ui.sim.press("Undo")
+    assert st.spec == before
+    drag(ui, "object", "plane_a", [], start=False)  # the end, its handle still where the drag left it
+    assert st.spec == before and not st.undo_stack and len(st.redo_stack) == 1
+    assert tuple(ui.tab_scene.object_gizmos["plane_a"].position) == pytest.approx(before.objects[0].pose.xyz)
+
+
 # ---------------------------------------------------------------------- the simulation loop
 
 
