@@ -3,13 +3,14 @@ README's results table, and the MuJoCo plant's cost per tick.
 
     python bench/plants.py                 # every file, both plants, a markdown table
     python bench/plants.py --json out.json saved_tasks/seam_following.json
+    python bench/plants.py --plants mujoco --jobs 1 --repeat 5 saved_tasks/seam_following.json
 
 Per run: how it ended (the final or error phase it reached, else 'ran' for
 the task's whole duration, or the error that stopped it), the largest final
 |error| of its geometric rows [m, rad], the peak contact force [N], the
 largest |F - F_d| after the first contact [N], and the wall time per tick
-[us] with the plant's own share (what ``Plant.readings`` and
-``Plant.apply`` cost). Templates run with their default parameters.
+[us] with the plant's own share (what ``Plant.readings`` (or
+``Plant.samples``, in process) and ``Plant.apply`` cost). Templates run with their default parameters.
 """
 
 from __future__ import annotations
@@ -63,6 +64,8 @@ def run_one(path: str, plant: str, duration: float | None = None) -> dict:
     if plant != "kinematic":
         _timed(p, "readings", box)
         _timed(p, "apply", box)
+        if callable(getattr(p, "samples", None)):  # the in-process readings, when the simulation takes them
+            _timed(p, "samples", box)
     log = simulate(task, duration=duration, progress=False, plant=p)  # the runner's loop, checks and stop
     a, ticks = log.arrays, len(log.arrays["t"])
     if log.outcome != "ok":
@@ -113,11 +116,23 @@ def main(argv=None) -> int:
     ap.add_argument("--plants", default="kinematic,mujoco")
     ap.add_argument("--json")
     ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--repeat", type=int, default=1,
+                    help="run each (file, plant) this many times, interleaved; report the median time (the "
+                         "machine's speed drifts: one run is a sample, not a figure)")
     a = ap.parse_args(argv)
     paths = [str(Path(f).resolve()) for f in a.files] or [str(p) for p in files()]
-    jobs = [(p, pl) for p in paths for pl in a.plants.split(",")]
+    jobs = [(p, pl) for p in paths for pl in a.plants.split(",")] * max(1, a.repeat)
     with ProcessPoolExecutor(a.jobs) as ex:
-        rows = list(ex.map(run_one, *zip(*jobs)))
+        runs = list(ex.map(run_one, *zip(*jobs)))
+    rows = []
+    for key in dict.fromkeys((r["file"], r["plant"]) for r in runs):
+        same = [r for r in runs if (r["file"], r["plant"]) == key]
+        row = dict(same[0])
+        if "us_per_tick" in row and len(same) > 1:
+            for k in ("us_per_tick", "plant_us_per_tick", "realtime", "wall_s"):
+                row[k] = float(np.median([r[k] for r in same]))
+            row["repeats"] = len(same)
+        rows.append(row)
     print(table(rows))
     if a.json:
         Path(a.json).write_text(json.dumps(rows, indent=1))

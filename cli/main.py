@@ -149,8 +149,8 @@ def _run(args, guard) -> int:
 
 
 def _path_line(path: dict) -> str:
-    """Which code ran the tick, from summary.json's solver.path: 'compiled kinematics and hierarchy, the
-    rest in Python' or 'Python (why)'."""
+    """Which code ran the tick, from summary.json's solver.path: 'compiled kinematics, hierarchy and laws,
+    the rest in Python' or 'Python (why)'."""
     kin, plans = path.get("kinematics", {}), list(path.get("hierarchy", {}).values())
     native = [kin.get("path") == "native"] + [p.get("path") == "native" for p in plans]
     why = list(dict.fromkeys([kin.get("why_python", "")] + [p.get("why_python", "") for p in plans]))
@@ -164,7 +164,12 @@ def _path_line(path: dict) -> str:
     n = sum(native[1:])
     if n:
         parts.append("hierarchy" if n == len(plans) else f"hierarchy of {n} of {len(plans)} phases")
-    line = f"compiled {' and '.join(parts)}, the rest in Python"
+    laws = sum(p.get("laws") == "native" for p in plans)
+    if laws:
+        parts.append("laws" if laws == len(plans) else f"laws of {laws} of {len(plans)} phases")
+        why += [w for w in dict.fromkeys(p.get("why_laws_python", "") for p in plans) if w and w not in why]
+    listed = parts[0] if len(parts) == 1 else f"{', '.join(parts[:-1])} and {parts[-1]}"
+    line = f"compiled {listed}, the rest in Python"
     return line + (f" (Python where: {'; '.join(why)})" if why else "")
 
 

@@ -15,7 +15,9 @@ import pinocchio as pin
 import pytest
 
 import taskspec.solver as ts
-from taskspec.solver.inspect import compile_task, make_plant, shipped_tasks
+from taskspec.solver import native
+from taskspec.solver.inspect import Recorder, compile_task, make_plant, shipped_tasks
+from taskspec.solver.spec.assets import SAVED_TASKS
 from taskspec.solver.run.simulation import Simulation
 
 PANDA = {"name": "panda", "source": "example-robot-data:panda",
@@ -200,3 +202,60 @@ def test_the_task_file_names_the_plant():
     d["plant"] = {"type": "bullet"}
     with pytest.raises(ts.TaskError, match="kinematic, mujoco"):
         ts.parse_task(d)
+
+
+# ---------------------------------------------------------------- the fast paths are the reference paths
+
+
+def _log(sim: Simulation, seconds: float) -> dict:
+    rec = Recorder(sim.task, int(round(seconds / sim.task.dt)))
+    sim.recorders.append(rec)
+    for _ in range(rec.capacity):
+        sim.step()
+    return {k: v for k, v in rec.arrays().items() if k != "solver/time_us"}
+
+
+@pytest.mark.parametrize("mode", ["velocity", "acceleration"])
+def test_the_compiled_servo_substep_is_the_python_one_bit_for_bit(mode):
+    """The servo law of each physics substep (the reference integrating the command, the tracking band, the
+    computed-torque accelerations) in one compiled call gives the same MuJoCo state, bit for bit, as its
+    Python loop, in both command orders (in velocity mode into the 10 N press's contact)."""
+    spec = _press().model_copy(deep=True)
+    spec.control.mode = mode
+    logs = []
+    for compiled in (True, False):
+        sim = Simulation(spec, plant="mujoco")
+        servo = sim.plant.servo
+        servo._bind(sim.plant.data)  # bound now, so the Python loop can be chosen before the first tick
+        assert (servo._law is not None) == native.AVAILABLE
+        if not compiled:
+            servo._law = None
+        logs.append(_log(sim, 1.5))
+    assert logs[0].keys() == logs[1].keys()
+    for k in logs[0]:
+        np.testing.assert_array_equal(logs[0][k], logs[1][k], err_msg=k)
+    if mode == "velocity":
+        assert logs[0]["press/F_true"][-1, 0] > 1.0  # in contact by then
+    else:  # the second-order approach is slower: still on its way down
+        assert np.ptp(logs[0]["press/z"][:, 0]) > 1e-3
+
+
+def test_the_in_process_samples_are_the_checked_readings():
+    """A simulation takes a MuJoCo plant's samples in process (Plant.samples, no checks); the same run through
+    the loop's path (readings() and their checks) gives the same log, bit for bit: a force sensor, the
+    distance sensor of the laser task (mj_ray, NaN for no return)."""
+    for spec, seconds in ((_press(), 1.0), (ts.load_task(SAVED_TASKS / "contour_following_laser.json"), 0.4)):
+        logs = []
+        for in_process in (True, False):
+            sim = Simulation(spec, plant="mujoco")
+            assert sim._in_process
+            sim._in_process = in_process
+            logs.append(_log(sim, seconds))
+        for k in logs[0]:
+            np.testing.assert_array_equal(logs[0][k], logs[1][k], err_msg=k)
+
+
+def test_a_wrench_sensor_takes_the_checked_path():
+    """A force/torque sensor's wrench is resolved into force rows by the controller: no in-process samples."""
+    sim = Simulation(_press(sensor_frame="panda/panda_hand_tcp"), plant="mujoco")
+    assert sim.plant.samples() is None and "ft" in sim.plant.readings()

@@ -191,7 +191,7 @@ def test_the_summary_names_the_path(monkeypatch):
     s = summarize(api.simulate(spec, duration=0.05, progress=False))
     assert s["solver"]["path"]["kinematics"] == {"path": "native", "why_python": "", "python_charts": []}
     assert s["solver"]["path"]["rest"] == "python"
-    assert s["solver"]["path"]["hierarchy"] == {"task": {"path": "native"}}
+    assert s["solver"]["path"]["hierarchy"] == {"task": {"path": "native", "laws": "native"}}
     monkeypatch.setenv("TASKSPEC_TICK", "python")
     s = summarize(api.simulate(spec, duration=0.05, progress=False))
     assert s["solver"]["path"]["kinematics"]["path"] == "python"
@@ -280,6 +280,97 @@ def test_the_compiled_hierarchy_solves_what_the_python_hierarchy_solves(name, mo
             assert not settled and flags & 8  # Flag.QP
     qc.out.rate[0] = np.nan
     assert qc._native.solve(ctx.kin.J, qc.out.rate, qc.out.err_z, pr, lb, ub, np.empty(nv))[0] is False
+
+
+# --------------------------------------------------------------------------- the compiled laws, bounds and posture
+
+
+def _plan_controllers(name: str, monkeypatch, path: str):
+    """The QP controller of every plan (the task, or each phase) on ``path``."""
+    monkeypatch.setenv("TASKSPEC_TICK", path)
+    c = api.Controller(_spec(name))
+    return c, ([c._qp] if c.phases is None else [pl.controller for pl in c.phases.plans])
+
+
+class _Ctx:
+    """What the laws and the bounds read of a tick."""
+
+    def __init__(self, t, q, z, J, F_m):
+        self.t, self.q, self.qdot, self.F_m, self.z_m, self.zdot_u = t, q, np.zeros(len(q)), F_m, None, None
+        self.kin = type("K", (), {"z": z, "J": J})()
+        self.flags = 0
+
+
+@pytest.mark.parametrize("name", ["seam_following.json", "seam_following_geometric.json", "planar_unfold.json",
+                                  "template:bimanual_carry", "seam_following_uncertain.json"])
+def test_the_compiled_laws_bounds_and_posture_are_the_python_ones_bit_for_bit(name, monkeypatch):
+    """Every plan's row targets (z_d, err, err_z, rate, F_d), joint-velocity bounds and posture rate on
+    random states: equal to the Python laws' to the last bit. The states include angle errors beyond
+    pi (wrapped), rates beyond max_rate (clamped), contact forces, joints past their limits (the
+    bounds' crossed case), rows that are not contiguous (two arms) and the estimator's feedforward."""
+    _, py = _plan_controllers(name, monkeypatch, "python")
+    c, nat = _plan_controllers(name, monkeypatch, "native")
+    task = c.task
+    assert all(q.laws_path == {"laws": "native"} for q in nat), [q.laws_path for q in nat]
+    rng = np.random.default_rng(11)
+    n, nv, nf = task.n_rows, task.nv, task.n_force
+    lo, hi = task.q_lower, task.q_upper
+    for trial in range(40):
+        t = float(rng.uniform(0, 40))
+        q = rng.uniform(lo, hi) if trial % 4 else np.where(rng.random(nv) < 0.5, lo - 0.3, hi + 0.3)
+        z = rng.normal(size=n) * (5.0 if trial % 3 == 0 else 0.05)  # angle errors beyond pi, large rates
+        J = rng.normal(size=(n, nv))
+        F_m = rng.normal(10.0, 8.0, size=nf)
+        for a, b in zip(py, nat):
+            ca, cb = _Ctx(t, q.copy(), z.copy(), J, F_m.copy()), _Ctx(t, q.copy(), z.copy(), J, F_m.copy())
+            for law in a.laws:
+                law.evaluate(ca, 1)
+            zu = None
+            if a._feedforward:  # as QPController.step does after the laws
+                zu = rng.normal(size=n) * 0.01
+                a.out.rate[a._ff_eq] -= zu[a._ff_eq]
+            lb, ub = a.mode.bounds(ca.q, ca.qdot)
+            pr = a.posture_rate(ca.q, ca.qdot)
+            for step in b._targets:
+                step(t)
+            nl = b._native_laws
+            nl.run(cb.kin.z, cb.F_m, cb.q, zu)
+            lb_n, ub_n, pr_n = nl.state()
+            for key in ("z_d", "err", "err_z", "rate", "F_d"):
+                np.testing.assert_array_equal(getattr(b.out, key), getattr(a.out, key), err_msg=key)
+            assert nl.bounds == (a.mode.compiled_bounds() is not None) and nl.posture <= b._native_posture
+            if nl.bounds:
+                np.testing.assert_array_equal(lb_n, lb)
+                np.testing.assert_array_equal(ub_n, ub)
+            if nl.posture:
+                np.testing.assert_array_equal(pr_n, pr)
+
+
+def test_what_keeps_the_laws_in_python_is_named(monkeypatch):
+    """A plan whose laws have no compiled twin runs them in Python and says why; the hierarchy may
+    still be compiled."""
+    _, qs = _plan_controllers("obstacle_reach.json", monkeypatch, "native")  # collision rows
+    assert qs[0].path == "python" and qs[0].laws_path == {"laws": "python",
+                                                          "why_laws_python": "inequality rows (they need the QP)"}
+    spec = _spec("planar_unfold.json").model_copy(deep=True)
+    spec.control.mode = "acceleration"
+    monkeypatch.setenv("TASKSPEC_TICK", "native")
+    qc = api.Controller(spec)._qp
+    assert qc.path == "native" and qc.laws_path == {
+        "laws": "python", "why_laws_python": "second-order laws (acceleration and torque modes) are not compiled yet"}
+
+
+def test_a_bad_array_for_the_compiled_laws_is_refused_not_written_through_a_copy():
+    ext = native.extension()
+    z = np.zeros(4)
+    with pytest.raises(ValueError, match="writable contiguous float64"):
+        ext.NativeLaws(z, np.zeros(8)[::2], z.copy(), z.copy(), np.zeros(1), 2)
+    laws = ext.NativeLaws(z, z.copy(), z.copy(), z.copy(), np.zeros(1), 2)
+    with pytest.raises(ValueError, match="geometric rows out of range"):
+        laws.add_geometric([2, 3, 4], [], [1.0, 1.0, 1.0], [], [], np.zeros(4))
+    laws.add_force(0, 0, 1, [1e4], [5.0], [], [], np.zeros(1), np.zeros(1))
+    with pytest.raises(ValueError, match="force rows need F_m"):
+        laws.run(np.zeros(4), None, np.zeros(2))
 
 
 def test_taskspec_run_says_which_path_ran(tmp_path, monkeypatch, capsys):

@@ -30,7 +30,7 @@ from .laws.feedback import feedback
 from ..compile.gains import default_kd
 from .modes import Mode
 from ..native import wanted as native_wanted
-from .native_stage import native_hierarchy
+from .native_stage import native_hierarchy, native_laws
 from .qp import QPBackend
 from .status import Flag, Status
 
@@ -114,6 +114,12 @@ class QPController:
         """the compiled closed form of the levels (None: the hierarchy runs in Python), and why not"""
         self.path = "python" if self._native is None else "native"
         self._native_posture = any(lv[4] for lv in self._levels)
+        self._native_laws, self._targets, self.why_laws_python = (None, [], self.why_python) \
+            if self._native is None else native_laws(self)
+        """the compiled first-order laws, bounds and posture rate (one native call with the hierarchy),
+        the laws' target steps that run before it in Python; or None and why the laws run in Python"""
+        self._force_laws = any(law.force for law in self.laws)
+        self._nv = task.nv
 
     def _native_hierarchy(self):
         """(the compiled closed form of this plan's levels, '') when every level has equality rows only,
@@ -144,6 +150,14 @@ class QPController:
                    held if with_posture else [])
                   for eq_rows, n_eq, _, _, with_posture, H0, w, _, _ in self._levels]
         return native_hierarchy(levels, self.posture_diag, self._w_q, self.lm_damping)
+
+    @property
+    def laws_path(self) -> dict:
+        """{'laws': 'native'} when the laws, bounds and posture rate run compiled with the hierarchy, else
+        {'laws': 'python', 'why_laws_python': why}."""
+        if self._native_laws is not None:
+            return {"laws": "native"}
+        return {"laws": "python", "why_laws_python": self.why_laws_python}
 
     def posture_rate(self, q: np.ndarray, qdot: np.ndarray) -> np.ndarray:
         diff = pin.difference(self.task.model, q, self.task.q_rest)
@@ -199,6 +213,11 @@ class QPController:
         """Laws, levels, hierarchy: sets ctx.x, ctx.tau, ctx.status, ctx.flags.
         Never raises: a failure commands the mode's safe stop with status error."""
         try:
+            if self._native_laws is not None:  # laws, bounds, posture and the closed form in one native call
+                if self._native_tick(ctx):
+                    return
+                lb, ub = self._native_bounds
+                return self._python_hierarchy(ctx, lb, ub)
             order = self.order
             for law in self.laws:
                 law.evaluate(ctx, order)
@@ -216,28 +235,64 @@ class QPController:
                 if settled:
                     status, flags = 0, (_LIMIT if slack <= BOUND_TOL else 0)
             if not settled:
-                hard = self._hard_rows(ctx.q, ctx.qdot) if self._hard_rows is not None else None
-                if self._law_hard:
-                    hard = _stack_hard([hard] + [law.hard_rows(ctx) for law in self._law_hard])
-                x, status, flags = solve_raw(self.levels(ctx), lb, ub, self.backend, hard, self.shortcut)
-            ctx.x = x
-            if self._torque is not None:
-                ctx.tau = self._torque(x)
-            ctx.status = status
-            ctx.flags |= flags
-            if self._overload is not None:
-                msg = self._overload()
-                if msg is not None:
-                    ctx.status = int(Status.ERROR)
-                    ctx.message = msg
+                return self._python_hierarchy(ctx, lb, ub)
+            self._finish(ctx, x, status, flags)
         except Exception as e:  # the loop must survive anything: report, stand still
-            ctx.x, ctx.tau = self.mode.stop(ctx.q, ctx.qdot), None
-            ctx.status = int(Status.ERROR)
-            ctx.message = f"{type(e).__name__}: {e}"
-            if self._torque is not None:  # brake through the drives: tau = M qddot_stop + h, saturated
-                try:
-                    self._hard_rows(ctx.q, ctx.qdot)
-                    tau = self._torque(ctx.x)
-                    ctx.tau = tau if np.isfinite(tau).all() else None
-                except Exception:
-                    ctx.tau = None
+            self._failed(ctx, e)
+
+    def _native_tick(self, ctx) -> bool:
+        """The compiled tick after the targets (which run here, in Python): True if it settled the tick
+        (the command is set); else the laws' rows and the bounds are in place for the Python QP."""
+        t = ctx.t
+        for targets in self._targets:
+            targets(t)
+        nl = self._native_laws
+        lb = ub = pr = None
+        if not nl.bounds:
+            lb, ub = self.mode.bounds(ctx.q, ctx.qdot)
+        if self._native_posture and not nl.posture:
+            pr = self.posture_rate(ctx.q, ctx.qdot)
+        x = np.empty(self._nv)
+        settled, slack = self._native.tick(nl, ctx.kin.z, ctx.F_m if self._force_laws else None, ctx.q,
+                                           ctx.zdot_u if self._feedforward else None, ctx.kin.J, pr, lb, ub, x)
+        if settled:
+            self._finish(ctx, x, 0, _LIMIT if slack <= BOUND_TOL else 0)
+            return True
+        self._native_bounds = (lb, ub) if lb is not None else nl.state()[:2]
+        return False
+
+    def _python_hierarchy(self, ctx, lb, ub) -> None:
+        """The levels' QPs in Python (the reference path, and the ticks the compiled one hands over)."""
+        try:
+            hard = self._hard_rows(ctx.q, ctx.qdot) if self._hard_rows is not None else None
+            if self._law_hard:
+                hard = _stack_hard([hard] + [law.hard_rows(ctx) for law in self._law_hard])
+            x, status, flags = solve_raw(self.levels(ctx), lb, ub, self.backend, hard, self.shortcut)
+            self._finish(ctx, x, status, flags)
+        except Exception as e:  # the loop must survive anything: report, stand still
+            self._failed(ctx, e)
+
+    def _finish(self, ctx, x, status: int, flags: int) -> None:
+        ctx.x = x
+        if self._torque is not None:
+            ctx.tau = self._torque(x)
+        ctx.status = status
+        ctx.flags |= flags
+        if self._overload is not None:
+            msg = self._overload()
+            if msg is not None:
+                ctx.status = int(Status.ERROR)
+                ctx.message = msg
+
+    def _failed(self, ctx, e: Exception) -> None:
+        """The tick failed: the mode's safe stop, status error, the exception as the message."""
+        ctx.x, ctx.tau = self.mode.stop(ctx.q, ctx.qdot), None
+        ctx.status = int(Status.ERROR)
+        ctx.message = f"{type(e).__name__}: {e}"
+        if self._torque is not None:  # brake through the drives: tau = M qddot_stop + h, saturated
+            try:
+                self._hard_rows(ctx.q, ctx.qdot)
+                tau = self._torque(ctx.x)
+                ctx.tau = tau if np.isfinite(tau).all() else None
+            except Exception:
+                ctx.tau = None

@@ -109,4 +109,50 @@ def native_hierarchy(levels: list[tuple], posture_diag: np.ndarray, w_q: np.ndar
                                        float(lm_damping)), ""
 
 
-__all__ = ["NativeStage", "build", "native_hierarchy"]
+_ONE_DOF = {"JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevoluteUnaligned", "JointModelPX",
+            "JointModelPY", "JointModelPZ", "JointModelPrismaticUnaligned"}
+"""joints whose pin.difference(q0, q1) is q1 - q0 (the compiled posture rate)"""
+
+
+def native_laws(controller) -> tuple[object | None, list, str]:
+    """(the compiled laws of a plan's controller, the Python target steps ``[targets(t)]`` to run
+    before them, '') or (None, [], why the laws run in Python). First-order control only (velocity
+    mode), every law with a compiled twin (:meth:`Law.compiled`); the estimators' feedforward too. The
+    joint-velocity bounds and the posture rate are compiled too where the robot's joints allow it
+    (every coordinate a limited 1-DOF joint; else Python gives them to each call)."""
+    if controller.order != 1:
+        return None, [], "second-order laws (acceleration and torque modes) are not compiled yet"
+    ext, out, task = extension(), controller.out, controller.task
+    laws = ext.NativeLaws(out.z_d, out.err, out.err_z, out.rate, out.F_d, task.nv)
+    steps = []
+    for law in controller.laws:
+        got = law.compiled()
+        if isinstance(got, str):
+            return None, [], got
+        targets, (kind, *rows) = got
+        steps.append(targets)
+        if kind == "geometric":
+            rows_, ang, gain, ci, cm, ff = rows
+            laws.add_geometric([int(i) for i in rows_], [int(i) for i in ang], np.asarray(gain, dtype=float).tolist(),
+                               [int(i) for i in ci], np.asarray(cm, dtype=float).tolist(), ff)
+        elif kind == "force":
+            r_lo, f_lo, n, ks, kp, ci, cm, Fd, Fdot = rows
+            laws.add_force(int(r_lo), int(f_lo), int(n), np.asarray(ks, dtype=float).tolist(),
+                           np.asarray(kp, dtype=float).tolist(), [int(i) for i in ci],
+                           np.asarray(cm, dtype=float).tolist(), Fd, Fdot)
+        else:
+            return None, [], f"compiled rows of kind '{kind}' are unknown to the extension"
+    if controller._feedforward:  # -J_u chi_hat' on the equality rows, after the laws
+        laws.set_feedforward([int(i) for i in controller._ff_eq])
+    bounds = getattr(controller.mode, "compiled_bounds", lambda: None)()
+    if bounds is not None:
+        factor, v_max, f_lo, f_hi = bounds
+        laws.set_bounds(float(factor), *(np.asarray(a, dtype=float).tolist() for a in (v_max, f_lo, f_hi)))
+    model = task.model
+    if controller._native_posture and model.nq == model.nv and \
+            all(model.joints[j].shortname() in _ONE_DOF for j in range(1, model.njoints)):
+        laws.set_posture(float(controller.posture_gain), np.asarray(task.q_rest, dtype=float).tolist())
+    return laws, steps, ""
+
+
+__all__ = ["NativeStage", "build", "native_hierarchy", "native_laws"]

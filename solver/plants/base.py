@@ -57,6 +57,11 @@ class Plant:
         this tick is left out)."""
         raise NotImplementedError
 
+    samples = None
+    """optional, for a plant in the controller's process: ``samples() -> {sensor index: (tick taken,
+    value)} or None``, this tick's readings as the controller takes them, without the checks of
+    :meth:`readings` (the simulation then skips those; None: use :meth:`readings` this tick)"""
+
     def apply(self, command, dt: float) -> None:
         """Carry out ``command`` for dt [s]: the plant's state moves on to the next tick."""
         raise NotImplementedError

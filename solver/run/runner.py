@@ -264,7 +264,7 @@ def _loop(task: CompiledTask, sim: Simulation, rec: Recorder, T: int, bar) -> tu
     phased = sim.phases is not None
     for n in range(T):
         r = step()
-        q, v = sim.q, sim.qdot
+        q, v = sim.state()
         if not (finite(dot(q, q)) and finite(dot(v, v))):  # NaN, inf, or beyond 1e154: stop here
             keep, reason = _diverged(task, rec, checked, n, q, v, r)
             return "error", reason, keep

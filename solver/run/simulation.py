@@ -69,6 +69,8 @@ class Simulation:
         sensing = controller.sensing
         return {"task": task, "controller": controller, "plant": plant,
                 "_fast": getattr(plant, "shares_kinematics", False), "_world": getattr(plant, "world", None),
+                "_samples": getattr(plant, "samples", None),
+                "_in_process": sensing is not None and callable(getattr(plant, "samples", None)),
                 "_idle": getattr(getattr(plant, "world", None), "idle", False),
                 "_estimates": list(zip(sensing.estimators, estimators.index)) if estimators is not None else [],
                 "_sensing_rec": sensing.record if sensing is not None else None,
@@ -111,6 +113,10 @@ class Simulation:
     def q(self) -> np.ndarray:
         """The plant's configuration now."""
         return self.plant.q if self._fast else self.plant.state()[0]
+
+    def state(self) -> tuple[np.ndarray, np.ndarray]:
+        """(q, qdot) of the plant now (one call for both: the run loop's check)."""
+        return (self.plant.q, self.plant.qdot) if self._fast else self.plant.state()
 
     @property
     def qdot(self) -> np.ndarray:
@@ -187,9 +193,13 @@ class Simulation:
         else:
             q, qdot = plant.state()
             ctx = controller.begin(n, t, q, qdot)
-            if controller.sensing is not None and not controller.sensing.accept(plant.readings(), ctx):
-                ctx.flags |= _READING
-            controller.finish(ctx)
+            samples = self._samples() if self._in_process else None
+            if samples is not None:  # a plant in this process: its samples as they are (see Plant.samples)
+                controller.finish(ctx, samples)
+            else:
+                if controller.sensing is not None and not controller.sensing.accept(plant.readings(), ctx):
+                    ctx.flags |= _READING
+                controller.finish(ctx)
             elapsed = (time.perf_counter() - t0) * 1e6
             qdot_log = ctx.qdot if self.mode.order == 2 else ctx.x
             qddot = getattr(plant, "qddot", ctx.x if self.mode.order == 2 else None)

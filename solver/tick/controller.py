@@ -88,12 +88,14 @@ class Controller:
         """Which code runs this controller's tick: ``kinematics`` (the stage's :meth:`Kinematics.describe`:
         native or python, and why), ``hierarchy`` (per plan: the whole task, or each phase: 'native'
         where its one level's closed form is compiled, the ticks with an active bound then still run
-        the QP in Python; or 'python' and why) and ``rest`` (the laws, the bounds and the other stages:
-        'python', the reference implementation, until they have compiled twins)."""
+        the QP in Python; or 'python' and why; with ``laws``: 'native' where the first-order laws, the
+        bounds and the posture rate run in the same call, else 'python' and ``why_laws_python``) and
+        ``rest`` (the targets' profiles, sensing, estimators, phases: 'python', the reference
+        implementation, until they have compiled twins)."""
         qps = [self._qp] if self.phases is None else [pl.controller for pl in self.phases.plans]
         names = ["task"] if self.phases is None else [pl.name for pl in self.phases.plans]
-        hier = {n: ({"path": q.path} if q.path == "native" else {"path": "python", "why_python": q.why_python})
-                for n, q in zip(names, qps)}
+        hier = {n: ({"path": q.path, **q.laws_path} if q.path == "native" else
+                    {"path": "python", "why_python": q.why_python}) for n, q in zip(names, qps)}
         return {"kinematics": self.kin.describe(), "hierarchy": hier, "rest": "python"}
 
     @property

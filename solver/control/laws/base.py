@@ -76,6 +76,13 @@ class Law:
         controller asks only laws that override this."""
         return None
 
+    def compiled(self) -> tuple | str:
+        """For the compiled tick (:mod:`taskspec.solver.native`): ``(targets, rows)`` when this law's
+        first-order rows have a compiled twin, ``targets(t)`` the part of :meth:`evaluate` that stays
+        in Python (the targets' profiles) and ``rows`` what the native ``NativeLaws`` computes after
+        it; else why they stay in Python. A law of its own has none: its ``evaluate`` runs."""
+        return f"the {self.kind} law has no compiled twin"
+
 
 def _rows_index(rows: list[int]):
     """A slice for contiguous increasing rows (indexing gives views), else an index array."""

@@ -157,11 +157,27 @@ class ForceLaw(Law):
         plain = feedback(2, e, self._Fdot[f], self._Fddot[f], ks * zdot, self._kp, self._kd) / ks
         return np.where(self._has_c, damped, plain) - ctx.drift[r]
 
+    def _targets(self, t: float) -> None:
+        """F_d and its derivatives at t (the varying targets; the constant ones are set)."""
+        if self._each is not None:
+            self._each.at(t)
+
+    def compiled(self):
+        """First-order equalities without damping on contiguous rows: ('force', first row, first force
+        row, rows, k sign per row, K_PF per row, max_rate rows and limits, the F_d and Fdot_d arrays)."""
+        if self.inequalities:
+            return "force inequalities (their bounds are not compiled yet)"
+        if not self._has_eq or self._views is None:
+            return "damped or non-contiguous force rows"
+        ci, cm = self._clamp if self._clamp is not None else (np.zeros(0, dtype=int), np.zeros(0))
+        r, f = self._rows, self._frows
+        rows = ("force", r.start, f.start, r.stop - r.start, self._ks, self._kp, ci, cm, self._Fd, self._Fdot)
+        return self._targets, rows
+
     def evaluate(self, ctx, order):
         out, t, F_m = self.out, ctx.t, ctx.F_m
         if self._has_eq:
-            if self._each is not None:
-                self._each.at(t)
+            self._targets(t)
             if order == 1 and self._views is not None:
                 self._first_order_rows(F_m)
             else:

@@ -146,13 +146,35 @@ class GeometricLaw(Law):
             i, m = self._clamp
             rate[i] = np.minimum(np.maximum(rate[i], -m), m)
 
+    def _targets(self, t: float, order: int = 1) -> None:
+        """z_d and its derivatives at t in the law's rows (the varying targets; the constant ones are set)."""
+        if self._sines is not None:  # first order never reads ff2
+            self._sines.at(t, self.out.z_d, self._ff, self._ff2 if order == 2 else None)
+        if self._each is not None:
+            self._each.at(t)
+
+    def compiled(self):
+        """First-order equalities: ('geometric', their rows, the angular ones among them (positions in
+        the rows), K_P per row, max_rate rows (positions) and limits, the feedforward array)."""
+        if self.inequalities:
+            return "inequality rows (their bounds are not compiled yet)"
+        if self._any_measured:
+            return "measured_by rows"
+        if self._geodesic is not None:
+            return "rotation-vector rows (the geodesic error is not compiled yet)"
+        if not self._has_eq:
+            return "no equality rows"
+        g, a = self._eq, self._ang
+        n = len(self._gain)
+        rows = list(range(g.start, g.stop)) if isinstance(g, slice) else [int(i) for i in g]
+        ang = [] if a is None else list(range(n))[a] if isinstance(a, slice) else [int(i) for i in a]
+        ci, cm = self._clamp if self._clamp is not None else (np.zeros(0, dtype=int), np.zeros(0))
+        return self._targets, ("geometric", rows, ang, self._gain, ci, cm, self._ff)
+
     def evaluate(self, ctx, order):
         out, z = self.out, ctx.kin.z
         if self._has_eq:
-            if self._sines is not None:  # first order never reads ff2
-                self._sines.at(ctx.t, out.z_d, self._ff, self._ff2 if order == 2 else None)
-            if self._each is not None:
-                self._each.at(ctx.t)
+            self._targets(ctx.t, order)
         if self._any_measured and ctx.z_m is not None:
             z = self._measured_z(ctx)
         if self._has_eq and order == 1 and self._fast:

@@ -50,5 +50,12 @@ class VelocityMode(Mode):
     def bounds(self, q, qdot):
         return self.limits.velocity_bounds(q)
 
+    def compiled_bounds(self) -> tuple | None:
+        """What the compiled tick needs to compute :meth:`bounds` (:meth:`JointLimits.compiled`), or None
+        (a subclass with bounds of its own keeps them in Python)."""
+        if type(self).bounds is not VelocityMode.bounds:
+            return None
+        return self.limits.compiled()
+
     def integrate(self, q, qdot, x, tau):
         return pin.integrate(self.task.model, q, x * self.task.dt), x, x, None

@@ -13,6 +13,7 @@
 
 #include <cmath>
 #include <limits>
+#include <utility>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -372,6 +373,245 @@ class NativeKinematics {
     py::array_t<double> z_, J_, Rb_, pb_, Jvb_, Jwb_;
 };
 
+// ------------------------------------------------------------------------------------------------
+// The first-order laws of one plan and the joint-velocity bounds (velocity-resolved control), the
+// arithmetic that follows the targets' evaluation (which stays in Python: profiles, blends, user
+// profiles write z_d and the feedforward rates into the laws' arrays first):
+//
+//   geometric equalities   e = z_d - z (angles wrapped to (-pi, pi]),  rate = K_P e + zdot_d,
+//                          err = err_z = -e                                      [m, rad; m/s, rad/s]
+//   force equalities       F_d, z_d = F_d / (k s),  err = F_m - F_d,  err_z = err / (k s),
+//                          rate = (Fdot_d + K_PF (F_d - F_m)) / (k s)             [N; m/s]
+//   max_rate               rate clamped to [-m, m] per row
+//   feedforward            rate -= zdot_u (the estimators' -J_u chi_hat', after every law)
+//   bounds                 lb = max(-v_max, g (q_min - q) / dt), ub = min(v_max, g (q_max - q) / dt)
+//   posture rate           K_q (q_rest - q)        (1-DOF joints only: pin.difference is q_rest - q)
+//
+// (solver/control/laws/geometric.py, force.py, feedback.py, solver/control/limits.py), operation by
+// operation as numpy does them, so the numbers are the Python path's. The laws' arrays are bound
+// once (they are the laws' persistent arrays); z, F_m and q come with each call.
+
+// numpy's maximum / minimum: a NaN in either operand gives NaN
+inline double np_max(double a, double b) { return (a >= b || a != a) ? a : b; }
+inline double np_min(double a, double b) { return (a <= b || a != a) ? a : b; }
+
+// numpy's mod for a positive divisor: the sign of the divisor, +0 for an exact multiple
+inline double np_mod(double a, double b) {
+    double r = std::fmod(a, b);
+    if (r != 0.0) {
+        if ((b < 0) != (r < 0)) r += b;
+    } else {
+        r = std::copysign(0.0, b);
+    }
+    return r;
+}
+
+double* writable(py::array_t<double>& a, py::ssize_t size, const char* what) {
+    if (a.ndim() != 1 || a.shape(0) < size || !(a.flags() & py::array::c_style) || !a.writeable())
+        throw std::invalid_argument(std::string(what) + ": a writable contiguous float64 vector is needed");
+    return a.mutable_data();
+}
+
+class NativeLaws {
+  public:
+    struct Clamp {
+        std::vector<int> i;
+        std::vector<double> m;
+        void apply(double* rate) const {
+            for (size_t k = 0; k < i.size(); ++k) rate[i[k]] = np_min(np_max(rate[i[k]], -m[k]), m[k]);
+        }
+    };
+    struct Geometric {
+        std::vector<int> rows, ang;  // its rows; the angular ones among them (positions in rows)
+        std::vector<double> gain;
+        Clamp clamp;
+        py::array_t<double> ff;
+    };
+    struct Force {
+        int r_lo, f_lo, n;
+        std::vector<double> ks, kp;
+        Clamp clamp;
+        py::array_t<double> Fd, Fdot;
+    };
+
+    NativeLaws(py::array_t<double> z_d, py::array_t<double> err, py::array_t<double> err_z,
+               py::array_t<double> rate, py::array_t<double> F_d, int nv)
+        : z_d_(z_d), err_(err), err_z_(err_z), rate_(rate), F_d_(F_d), nv_(nv) {
+        rows_ = z_d.shape(0);
+        n_force_ = F_d.shape(0);
+        for (auto* a : {&z_d_, &err_, &err_z_, &rate_}) writable(*a, rows_, "row arrays");
+        writable(F_d_, n_force_, "F_d");
+        lb_.assign(nv, 0.0);
+        ub_.assign(nv, 0.0);
+        pr_.assign(nv, 0.0);
+    }
+
+    void add_geometric(std::vector<int> rows, std::vector<int> ang, std::vector<double> gain, std::vector<int> clamp_i,
+                       std::vector<double> clamp_m, py::array_t<double> ff) {
+        const int n = static_cast<int>(rows.size());
+        bool ok = static_cast<int>(gain.size()) == n;
+        for (int r : rows) ok = ok && r >= 0 && r < rows_;
+        for (int a : ang) ok = ok && a >= 0 && a < n;
+        if (!ok) throw std::invalid_argument("NativeLaws: geometric rows out of range");
+        writable(ff, rows_, "ff");
+        check_clamp(clamp_i, clamp_m, n);
+        geometric_.push_back({std::move(rows), std::move(ang), std::move(gain), {std::move(clamp_i), std::move(clamp_m)},
+                              ff});
+    }
+
+    // the estimators' feedforward, rate -= zdot_u on these rows (solver/control/controller.py)
+    void set_feedforward(std::vector<int> rows) {
+        for (int r : rows)
+            if (r < 0 || r >= rows_) throw std::invalid_argument("NativeLaws: feedforward row out of range");
+        ff_rows_ = std::move(rows);
+        feedforward_ = true;
+    }
+
+    void add_force(int r_lo, int f_lo, int n, std::vector<double> ks, std::vector<double> kp, std::vector<int> clamp_i,
+                   std::vector<double> clamp_m, py::array_t<double> Fd, py::array_t<double> Fdot) {
+        if (r_lo < 0 || r_lo + n > rows_ || f_lo < 0 || f_lo + n > n_force_ || static_cast<int>(ks.size()) != n ||
+            static_cast<int>(kp.size()) != n)
+            throw std::invalid_argument("NativeLaws: force rows out of range");
+        writable(Fd, n_force_, "Fd");
+        writable(Fdot, n_force_, "Fdot");
+        check_clamp(clamp_i, clamp_m, n);
+        force_.push_back({r_lo, f_lo, n, std::move(ks), std::move(kp), {std::move(clamp_i), std::move(clamp_m)}, Fd,
+                          Fdot});
+    }
+
+    // JointLimits' first-order bounds when every coordinate is a limited 1-DOF joint (nq = nv)
+    void set_bounds(double factor, std::vector<double> v_max, std::vector<double> f_qlo, std::vector<double> f_qhi) {
+        if (static_cast<int>(v_max.size()) != nv_ || static_cast<int>(f_qlo.size()) != nv_ ||
+            static_cast<int>(f_qhi.size()) != nv_)
+            throw std::invalid_argument("NativeLaws: bounds of the wrong size");
+        factor_ = factor;
+        v_max_ = std::move(v_max);
+        f_qlo_ = std::move(f_qlo);
+        f_qhi_ = std::move(f_qhi);
+        bounds_ = true;
+    }
+
+    void set_posture(double gain, std::vector<double> q_rest) {
+        if (static_cast<int>(q_rest.size()) != nv_) throw std::invalid_argument("NativeLaws: q_rest of the wrong size");
+        posture_gain_ = gain;
+        q_rest_ = std::move(q_rest);
+        posture_ = true;
+    }
+
+    bool bounds() const { return bounds_; }
+    bool posture() const { return posture_; }
+
+    // the rows of every law, then the bounds and the posture rate where they are compiled
+    void run(const Array& z, py::object F_m, const Array& q, py::object zdot_u) {
+        if (z.ndim() != 1 || z.shape(0) != rows_) throw std::invalid_argument("z: wrong size");
+        const double* zp = z.data();
+        double *zd = z_d_.mutable_data(), *er = err_.mutable_data(), *ez = err_z_.mutable_data(),
+               *rt = rate_.mutable_data();
+        constexpr double pi = 3.141592653589793;  // np.pi
+        const double two_pi = 2 * pi;
+        for (auto& g : geometric_) {
+            const double* ff = g.ff.data();
+            const int n = static_cast<int>(g.rows.size());
+            buf_.resize(n);
+            rbuf_.resize(n);
+            double *e = buf_.data(), *rate = rbuf_.data();
+            for (int k = 0; k < n; ++k) e[k] = zd[g.rows[k]] - zp[g.rows[k]];
+            for (int k : g.ang) {
+                double a = e[k] + pi;
+                a = np_mod(a, two_pi);
+                e[k] = a - pi;
+            }
+            for (int k = 0; k < n; ++k) {
+                const int i = g.rows[k];
+                er[i] = -e[k];
+                ez[i] = er[i];
+                double r = g.gain[k] * e[k];
+                rate[k] = r + ff[i];
+            }
+            g.clamp.apply(rate);
+            for (int k = 0; k < n; ++k) rt[g.rows[k]] = rate[k];
+        }
+        if (!force_.empty()) {
+            if (F_m.is_none()) throw std::invalid_argument("force rows need F_m");
+            Array Fm_a = F_m.cast<Array>();
+            if (Fm_a.ndim() != 1 || Fm_a.shape(0) != n_force_) throw std::invalid_argument("F_m: wrong size");
+            const double* Fm = Fm_a.data();
+            double* Fd_out = F_d_.mutable_data();
+            for (auto& f : force_) {
+                const double *Fd = f.Fd.data() + f.f_lo, *Fdot = f.Fdot.data() + f.f_lo, *fm = Fm + f.f_lo;
+                for (int k = 0; k < f.n; ++k) {
+                    const int r = f.r_lo + k;
+                    Fd_out[f.f_lo + k] = Fd[k];
+                    zd[r] = Fd[k] / f.ks[k];
+                    er[r] = fm[k] - Fd[k];
+                    ez[r] = er[r] / f.ks[k];
+                    double b = Fd[k] - fm[k];
+                    b = f.kp[k] * b;
+                    b = b + Fdot[k];
+                    rt[r] = b / f.ks[k];
+                }
+                f.clamp.apply(rt + f.r_lo);
+            }
+        }
+        if (feedforward_ && !zdot_u.is_none()) {
+            Array zu_a = zdot_u.cast<Array>();
+            if (zu_a.ndim() != 1 || zu_a.shape(0) != rows_) throw std::invalid_argument("zdot_u: wrong size");
+            const double* zu = zu_a.data();
+            for (int r : ff_rows_) rt[r] = rt[r] - zu[r];
+        }
+        if (bounds_ || posture_) {
+            if (q.ndim() != 1 || q.shape(0) != nv_) throw std::invalid_argument("q: wrong size");
+            const double* qp = q.data();
+            if (bounds_) {
+                bool crossed = false;
+                for (int i = 0; i < nv_; ++i) {
+                    const double fq = factor_ * qp[i];
+                    lb_[i] = np_max(-v_max_[i], f_qlo_[i] - fq);
+                    ub_[i] = np_min(v_max_[i], f_qhi_[i] - fq);
+                    crossed |= lb_[i] > ub_[i];
+                }
+                if (crossed)  // beyond a limit by more than v_max dt already: move back at v_max
+                    for (int i = 0; i < nv_; ++i) {
+                        lb_[i] = np_min(lb_[i], v_max_[i]);
+                        ub_[i] = np_max(ub_[i], -v_max_[i]);
+                    }
+            }
+            if (posture_)
+                for (int i = 0; i < nv_; ++i) pr_[i] = posture_gain_ * (q_rest_[i] - qp[i]);
+        }
+    }
+
+    py::tuple state() const {  // (lb, ub, posture rate) of the last run, for the ticks Python decides
+        return py::make_tuple(py::array_t<double>(nv_, lb_.data()), py::array_t<double>(nv_, ub_.data()),
+                              py::array_t<double>(nv_, pr_.data()));
+    }
+
+    const double* rate() const { return rate_.data(); }
+    const double* err_z() const { return err_z_.data(); }
+    const double* lb() const { return lb_.data(); }
+    const double* ub() const { return ub_.data(); }
+    const double* pr() const { return pr_.data(); }
+
+  private:
+    static void check_clamp(const std::vector<int>& i, const std::vector<double>& m, int n) {
+        if (i.size() != m.size()) throw std::invalid_argument("NativeLaws: clamp sizes differ");
+        for (int k : i)
+            if (k < 0 || k >= n) throw std::invalid_argument("NativeLaws: clamp row out of range");
+    }
+
+    py::array_t<double> z_d_, err_, err_z_, rate_, F_d_;
+    int nv_;
+    py::ssize_t rows_, n_force_;
+    std::vector<Geometric> geometric_;
+    std::vector<Force> force_;
+    std::vector<double> buf_, rbuf_;
+    std::vector<int> ff_rows_;
+    bool feedforward_ = false;
+    bool bounds_ = false, posture_ = false;
+    double factor_ = 0.0, posture_gain_ = 0.0;
+    std::vector<double> v_max_, f_qlo_, f_qhi_, q_rest_, lb_, ub_, pr_;
+};
+
 // The priority levels in closed form (solver/control/controller.py QPController.levels and
 // solver/control/hierarchy.py solve_raw with solver/control/qp.py solve_level, their common case:
 // equality rows only, the closed-form shortcut on). Level p, with its equality rows Je of J_Z,
@@ -418,15 +658,55 @@ class NativeHierarchy {
         if (J.ndim() != 2 || J.shape(1) != n) throw std::invalid_argument("J has the wrong shape");
         const py::ssize_t rows = J.shape(0);
         if (rate.shape(0) != rows || err_z.shape(0) != rows) throw std::invalid_argument("rate, err_z: wrong size");
-        if (lb.shape(0) != n || ub.shape(0) != n || x_out.shape(0) != n) throw std::invalid_argument("bounds: wrong size");
-        Eigen::Map<const RowMat> Jm(J.data(), rows, n);
-        Eigen::Map<const Eigen::VectorXd> l(lb.data(), n), u(ub.data(), n);
-        Eigen::VectorXd pr;
+        if (lb.shape(0) != n || ub.shape(0) != n) throw std::invalid_argument("bounds: wrong size");
+        const double* pr = nullptr;
+        Array a;
         if (!posture_rate.is_none()) {
-            Array a = posture_rate.cast<Array>();
+            a = posture_rate.cast<Array>();
             if (a.ndim() != 1 || a.shape(0) != n) throw std::invalid_argument("posture rate: wrong size");
-            pr = Eigen::Map<const Eigen::VectorXd>(a.data(), n);
+            pr = a.data();
         }
+        auto [settled, slack] = closed_form(J.data(), rows, rate.data(), err_z.data(), pr, lb.data(), ub.data(),
+                                            writable(x_out, n, "x"));
+        return py::make_tuple(settled, slack);
+    }
+
+    // One call for the tick after the targets: the laws' rows, the bounds and the posture rate (where
+    // ``laws`` compiles them; else ``lb``, ``ub``, ``posture_rate`` from Python), then the closed form.
+    py::tuple tick(NativeLaws& laws, const Array& z, py::object F_m, const Array& q, py::object zdot_u, const Array& J,
+                   py::object posture_rate, py::object lb, py::object ub, py::array_t<double> x_out) {
+        const int n = nv_;
+        laws.run(z, F_m, q, zdot_u);
+        if (J.ndim() != 2 || J.shape(1) != n || J.shape(0) != z.shape(0)) throw std::invalid_argument("J has the wrong shape");
+        Array a_pr, a_lb, a_ub;
+        const double *pr = laws.posture() ? laws.pr() : nullptr, *l = laws.lb(), *u = laws.ub();
+        if (!laws.posture() && !posture_rate.is_none()) {
+            a_pr = posture_rate.cast<Array>();
+            if (a_pr.ndim() != 1 || a_pr.shape(0) != n) throw std::invalid_argument("posture rate: wrong size");
+            pr = a_pr.data();
+        }
+        if (!laws.bounds()) {
+            if (lb.is_none() || ub.is_none()) throw std::invalid_argument("the bounds are not compiled: give lb, ub");
+            a_lb = lb.cast<Array>();
+            a_ub = ub.cast<Array>();
+            if (a_lb.shape(0) != n || a_ub.shape(0) != n) throw std::invalid_argument("bounds: wrong size");
+            l = a_lb.data();
+            u = a_ub.data();
+        }
+        const py::ssize_t rows = J.shape(0);
+        auto [settled, slack] = closed_form(J.data(), rows, laws.rate(), laws.err_z(), pr, l, u,
+                                            writable(x_out, n, "x"));
+        return py::make_tuple(settled, slack);
+    }
+
+  private:
+    std::pair<bool, double> closed_form(const double* J, py::ssize_t rows, const double* rate, const double* err_z,
+                                        const double* prp, const double* lbp, const double* ubp, double* x_out) {
+        const int n = nv_;
+        Eigen::Map<const RowMat> Jm(J, rows, n);
+        Eigen::Map<const Eigen::VectorXd> l(lbp, n), u(ubp, n);
+        Eigen::VectorXd pr;
+        if (prp != nullptr) pr = Eigen::Map<const Eigen::VectorXd>(prp, n);
         const double nan = std::numeric_limits<double>::quiet_NaN();
         int m_A = 0;  // rows held so far
         A_.resize(0, n);
@@ -442,8 +722,8 @@ class NativeHierarchy {
                 const int i = lv.eq[k];
                 if (i < 0 || i >= rows) throw std::invalid_argument("row index out of range");
                 Je_.row(k) = Jm.row(i);
-                r(k) = rate.data()[i];
-                e(k) = err_z.data()[i];
+                r(k) = rate[i];
+                e(k) = err_z[i];
             }
             // H = Je^T W Je as a symmetric rank-m update (half the products of a general one), its
             // upper triangle mirrored: the KKT system reads the whole of it
@@ -458,22 +738,22 @@ class NativeHierarchy {
                 if (pr.size() != n) throw std::invalid_argument("the posture's level needs the posture rate");
                 g -= (posture_.array() * pr.array()).matrix();
             }
-            if (!std::isfinite(g.dot(g) + H_.trace())) return py::make_tuple(false, nan);
+            if (!std::isfinite(g.dot(g) + H_.trace())) return {false, nan};
             if (m_A == 0) {
                 llt_.compute(H_);
-                if (llt_.info() != Eigen::Success) return py::make_tuple(false, nan);
+                if (llt_.info() != Eigen::Success) return {false, nan};
                 x = llt_.solve(-g);
             } else {
-                if (m_A > n) return py::make_tuple(false, nan);  // dependent holds: Python's SVD
+                if (m_A > n) return {false, nan};  // dependent holds: Python's SVD
                 G_.noalias() = A_ * A_.transpose();
                 llt_.compute(G_);
-                if (llt_.info() != Eigen::Success) return py::make_tuple(false, nan);
+                if (llt_.info() != Eigen::Success) return {false, nan};
                 // Python keeps the holds as they are when LAPACK's estimate rcond(A A^T) > 10 HOLD_RTOL^2
                 // = 1e-7 (with m max diag(G) for its 1-norm); here the same estimate, with a margin of 2
                 // on the safe side, else Python decides (and may split the holds by an SVD)
                 const double anorm = m_A * G_.diagonal().maxCoeff();
                 const double rc = Eigen::internal::rcond_estimate_helper(anorm, llt_);
-                if (!(rc > 2e-7)) return py::make_tuple(false, nan);
+                if (!(rc > 2e-7)) return {false, nan};
                 K_.setZero(n + m_A, n + m_A);
                 K_.topLeftCorner(n, n) = H_;
                 K_.topRightCorner(n, m_A) = A_.transpose();
@@ -484,10 +764,10 @@ class NativeHierarchy {
                 lu_.compute(K_);
                 x = lu_.solve(rhs).head(n);
             }
-            if (!x.allFinite()) return py::make_tuple(false, nan);
+            if (!x.allFinite()) return {false, nan};
             slack = std::numeric_limits<double>::infinity();
             for (int i = 0; i < n; ++i) slack = std::min(slack, std::min(x(i) - l(i), u(i) - x(i)));
-            if (!(slack >= -FEAS_TOL)) return py::make_tuple(false, slack);  // a bound: the QP, in Python
+            if (!(slack >= -FEAS_TOL)) return {false, slack};  // a bound: the QP, in Python
             if (p + 1 == levels_.size()) break;
             const int add = m + static_cast<int>(lv.hold_joints.size());
             if (add) {  // this level's rows are held below at what they reached
@@ -504,11 +784,10 @@ class NativeHierarchy {
             }
         }
         if (slack < 0.0) x = x.cwiseMax(l).cwiseMin(u);
-        std::copy(x.data(), x.data() + n, x_out.mutable_data());
-        return py::make_tuple(true, slack);
+        std::copy(x.data(), x.data() + n, x_out);
+        return {true, slack};
     }
 
-  private:
     static constexpr double FEAS_TOL = 1e-9;   // solver/control/qp.py _FEAS_TOL
     static constexpr double KKT_REG = 1e-14;   // solver/control/qp.py _KKT_REG
     std::vector<Level> levels_;
@@ -519,6 +798,59 @@ class NativeHierarchy {
     Eigen::VectorXd b_;
     Eigen::LLT<Eigen::MatrixXd> llt_;
     Eigen::PartialPivLU<Eigen::MatrixXd> lu_;
+};
+
+// ------------------------------------------------------------------------------------------------
+// The MuJoCo plant's joint servo, one physics substep h (solver/plants/mujoco/servo.py, whose
+// Python loop is the reference): the reference integrates the command, stays within the tracking
+// band of the measured joints, and gives the joint accelerations of the computed-torque law,
+//
+//   velocity (order 1)       v_ref = qdot_cmd,            a = K_p (q_ref - q) + K_d (v_ref - qdot)
+//   acceleration (order 2)   v_ref <- v_ref + qddot_cmd h, a = qddot_cmd + K_p (q_ref - q) + K_d (v_ref - qdot)
+//   both                     q_ref <- clip(q_ref + v_ref h, q - band, q + band)
+//
+// (tau = M a + h(q, qdot) is MuJoCo's mj_mulM and qfrc_bias, in Python). The arrays are bound once:
+// the reference, the views of MuJoCo's qpos and qvel of the actuated joints, and the view of a
+// that it writes.
+class ServoLaw {
+  public:
+    ServoLaw(py::array_t<double> q_ref, py::array_t<double> v_ref, py::array_t<double> q, py::array_t<double> qdot,
+             py::array_t<double> a, double h, double kp, double kd, double band)
+        : q_ref_(q_ref), v_ref_(v_ref), q_(q), qdot_(qdot), a_(a), h_(h), kp_(kp), kd_(kd), band_(band) {
+        n_ = q_ref.shape(0);
+        writable(q_ref_, n_, "q_ref");
+        writable(v_ref_, n_, "v_ref");
+        writable(a_, n_, "a");
+        for (auto* v : {&q_, &qdot_})
+            if (v->ndim() != 1 || v->shape(0) != n_ || !(v->flags() & py::array::c_style))
+                throw std::invalid_argument("ServoLaw: the joints' views must be contiguous vectors of the servo's size");
+    }
+
+    void substep(const Array& x, int order) {
+        if (x.ndim() != 1 || x.shape(0) != n_) throw std::invalid_argument("ServoLaw: the command has the wrong size");
+        const double *c = x.data(), *q = q_.data(), *v = qdot_.data();
+        double *qr = q_ref_.mutable_data(), *vr = v_ref_.mutable_data(), *a = a_.mutable_data();
+        for (py::ssize_t i = 0; i < n_; ++i) {
+            if (order == 1) {
+                vr[i] = c[i];
+            } else {
+                const double dv = c[i] * h_;
+                vr[i] = vr[i] + dv;
+            }
+            double t = vr[i] * h_;
+            t = qr[i] + t;
+            const double lo = q[i] - band_, hi = q[i] + band_;
+            qr[i] = np_min(np_max(t, lo), hi);
+            const double p = kp_ * (qr[i] - q[i]);
+            const double d = kd_ * (vr[i] - v[i]);
+            a[i] = order == 1 ? p + d : (c[i] + p) + d;
+        }
+    }
+
+  private:
+    py::array_t<double> q_ref_, v_ref_, q_, qdot_, a_;
+    double h_, kp_, kd_, band_;
+    py::ssize_t n_;
 };
 
 PYBIND11_MODULE(_tick, m) {
@@ -540,5 +872,27 @@ PYBIND11_MODULE(_tick, m) {
     py::class_<NativeHierarchy>(m, "NativeHierarchy")
         .def(py::init<const std::vector<py::tuple>&, Eigen::VectorXd, Eigen::VectorXd, double>(),
              py::arg("levels"), py::arg("posture_diag"), py::arg("w_q"), py::arg("lm_damping"))
-        .def("solve", &NativeHierarchy::solve);
+        .def("solve", &NativeHierarchy::solve)
+        .def("tick", &NativeHierarchy::tick, py::arg("laws"), py::arg("z"), py::arg("F_m"), py::arg("q"),
+             py::arg("zdot_u"), py::arg("J"),
+             py::arg("posture_rate"), py::arg("lb"), py::arg("ub"), py::arg("x"));
+    py::class_<ServoLaw>(m, "ServoLaw")
+        .def(py::init<py::array_t<double>, py::array_t<double>, py::array_t<double>, py::array_t<double>,
+                      py::array_t<double>, double, double, double, double>(),
+             py::arg("q_ref"), py::arg("v_ref"), py::arg("q"), py::arg("qdot"), py::arg("a"), py::arg("h"),
+             py::arg("kp"), py::arg("kd"), py::arg("band"))
+        .def("substep", &ServoLaw::substep, py::arg("x"), py::arg("order"));
+    py::class_<NativeLaws>(m, "NativeLaws")
+        .def(py::init<py::array_t<double>, py::array_t<double>, py::array_t<double>, py::array_t<double>,
+                      py::array_t<double>, int>(),
+             py::arg("z_d"), py::arg("err"), py::arg("err_z"), py::arg("rate"), py::arg("F_d"), py::arg("nv"))
+        .def("add_geometric", &NativeLaws::add_geometric)
+        .def("add_force", &NativeLaws::add_force)
+        .def("set_bounds", &NativeLaws::set_bounds)
+        .def("set_posture", &NativeLaws::set_posture)
+        .def_property_readonly("bounds", &NativeLaws::bounds)
+        .def_property_readonly("posture", &NativeLaws::posture)
+        .def("set_feedforward", &NativeLaws::set_feedforward)
+        .def("run", &NativeLaws::run, py::arg("z"), py::arg("F_m"), py::arg("q"), py::arg("zdot_u") = py::none())
+        .def("state", &NativeLaws::state);
 }

@@ -40,6 +40,16 @@ class ContactReader:
         self._robot_body = set(int(b) for b in system.robot_bodies[1:])
         self._m = m
         self._below: dict[int, set[int]] = {}
+        rows = system.surfaces
+        self._pair_row = {}
+        """(geom1, geom2) -> force row, both orders, for every probe and its own surface's geoms"""
+        for surface_geom, k in system.surface_geoms.items():
+            for probe_geom, kp in self._probe_row.items():
+                if kp == k:
+                    self._pair_row[(probe_geom, int(surface_geom))] = rows[k].row
+                    self._pair_row[(int(surface_geom), probe_geom)] = rows[k].row
+        self._elliptic = m.opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC
+        """elliptic cones: a contact's normal force is its first efc_force (what mj_contactForce copies)"""
 
     def _force(self, data, i: int) -> np.ndarray:
         mujoco.mj_contactForce(self._m, data, i, self._f6)
@@ -48,14 +58,22 @@ class ContactReader:
     def row_forces(self, data: mujoco.MjData) -> np.ndarray:
         """[N] per force row: the normal force between its probe and its surface (0 out of contact)."""
         F = np.zeros(self.n_force)
-        surf, probe_row, rows = self.system.surface_geoms, self._probe_row, self.system.surfaces
-        for i in range(data.ncon):
-            c = data.contact[i]
-            g1, g2 = int(c.geom1), int(c.geom2)
-            k = surf.get(g1, surf.get(g2))  # MuJoCo may order a pair's geoms either way
-            if k is None or probe_row.get(g2, probe_row.get(g1)) != k:
-                continue
-            F[rows[k].row] += self._force(data, i)[0]
+        n = data.ncon
+        if not n:
+            return F
+        pair_row = self._pair_row
+        con = data.contact  # the geom ids as one list: no MjContact struct per contact (the hot loop)
+        if self._elliptic:  # mj_contactForce copies efc_force[efc_address] (nothing for an excluded contact)
+            efc, adr = data.efc_force, con.efc_address.tolist()
+            for i, pair in enumerate(con.geom.tolist()):
+                r = pair_row.get(tuple(pair))
+                if r is not None and adr[i] >= 0:
+                    F[r] += efc[adr[i]]
+            return F
+        for i, pair in enumerate(con.geom.tolist()):  # MuJoCo may order a pair's geoms either way
+            r = pair_row.get(tuple(pair))
+            if r is not None:
+                F[r] += self._force(data, i)[0]
         return F
 
     def wrench(self, data: mujoco.MjData, body: int, R: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

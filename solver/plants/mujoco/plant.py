@@ -94,9 +94,14 @@ class MujocoPlant(Plant):
         self._state = None
 
     def state(self) -> tuple[np.ndarray, np.ndarray]:
+        q, v = self._now()
+        return q.copy(), v.copy()
+
+    def _now(self) -> tuple[np.ndarray, np.ndarray]:
+        """(q, qdot) now, the plant's own arrays (converted from MuJoCo once per tick): read, never written."""
         if self._state is None or self._state[0] != self.n:
             self._state = (self.n, *self.system.joints.from_mujoco(self.data.qpos, self.data.qvel))
-        return self._state[1].copy(), self._state[2].copy()
+        return self._state[1], self._state[2]
 
     @property
     def t(self) -> float:
@@ -105,7 +110,36 @@ class MujocoPlant(Plant):
     # ------------------------------------------------------------------ sensing
 
     def readings(self) -> dict:
-        q, v = self.state()
+        dt = self.task.dt
+        out = {}
+        for s, taken, y in self._sample():
+            frame = self._frames.get(s.index)
+            if frame is not None:
+                force, torque = self.wrench(frame)
+                out[s.name] = Wrench(force, torque, frame, self.n * dt)
+            else:
+                out[s.name] = Reading(y, taken * dt)
+        return out
+
+    def samples(self) -> dict[int, tuple[int, np.ndarray]] | None:
+        """This tick's readings as a controller in the same process takes them, ``{sensor index: (tick
+        taken, value)}``, handed over without the checks a loop's :meth:`readings` get (what
+        ``Controller.finish`` does with the kinematic plant's samples); None when a reading needs those
+        checks (a wrench to resolve into force rows, a value its kind may refuse): :meth:`readings`
+        then, for this tick."""
+        if self._frames:
+            return None
+        out = {}
+        for s, taken, y in self._sample():
+            # one dot product tells finite from not (a sum of squares past 1e308 also takes the checked path)
+            if not math.isfinite(np.dot(y, y)) and not (s.no_return and np.isfinite(y[~np.isnan(y)]).all()):
+                return None  # as SensorModel.accept would refuse it: the checked path flags the tick
+            out[s.index] = (taken, y)
+        return out
+
+    def _sample(self) -> list[tuple]:
+        """(sensor, tick taken, value) of every sample delivered now; F_true of every force row."""
+        q, v = self._now()
         kin, world, n, dt = self.kin, self.world, self.n, self.task.dt
         if self._needs_kin:
             kin.update(q)
@@ -120,19 +154,12 @@ class MujocoPlant(Plant):
                 world.true_plans.evaluate(view.R, view.p, world.z_real)
         else:
             world.view = None
-        out = {}
+        out = []
         for s in world.sensors:
             clean = self._ray(s, kin) if s.index in self._targets and n % s.period == 0 else None
             got = s.tick(n, view, ctx, clean)
-            if got is None:
-                continue
-            taken, y = got
-            frame = self._frames.get(s.index)
-            if frame is not None:
-                force, torque = self.wrench(frame)
-                out[s.name] = Wrench(force, torque, frame, n * dt)
-            else:
-                out[s.name] = Reading(y, taken * dt)
+            if got is not None:
+                out.append((s, *got))
         return out
 
     def _ray(self, s, kin) -> np.ndarray:
@@ -176,7 +203,7 @@ class MujocoPlant(Plant):
     def apply(self, command, dt: float) -> None:
         if abs(dt - self.task.dt) > 1e-12:
             raise ValueError(f"the mujoco plant steps at the task's control.dt = {self.task.dt:g} s, not {dt:g} s")
-        q, _ = self.state()
+        q, _ = self._now()
         self.servo.tick(self.model, self.data, command, q)
         self.n += 1
         self._move_mocap(self.n * self.task.dt)

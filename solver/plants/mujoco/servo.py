@@ -29,6 +29,7 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
+from ...native import extension, wanted
 from .model import MujocoSystem
 from .spec import MujocoPlantSpec
 
@@ -53,6 +54,8 @@ class Servo:
         """the dofs of the floating bases (no motor)"""
         self.welds = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, n) for n in system.welds] if len(self.base) else []
         self._jac = np.zeros((6 * len(self.welds), m.nv))
+        self._ref = (np.zeros(len(self.dof)), np.zeros(len(self.dof)))
+        """the persistent (q_ref, v_ref) of the contiguous path, which the compiled substep writes"""
         self.reset()
 
     def reset(self) -> None:
@@ -66,6 +69,26 @@ class Servo:
         self.system.joints.to_mujoco(q, x, self._qpos, self._qvel)
         return self._qvel[self.dof]
 
+    def _bind(self, data: mujoco.MjData) -> None:
+        """Views of ``data``'s arrays the substeps read and write (MuJoCo's arrays keep their memory for the
+        life of the MjData): plain slices where the actuated coordinates are contiguous, so the hot loop
+        makes no copies."""
+        self._data = data
+        qs, ds = _slice(self.qpos), _slice(self.dof)
+        self._qa = data.qpos[qs] if isinstance(qs, slice) else None
+        self._va = data.qvel[ds] if isinstance(ds, slice) else None
+        self._bias = data.qfrc_bias[ds] if isinstance(ds, slice) else None
+        self._ctrl = data.ctrl
+        self._a_act = self._a[ds] if isinstance(ds, slice) else None
+        self._Ma_act = self._Ma[ds] if isinstance(ds, slice) else None
+        n = len(self.dof)
+        self._lo, self._hi, self._t = np.zeros(n), np.zeros(n), np.zeros(n)
+        self._law = None
+        """the compiled substep (taskspec.solver.native's ServoLaw) on these views, when the extension is there"""
+        if self._qa is not None and wanted()[0]:
+            self._law = extension().ServoLaw(*self._ref, self._qa, self._va, self._a_act, self.h, self.kp,
+                                                    self.kd, self.band)
+
     def tick(self, model: mujoco.MjModel, data: mujoco.MjData, command, q: np.ndarray) -> None:
         """Run the substeps of one control tick under ``command`` (q: the Pinocchio configuration at its start)."""
         act = self.dof
@@ -74,7 +97,15 @@ class Servo:
             for _ in range(self.system.substeps):
                 mujoco.mj_step(model, data)
             return
+        if data is not getattr(self, "_data", None):
+            self._bind(data)
         x = self._to_mujoco(q, command.x)
+        if self._qa is not None and not self.welds:
+            if self.q_ref is None:
+                self.q_ref, self.v_ref = self._ref
+                self.q_ref[:] = self._qa
+                self.v_ref[:] = self._va
+            return self._tick_contiguous(model, data, command.order, x)
         if self.q_ref is None:
             self.q_ref = data.qpos[self.qpos].copy()
             self.v_ref = data.qvel[act].copy()
@@ -98,6 +129,51 @@ class Servo:
                 data.ctrl[:] = Ma[act] + data.qfrc_bias[act]
             mujoco.mj_step2(model, data)
 
+    def _tick_contiguous(self, model, data, order: int, x: np.ndarray) -> None:
+        """The substeps of :meth:`tick` for a fixed base whose actuated coordinates are contiguous, in place on
+        views and the persistent reference: the same arithmetic, operation by operation (so the same numbers),
+        without the copies; each substep's servo law in one compiled call where the extension is there."""
+        step1, step2, mulM = mujoco.mj_step1, mujoco.mj_step2, mujoco.mj_mulM
+        law, Ma, a, Ma_act, bias, ctrl = self._law, self._Ma, self._a, self._Ma_act, self._bias, self._ctrl
+        add = np.add
+        if law is not None:
+            for _ in range(self.system.substeps):
+                step1(model, data)
+                law.substep(x, order)
+                mulM(model, data, Ma, a)
+                add(Ma_act, bias, out=ctrl)
+                step2(model, data)
+            return
+        h, kp, kd, band = self.h, self.kp, self.kd, self.band
+        qa, va = self._qa, self._va
+        a_act, lo, hi, t = self._a_act, self._lo, self._hi, self._t
+        v_ref, q_ref = self.v_ref, self.q_ref
+        mul, sub = np.multiply, np.subtract
+        for _ in range(self.system.substeps):
+            step1(model, data)
+            if order == 1:
+                v_ref[:] = x
+            else:
+                mul(x, h, out=t)
+                add(v_ref, t, out=v_ref)
+            mul(v_ref, h, out=t)
+            add(q_ref, t, out=t)  # q_ref + v_ref h
+            sub(qa, band, out=lo)
+            add(qa, band, out=hi)
+            np.minimum(np.maximum(t, lo, out=t), hi, out=q_ref)  # clip to the tracking band
+            sub(q_ref, qa, out=t)
+            mul(t, kp, out=a_act)  # kp (q_ref - q)
+            sub(v_ref, va, out=t)
+            mul(t, kd, out=t)
+            if order == 1:
+                add(a_act, t, out=a_act)
+            else:
+                add(x, a_act, out=a_act)
+                add(a_act, t, out=a_act)  # qddot_cmd + kp (..) + kd (..)
+            mulM(model, data, Ma, a)
+            add(Ma_act, bias, out=ctrl)
+            step2(model, data)
+
     def _supported(self, model, data, a: np.ndarray) -> np.ndarray:
         """The motors' torques for joint accelerations a[dof] when the welds hold the floating base: the base's
         acceleration the welds allow (J_c a = 0), the generalized force f = M a + h, the welds' wrenches lambda
@@ -112,6 +188,14 @@ class Servo:
         lam = np.linalg.lstsq(J[:, base].T, f[base], rcond=None)[0]
         a[base] = 0.0
         return f[act] - J[:, act].T @ lam
+
+
+def _slice(index: np.ndarray):
+    """``index`` as a slice when it is a contiguous increasing range (a view instead of a copy), else itself."""
+    index = np.asarray(index, dtype=int)
+    if len(index) and np.array_equal(index, np.arange(index[0], index[0] + len(index))):
+        return slice(int(index[0]), int(index[0]) + len(index))
+    return index
 
 
 __all__ = ["Servo"]
