@@ -11,10 +11,12 @@ Per scenario (Panda, Talos: see _problems.py), in one process, interleaved round
 - ``native_kinematics``: the compiled kinematics stage (the above in C++, and the rows of every
   chart), one call;
 - ``native_hierarchy``: the compiled closed form of the levels, one call;
+- ``native_laws_hierarchy``: the one call of a compiled tick after the targets: the laws' rows,
+  the bounds and the posture rate where they are compiled, and the closed form;
 - ``step_native`` / ``step_python``: the whole ``Simulation.step()`` on each path
   (``TASKSPEC_TICK``), record included.
 
-``step_native - native_kinematics - native_hierarchy`` is what is still Python in the tick.
+``step_native - native_kinematics - native_laws_hierarchy`` is what is still Python in the tick.
 """
 
 from __future__ import annotations
@@ -61,6 +63,7 @@ def measure(sc, rounds: int, n: int) -> dict:
     pr = qc.posture_rate(q, np.zeros(nat.task.nv)) if qc._native_posture else None
     x = np.empty(nat.task.nv)
     out = qc.out
+    laws = qc._native_laws
 
     def fk():
         pin.computeJointJacobians(m, d, q)
@@ -76,6 +79,11 @@ def measure(sc, rounds: int, n: int) -> dict:
         "floor_fk_frames": fk_frames,
         "native_kinematics": lambda: kin._native.ext.update(q, False),
         "native_hierarchy": lambda: qc._native.solve(kin.J, out.rate, out.err_z, pr, lb, ub, x),
+        # the one call of a compiled tick after the targets: the laws' rows, the bounds and posture rate
+        # (where compiled; else given, as here for a floating base), the closed form
+        "native_laws_hierarchy": (lambda: qc._native.tick(
+            laws, kin.z, None, q, None, kin.J, None if laws.posture else pr, None if laws.bounds else lb,
+            None if laws.bounds else ub, x)) if laws is not None else (lambda: None),
         "step_native": nat.step,
         "step_python": py.step,
     }
@@ -90,7 +98,7 @@ def measure(sc, rounds: int, n: int) -> dict:
                 f()
             times[k].append((time.perf_counter_ns() - t0) / n / 1e3)
     res = {k: float(np.median(v)) for k, v in times.items()}
-    res["python_left_in_native_step"] = res["step_native"] - res["native_kinematics"] - res["native_hierarchy"]
+    res["python_left_in_native_step"] = res["step_native"] - res["native_kinematics"] - res["native_laws_hierarchy"]
     res["ratio_native_python"] = res["step_native"] / res["step_python"]
     res["nv"] = int(nat.task.nv)
     return res

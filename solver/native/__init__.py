@@ -11,9 +11,12 @@ there and whether to use it:
   reference path), ``native`` (like auto, but a missing extension is an error, not a fallback).
 
 What runs natively today: the kinematics stage (joint Jacobians, the placement and Jacobian of
-every robot-attached feature, the rows of the pose and distance charts). Everything else of the
-tick runs in Python. :class:`taskspec.solver.control.kinematics.Kinematics` says in ``path``
-which path it took and why.
+every robot-attached feature, the rows of the pose, distance, cylindrical and spherical charts),
+and in one more call the first-order laws, the joint-velocity bounds, the posture rate and the
+closed form of the priority levels; the MuJoCo plant's servo substep. The rest of the tick runs
+in Python. :class:`taskspec.solver.control.kinematics.Kinematics` (``path``) and
+:class:`taskspec.solver.control.controller.QPController` (``path``, ``laws_path``) say which
+path they took and why; ``Controller.tick_path`` gathers it for the summary.
 """
 
 from __future__ import annotations

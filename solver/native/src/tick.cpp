@@ -2,9 +2,11 @@
 //
 // This file holds the kinematics stage (paper II, eqs. 3-6): one call computes the joint Jacobians,
 // the world pose and LOCAL_WORLD_ALIGNED Jacobian of every robot-attached feature frame, and the
-// rows z, J_Z of every constraint whose chart has a compiled twin (pose, distance). It writes into
-// numpy buffers that the Python Kinematics owns, so the rest of the tick reads the same arrays on
-// either path. Python stays the reference implementation (solver/control/kinematics.py and
+// rows z, J_Z of every constraint whose chart has a compiled twin (pose, distance, cylindrical,
+// spherical). It writes into numpy buffers that the Python Kinematics owns, so the rest of the
+// tick reads the same arrays on either path. A second call (NativeHierarchy::tick) does the
+// first-order laws, the bounds and the posture rate (NativeLaws) and the closed form of the
+// priority levels; ServoLaw is the MuJoCo plant's servo substep. Python stays the reference implementation (solver/control/kinematics.py and
 // solver/compile/charts/): the formulas here are the same, and tests compare the two paths.
 //
 // The Pinocchio model is rebuilt here from the Python model's joints and frames (kind, parent,

@@ -74,6 +74,7 @@ class MujocoPlant(Plant):
                                                             f"object:{task.spec.objects[j].name}") for j in s.targets}
             if s.spec.measures_force and getattr(s.spec, "frame", None):
                 self._frames[s.index] = s.spec.frame
+        self._ctx = TickContext(0, 0.0, task.q0, np.zeros(task.nv))
         self._needs_kin = self.world.needed or bool(self._frames) or any(s.kind != "force" for s in self.world.sensors)
         """whether the readings need the robot's kinematics (feature poses): not for contact forces alone"""
         self.reset()
@@ -143,8 +144,8 @@ class MujocoPlant(Plant):
         kin, world, n, dt = self.kin, self.world, self.n, self.task.dt
         if self._needs_kin:
             kin.update(q)
-        ctx = TickContext(n, n * dt, q, v)
-        ctx.kin = kin
+        ctx = self._ctx  # one context for the simulated sensors, refilled every tick
+        ctx.n, ctx.t, ctx.q, ctx.qdot, ctx.kin = n, n * dt, q, v, kin
         ctx.F_true = self.F_true = self.contacts.row_forces(self.data)
         view = None
         if world.needed:

@@ -54,6 +54,12 @@ class Servo:
         """the dofs of the floating bases (no motor)"""
         self.welds = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, n) for n in system.welds] if len(self.base) else []
         self._jac = np.zeros((6 * len(self.welds), m.nv))
+        jm = system.joints
+        order = np.empty(m.nv, dtype=int)
+        order[jm.dof1] = jm.v1
+        self._same_order = not jm.special and len(jm.v1) == len(self.dof) == jm.nv and \
+            np.array_equal(order[self.dof], np.arange(len(self.dof)))
+        """the actuated MuJoCo dofs are Pinocchio's velocity coordinates 0..nv-1, in order"""
         self._ref = (np.zeros(len(self.dof)), np.zeros(len(self.dof)))
         """the persistent (q_ref, v_ref) of the contiguous path, which the compiled substep writes"""
         self.reset()
@@ -65,7 +71,10 @@ class Servo:
 
     def _to_mujoco(self, q: np.ndarray, x: np.ndarray) -> np.ndarray:
         """The actuated coordinates' values of a Pinocchio velocity-like vector x (velocities, accelerations or
-        generalized forces) at configuration q."""
+        generalized forces) at configuration q (x itself where they are Pinocchio's first coordinates in
+        order: 1-DOF joints only, no base; read, never written)."""
+        if self._same_order:
+            return x
         self.system.joints.to_mujoco(q, x, self._qpos, self._qvel)
         return self._qvel[self.dof]
 
