@@ -64,6 +64,7 @@ def measure(sc, rounds: int, n: int) -> dict:
     x = np.empty(nat.task.nv)
     out = qc.out
     laws = qc._native_laws
+    t_now = nat.sim.t
 
     def fk():
         pin.computeJointJacobians(m, d, q)
@@ -82,7 +83,7 @@ def measure(sc, rounds: int, n: int) -> dict:
         # the one call of a compiled tick after the targets: the laws' rows, the bounds and posture rate
         # (where compiled; else given, as here for a floating base), the closed form
         "native_laws_hierarchy": (lambda: qc._native.tick(
-            laws, kin.z, None, q, None, kin.J, None if laws.posture else pr, None if laws.bounds else lb,
+            laws, t_now, kin.z, None, q, None, kin.J, None if laws.posture else pr, None if laws.bounds else lb,
             None if laws.bounds else ub, x)) if laws is not None else (lambda: None),
         "step_native": nat.step,
         "step_python": py.step,

@@ -285,10 +285,18 @@ def test_the_compiled_hierarchy_solves_what_the_python_hierarchy_solves(name, mo
 # --------------------------------------------------------------------------- the compiled laws, bounds and posture
 
 
-def _plan_controllers(name: str, monkeypatch, path: str):
+def _equalities_only(name: str):
+    """A shipped task without its inequality rows (Talos's humanoid reach without its balance range:
+    a floating base on the compiled laws)."""
+    spec = _spec(name).model_copy(deep=True)
+    spec.constraints = [c for c in spec.constraints if c.relation == "="]
+    return spec
+
+
+def _plan_controllers(name, monkeypatch, path: str):
     """The QP controller of every plan (the task, or each phase) on ``path``."""
     monkeypatch.setenv("TASKSPEC_TICK", path)
-    c = api.Controller(_spec(name))
+    c = api.Controller(_spec(name) if isinstance(name, str) else name)
     return c, ([c._qp] if c.phases is None else [pl.controller for pl in c.phases.plans])
 
 
@@ -302,12 +310,15 @@ class _Ctx:
 
 
 @pytest.mark.parametrize("name", ["seam_following.json", "seam_following_geometric.json", "planar_unfold.json",
-                                  "template:bimanual_carry", "seam_following_uncertain.json"])
+                                  "template:bimanual_carry", "seam_following_uncertain.json", "talos"])
 def test_the_compiled_laws_bounds_and_posture_are_the_python_ones_bit_for_bit(name, monkeypatch):
     """Every plan's row targets (z_d, err, err_z, rate, F_d), joint-velocity bounds and posture rate on
     random states: equal to the Python laws' to the last bit. The states include angle errors beyond
     pi (wrapped), rates beyond max_rate (clamped), contact forces, joints past their limits (the
-    bounds' crossed case), rows that are not contiguous (two arms) and the estimator's feedforward."""
+    bounds' crossed case), rows that are not contiguous (two arms), the estimator's feedforward, and a
+    floating base (Talos: the bounds of its limited joints only, the posture through Pinocchio's
+    difference)."""
+    name = _equalities_only("template:humanoid_reach") if name == "talos" else name
     _, py = _plan_controllers(name, monkeypatch, "python")
     c, nat = _plan_controllers(name, monkeypatch, "native")
     task = c.task
@@ -317,7 +328,10 @@ def test_the_compiled_laws_bounds_and_posture_are_the_python_ones_bit_for_bit(na
     lo, hi = task.q_lower, task.q_upper
     for trial in range(40):
         t = float(rng.uniform(0, 40))
-        q = rng.uniform(lo, hi) if trial % 4 else np.where(rng.random(nv) < 0.5, lo - 0.3, hi + 0.3)
+        q = random_configuration(task.model, rng)
+        lim_v = np.nonzero(task.q_index >= 0)[0]  # the limited velocity coordinates, and their q entries
+        if trial % 4 == 0:  # past the limits
+            q[task.q_index[lim_v]] = np.where(rng.random(len(lim_v)) < 0.5, lo[lim_v] - 0.3, hi[lim_v] + 0.3)
         z = rng.normal(size=n) * (5.0 if trial % 3 == 0 else 0.05)  # angle errors beyond pi, large rates
         J = rng.normal(size=(n, nv))
         F_m = rng.normal(10.0, 8.0, size=nf)
@@ -334,14 +348,13 @@ def test_the_compiled_laws_bounds_and_posture_are_the_python_ones_bit_for_bit(na
             for step in b._targets:
                 step(t)
             nl = b._native_laws
-            nl.run(cb.kin.z, cb.F_m, cb.q, zu)
+            nl.run(t, cb.kin.z, cb.F_m, cb.q, zu)
             lb_n, ub_n, pr_n = nl.state()
             for key in ("z_d", "err", "err_z", "rate", "F_d"):
                 np.testing.assert_array_equal(getattr(b.out, key), getattr(a.out, key), err_msg=key)
-            assert nl.bounds == (a.mode.compiled_bounds() is not None) and nl.posture <= b._native_posture
-            if nl.bounds:
-                np.testing.assert_array_equal(lb_n, lb)
-                np.testing.assert_array_equal(ub_n, ub)
+            assert nl.bounds and nl.posture == b._native_posture
+            np.testing.assert_array_equal(lb_n, lb)
+            np.testing.assert_array_equal(ub_n, ub)
             if nl.posture:
                 np.testing.assert_array_equal(pr_n, pr)
 
@@ -370,7 +383,7 @@ def test_a_bad_array_for_the_compiled_laws_is_refused_not_written_through_a_copy
         laws.add_geometric([2, 3, 4], [], [1.0, 1.0, 1.0], [], [], np.zeros(4))
     laws.add_force(0, 0, 1, [1e4], [5.0], [], [], np.zeros(1), np.zeros(1))
     with pytest.raises(ValueError, match="force rows need F_m"):
-        laws.run(np.zeros(4), None, np.zeros(2))
+        laws.run(0.0, np.zeros(4), None, np.zeros(2))
 
 
 def test_taskspec_run_says_which_path_ran(tmp_path, monkeypatch, capsys):

@@ -253,7 +253,7 @@ class QPController:
         if self._native_posture and not nl.posture:
             pr = self.posture_rate(ctx.q, ctx.qdot)
         x = np.empty(self._nv)
-        settled, slack = self._native.tick(nl, ctx.kin.z, ctx.F_m if self._force_laws else None, ctx.q,
+        settled, slack = self._native.tick(nl, t, ctx.kin.z, ctx.F_m if self._force_laws else None, ctx.q,
                                            ctx.zdot_u if self._feedforward else None, ctx.kin.J, pr, lb, ub, x)
         if settled:
             self._finish(ctx, x, 0, _LIMIT if slack <= BOUND_TOL else 0)

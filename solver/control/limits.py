@@ -55,13 +55,14 @@ class JointLimits:
         self._lim_v_ix = _index(self._lim_v)
         self._lim_q_ix = _index(self._lim_q)
 
-    def compiled(self) -> tuple | None:
-        """(limit_gain / dt, v_max, (limit_gain / dt) q_min, (limit_gain / dt) q_max) for the compiled
-        first-order bounds when every coordinate is a limited 1-DOF joint (nq = nv, the bounds' fast
-        path above), else None (the bounds stay in Python)."""
-        if not self._all_limited:
-            return None
-        return self._limit_factor, self.v_max, self._f_qlo, self._f_qhi
+    def compiled(self) -> tuple:
+        """What the compiled first-order bounds need, as the two paths of :meth:`velocity_bounds`
+        compute them: ``("all", limit_gain / dt, v_max, (limit_gain / dt) q_min, (limit_gain / dt)
+        q_max)`` when every coordinate is a limited 1-DOF joint (nq = nv), else ``("some", limit_gain /
+        dt, v_max, the limited velocity coordinates, their q indices, their q_min, q_max)``."""
+        if self._all_limited:
+            return "all", self._limit_factor, self.v_max, self._f_qlo, self._f_qhi
+        return "some", self._limit_factor, self.v_max, self._lim_v, self._lim_q, self._q_lower_v, self._q_upper_v
 
     def velocity_bounds(self, q: np.ndarray, *, braking: bool = False,
                         a_brake: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:

@@ -125,6 +125,13 @@ class SineTargets:
         self._views = None
         """(z_d, ff, ff2, and their row views): the law's persistent arrays, sliced once"""
 
+    def compiled(self) -> tuple:
+        """Per row, for the compiled laws: (rows, w, t0, t1, phase, offset, amplitude, amplitude w)."""
+        per = lambda attr: np.concatenate([np.broadcast_to(np.asarray(getattr(c.target, attr), dtype=float),  # noqa: E731
+                                                           (c.rows.stop - c.rows.start,)) for c in self.constraints])
+        rows = [r for c in self.constraints for r in range(c.rows.start, c.rows.stop)]
+        return rows, self.w, per("t0"), per("t1"), self.phase, self.off, self.amp, self.aw
+
     def at(self, t: float, z_d: np.ndarray, ff: np.ndarray, ff2: np.ndarray | None) -> None:
         if t < self.t_from or t > self.t_to:  # some sine is clamped at its t0 or t1: each on its own
             for c in self.constraints:

@@ -172,7 +172,7 @@ class ForceLaw(Law):
         ci, cm = self._clamp if self._clamp is not None else (np.zeros(0, dtype=int), np.zeros(0))
         r, f = self._rows, self._frows
         rows = ("force", r.start, f.start, r.stop - r.start, self._ks, self._kp, ci, cm, self._Fd, self._Fdot)
-        return self._targets, rows
+        return (self._targets if self._each is not None else None), rows
 
     def evaluate(self, ctx, order):
         out, t, F_m = self.out, ctx.t, ctx.F_m

@@ -155,7 +155,9 @@ class GeometricLaw(Law):
 
     def compiled(self):
         """First-order equalities: ('geometric', their rows, the angular ones among them (positions in
-        the rows), K_P per row, max_rate rows (positions) and limits, the feedforward array)."""
+        the rows), K_P per row, max_rate rows (positions) and limits, the feedforward array, the plain
+        sine targets per row (:meth:`SineTargets.compiled`, computed in the same call) or None); the
+        targets step left to Python is the other varying targets' (None: there are none)."""
         if self.inequalities:
             return "inequality rows (their bounds are not compiled yet)"
         if self._any_measured:
@@ -169,7 +171,10 @@ class GeometricLaw(Law):
         rows = list(range(g.start, g.stop)) if isinstance(g, slice) else [int(i) for i in g]
         ang = [] if a is None else list(range(n))[a] if isinstance(a, slice) else [int(i) for i in a]
         ci, cm = self._clamp if self._clamp is not None else (np.zeros(0, dtype=int), np.zeros(0))
-        return self._targets, ("geometric", rows, ang, self._gain, ci, cm, self._ff)
+        sines = None if self._sines is None else self._sines.compiled()
+        each = self._each
+        targets = (lambda t: each.at(t)) if each is not None else None
+        return targets, ("geometric", rows, ang, self._gain, ci, cm, self._ff, sines)
 
     def evaluate(self, ctx, order):
         out, z = self.out, ctx.kin.z

@@ -15,6 +15,7 @@
 
 #include <cmath>
 #include <limits>
+#include <memory>
 #include <utility>
 #include <stdexcept>
 #include <string>
@@ -24,6 +25,7 @@
 #include <pinocchio/algorithm/center-of-mass.hpp>
 #include <pinocchio/algorithm/frames.hpp>
 #include <pinocchio/algorithm/jacobian.hpp>
+#include <pinocchio/algorithm/joint-configuration.hpp>
 #include <Eigen/Cholesky>
 #include <Eigen/LU>
 
@@ -112,6 +114,8 @@ struct Plan {
 // The kinematics stage of one compiled task (see the file's comment).
 class NativeKinematics {
   public:
+    const pin::Model& model() const { return model_; }
+
     // joints: (kind, parent, placement 4x4, axis 3, mass, centre of mass 3, rotational inertia 3x3 about
     // it) for joints 1..; features, in feature order: (kind, joint, placement 4x4) with kind 0 a
     // world-fixed feature (placement: its world pose), 1 a frame on joint `joint`, 2 the centre of
@@ -380,6 +384,8 @@ class NativeKinematics {
 // arithmetic that follows the targets' evaluation (which stays in Python: profiles, blends, user
 // profiles write z_d and the feedforward rates into the laws' arrays first):
 //
+//   sine targets           z_d = off + amp sin(w (t - t0) + phase), zdot_d = amp w cos(...) inside
+//                          [t0, t1]; outside, the value at the nearer end and zdot_d = 0
 //   geometric equalities   e = z_d - z (angles wrapped to (-pi, pi]),  rate = K_P e + zdot_d,
 //                          err = err_z = -e                                      [m, rad; m/s, rad/s]
 //   force equalities       F_d, z_d = F_d / (k s),  err = F_m - F_d,  err_z = err / (k s),
@@ -387,7 +393,9 @@ class NativeKinematics {
 //   max_rate               rate clamped to [-m, m] per row
 //   feedforward            rate -= zdot_u (the estimators' -J_u chi_hat', after every law)
 //   bounds                 lb = max(-v_max, g (q_min - q) / dt), ub = min(v_max, g (q_max - q) / dt)
-//   posture rate           K_q (q_rest - q)        (1-DOF joints only: pin.difference is q_rest - q)
+//   bounds, some limited   lb = -v_max, ub = v_max; on the limited coordinates v (q index i):
+//                          lb_v = max(lb_v, g (q_min,v - q_i) / dt), ub_v = min(ub_v, g (q_max,v - q_i) / dt)
+//   posture rate           K_q (q_rest - q) for 1-DOF joints; else K_q difference(q, q_rest), Pinocchio's
 //
 // (solver/control/laws/geometric.py, force.py, feedback.py, solver/control/limits.py), operation by
 // operation as numpy does them, so the numbers are the Python path's. The laws' arrays are bound
@@ -429,6 +437,11 @@ class NativeLaws {
         Clamp clamp;
         py::array_t<double> ff;
     };
+    struct Sines {
+        std::vector<int> rows;
+        std::vector<double> w, t0, t1, phase, off, amp, aw;
+        py::array_t<double> ff;
+    };
     struct Force {
         int r_lo, f_lo, n;
         std::vector<double> ks, kp;
@@ -437,8 +450,8 @@ class NativeLaws {
     };
 
     NativeLaws(py::array_t<double> z_d, py::array_t<double> err, py::array_t<double> err_z,
-               py::array_t<double> rate, py::array_t<double> F_d, int nv)
-        : z_d_(z_d), err_(err), err_z_(err_z), rate_(rate), F_d_(F_d), nv_(nv) {
+               py::array_t<double> rate, py::array_t<double> F_d, int nv, int nq)
+        : z_d_(z_d), err_(err), err_z_(err_z), rate_(rate), F_d_(F_d), nv_(nv), nq_(nq < 0 ? nv : nq) {
         rows_ = z_d.shape(0);
         n_force_ = F_d.shape(0);
         for (auto* a : {&z_d_, &err_, &err_z_, &rate_}) writable(*a, rows_, "row arrays");
@@ -459,6 +472,20 @@ class NativeLaws {
         check_clamp(clamp_i, clamp_m, n);
         geometric_.push_back({std::move(rows), std::move(ang), std::move(gain), {std::move(clamp_i), std::move(clamp_m)},
                               ff});
+    }
+
+    // the plain sine targets of the geometric equalities (SineTargets, solver/control/laws/base.py), per row
+    void add_sines(std::vector<int> rows, std::vector<double> w, std::vector<double> t0, std::vector<double> t1,
+                   std::vector<double> phase, std::vector<double> off, std::vector<double> amp,
+                   std::vector<double> aw, py::array_t<double> ff) {
+        const size_t n = rows.size();
+        bool ok = w.size() == n && t0.size() == n && t1.size() == n && phase.size() == n && off.size() == n &&
+                  amp.size() == n && aw.size() == n;
+        for (int r : rows) ok = ok && r >= 0 && r < rows_;
+        if (!ok) throw std::invalid_argument("NativeLaws: sine targets of the wrong size");
+        writable(ff, rows_, "ff");
+        sines_.push_back({std::move(rows), std::move(w), std::move(t0), std::move(t1), std::move(phase), std::move(off),
+                          std::move(amp), std::move(aw), ff});
     }
 
     // the estimators' feedforward, rate -= zdot_u on these rows (solver/control/controller.py)
@@ -493,10 +520,40 @@ class NativeLaws {
         bounds_ = true;
     }
 
+    // the general first-order bounds: a floating base or unlimited joints among the limited ones
+    void set_bounds_some(double factor, std::vector<double> v_max, std::vector<int> lim_v, std::vector<int> lim_q,
+                         std::vector<double> q_lower_v, std::vector<double> q_upper_v) {
+        const size_t k = lim_v.size();
+        bool ok = static_cast<int>(v_max.size()) == nv_ && lim_q.size() == k && q_lower_v.size() == k &&
+                  q_upper_v.size() == k;
+        for (size_t i = 0; ok && i < k; ++i) ok = lim_v[i] >= 0 && lim_v[i] < nv_ && lim_q[i] >= 0 && lim_q[i] < nq_;
+        if (!ok) throw std::invalid_argument("NativeLaws: bounds of the wrong size");
+        factor_ = factor;
+        v_max_ = std::move(v_max);
+        lim_v_ = std::move(lim_v);
+        lim_q_ = std::move(lim_q);
+        f_qlo_ = std::move(q_lower_v);  // here the limits themselves (the general path's operands)
+        f_qhi_ = std::move(q_upper_v);
+        bounds_ = true;
+        some_ = true;
+    }
+
     void set_posture(double gain, std::vector<double> q_rest) {
-        if (static_cast<int>(q_rest.size()) != nv_) throw std::invalid_argument("NativeLaws: q_rest of the wrong size");
+        if (static_cast<int>(q_rest.size()) != nv_ || nq_ != nv_)
+            throw std::invalid_argument("NativeLaws: q_rest of the wrong size");
         posture_gain_ = gain;
         q_rest_ = std::move(q_rest);
+        posture_ = true;
+    }
+
+    // the posture rate through Pinocchio's difference on the model (a copy of the kinematics' one)
+    void set_posture_model(const NativeKinematics& kin, double gain, std::vector<double> q_rest) {
+        if (kin.model().nq != nq_ || kin.model().nv != nv_ || static_cast<int>(q_rest.size()) != nq_)
+            throw std::invalid_argument("NativeLaws: the posture's model or q_rest has the wrong size");
+        model_ = std::make_unique<pin::Model>(kin.model());
+        posture_gain_ = gain;
+        q_rest_ = std::move(q_rest);
+        diff_.resize(nv_);
         posture_ = true;
     }
 
@@ -504,11 +561,30 @@ class NativeLaws {
     bool posture() const { return posture_; }
 
     // the rows of every law, then the bounds and the posture rate where they are compiled
-    void run(const Array& z, py::object F_m, const Array& q, py::object zdot_u) {
+    void run(double t, const Array& z, py::object F_m, const Array& q, py::object zdot_u) {
         if (z.ndim() != 1 || z.shape(0) != rows_) throw std::invalid_argument("z: wrong size");
         const double* zp = z.data();
         double *zd = z_d_.mutable_data(), *er = err_.mutable_data(), *ez = err_z_.mutable_data(),
                *rt = rate_.mutable_data();
+        for (auto& sn : sines_) {
+            double* ff = sn.ff.mutable_data();
+            for (size_t k = 0; k < sn.rows.size(); ++k) {
+                const int r = sn.rows[k];
+                if (t < sn.t0[k] || t > sn.t1[k]) {  // clamped at the nearer end, at rest
+                    const double tc = t < sn.t0[k] ? sn.t0[k] : sn.t1[k];
+                    const double arg = sn.w[k] * (tc - sn.t0[k]) + sn.phase[k];
+                    const double v = sn.amp[k] * std::sin(arg);
+                    zd[r] = sn.off[k] + v;
+                    ff[r] = 0.0;
+                } else {
+                    double arg = sn.w[k] * (t - sn.t0[k]);
+                    arg = arg + sn.phase[k];
+                    const double v = sn.amp[k] * std::sin(arg);
+                    zd[r] = sn.off[k] + v;
+                    ff[r] = sn.aw[k] * std::cos(arg);
+                }
+            }
+        }
         constexpr double pi = 3.141592653589793;  // np.pi
         const double two_pi = 2 * pi;
         for (auto& g : geometric_) {
@@ -562,9 +638,30 @@ class NativeLaws {
             for (int r : ff_rows_) rt[r] = rt[r] - zu[r];
         }
         if (bounds_ || posture_) {
-            if (q.ndim() != 1 || q.shape(0) != nv_) throw std::invalid_argument("q: wrong size");
+            if (q.ndim() != 1 || q.shape(0) != nq_) throw std::invalid_argument("q: wrong size");
             const double* qp = q.data();
-            if (bounds_) {
+            if (bounds_ && some_) {
+                for (int i = 0; i < nv_; ++i) {
+                    lb_[i] = -v_max_[i];
+                    ub_[i] = v_max_[i];
+                }
+                for (size_t k = 0; k < lim_v_.size(); ++k) {
+                    const int v = lim_v_[k];
+                    const double qi = qp[lim_q_[k]];
+                    double lo = f_qlo_[k] - qi, hi = f_qhi_[k] - qi;
+                    lo = lo * factor_;
+                    hi = hi * factor_;
+                    lb_[v] = np_max(lb_[v], lo);
+                    ub_[v] = np_min(ub_[v], hi);
+                }
+                bool crossed = false;
+                for (int i = 0; i < nv_; ++i) crossed |= lb_[i] > ub_[i];
+                if (crossed)
+                    for (int i = 0; i < nv_; ++i) {
+                        lb_[i] = np_min(lb_[i], v_max_[i]);
+                        ub_[i] = np_max(ub_[i], -v_max_[i]);
+                    }
+            } else if (bounds_) {
                 bool crossed = false;
                 for (int i = 0; i < nv_; ++i) {
                     const double fq = factor_ * qp[i];
@@ -578,8 +675,13 @@ class NativeLaws {
                         ub_[i] = np_max(ub_[i], -v_max_[i]);
                     }
             }
-            if (posture_)
+            if (posture_ && model_) {
+                Eigen::Map<const Eigen::VectorXd> qv(qp, nq_), qr(q_rest_.data(), nq_);
+                pin::difference(*model_, qv, qr, diff_);
+                for (int i = 0; i < nv_; ++i) pr_[i] = posture_gain_ * diff_(i);
+            } else if (posture_) {
                 for (int i = 0; i < nv_; ++i) pr_[i] = posture_gain_ * (q_rest_[i] - qp[i]);
+            }
         }
     }
 
@@ -602,10 +704,15 @@ class NativeLaws {
     }
 
     py::array_t<double> z_d_, err_, err_z_, rate_, F_d_;
-    int nv_;
+    int nv_, nq_;
+    bool some_ = false;
+    std::vector<int> lim_v_, lim_q_;
+    std::unique_ptr<pin::Model> model_;
+    Eigen::VectorXd diff_;
     py::ssize_t rows_, n_force_;
     std::vector<Geometric> geometric_;
     std::vector<Force> force_;
+    std::vector<Sines> sines_;
     std::vector<double> buf_, rbuf_;
     std::vector<int> ff_rows_;
     bool feedforward_ = false;
@@ -675,10 +782,11 @@ class NativeHierarchy {
 
     // One call for the tick after the targets: the laws' rows, the bounds and the posture rate (where
     // ``laws`` compiles them; else ``lb``, ``ub``, ``posture_rate`` from Python), then the closed form.
-    py::tuple tick(NativeLaws& laws, const Array& z, py::object F_m, const Array& q, py::object zdot_u, const Array& J,
+    py::tuple tick(NativeLaws& laws, double t, const Array& z, py::object F_m, const Array& q, py::object zdot_u,
+                   const Array& J,
                    py::object posture_rate, py::object lb, py::object ub, py::array_t<double> x_out) {
         const int n = nv_;
-        laws.run(z, F_m, q, zdot_u);
+        laws.run(t, z, F_m, q, zdot_u);
         if (J.ndim() != 2 || J.shape(1) != n || J.shape(0) != z.shape(0)) throw std::invalid_argument("J has the wrong shape");
         Array a_pr, a_lb, a_ub;
         const double *pr = laws.posture() ? laws.pr() : nullptr, *l = laws.lb(), *u = laws.ub();
@@ -875,7 +983,7 @@ PYBIND11_MODULE(_tick, m) {
         .def(py::init<const std::vector<py::tuple>&, Eigen::VectorXd, Eigen::VectorXd, double>(),
              py::arg("levels"), py::arg("posture_diag"), py::arg("w_q"), py::arg("lm_damping"))
         .def("solve", &NativeHierarchy::solve)
-        .def("tick", &NativeHierarchy::tick, py::arg("laws"), py::arg("z"), py::arg("F_m"), py::arg("q"),
+        .def("tick", &NativeHierarchy::tick, py::arg("laws"), py::arg("t"), py::arg("z"), py::arg("F_m"), py::arg("q"),
              py::arg("zdot_u"), py::arg("J"),
              py::arg("posture_rate"), py::arg("lb"), py::arg("ub"), py::arg("x"));
     py::class_<ServoLaw>(m, "ServoLaw")
@@ -886,15 +994,20 @@ PYBIND11_MODULE(_tick, m) {
         .def("substep", &ServoLaw::substep, py::arg("x"), py::arg("order"));
     py::class_<NativeLaws>(m, "NativeLaws")
         .def(py::init<py::array_t<double>, py::array_t<double>, py::array_t<double>, py::array_t<double>,
-                      py::array_t<double>, int>(),
-             py::arg("z_d"), py::arg("err"), py::arg("err_z"), py::arg("rate"), py::arg("F_d"), py::arg("nv"))
+                      py::array_t<double>, int, int>(),
+             py::arg("z_d"), py::arg("err"), py::arg("err_z"), py::arg("rate"), py::arg("F_d"), py::arg("nv"),
+             py::arg("nq") = -1)
         .def("add_geometric", &NativeLaws::add_geometric)
         .def("add_force", &NativeLaws::add_force)
         .def("set_bounds", &NativeLaws::set_bounds)
+        .def("set_bounds_some", &NativeLaws::set_bounds_some)
         .def("set_posture", &NativeLaws::set_posture)
+        .def("set_posture_model", &NativeLaws::set_posture_model)
         .def_property_readonly("bounds", &NativeLaws::bounds)
         .def_property_readonly("posture", &NativeLaws::posture)
         .def("set_feedforward", &NativeLaws::set_feedforward)
-        .def("run", &NativeLaws::run, py::arg("z"), py::arg("F_m"), py::arg("q"), py::arg("zdot_u") = py::none())
+        .def("add_sines", &NativeLaws::add_sines)
+        .def("run", &NativeLaws::run, py::arg("t"), py::arg("z"), py::arg("F_m"), py::arg("q"),
+             py::arg("zdot_u") = py::none())
         .def("state", &NativeLaws::state);
 }
