@@ -275,10 +275,18 @@ def test_a_non_finite_state_stops_the_run_and_keeps_the_log(tmp_path, capsys, mo
 
 def test_a_non_finite_target_stops_the_run_at_its_tick(tmp_path, monkeypatch):
     """A NaN the state check cannot see (the hierarchy answers it with a safe
-    stop, status error): the row check finds it and names the constraint."""
-    from taskspec.solver.run.runner import simulate
+    stop, status error): the row check finds it and names the constraint. The
+    target is a ramp, a profile evaluated in Python on both paths of the tick (the
+    compiled one evaluates plain sines itself), so its patched ``at`` is what runs."""
+    import json
 
-    task = compile_task(load_task(GEOMETRIC))
+    from taskspec.solver.run.runner import simulate
+    from taskspec.solver.spec.taskfile import parse_task
+
+    d = json.loads(GEOMETRIC.read_text())
+    along = next(c for c in d["constraints"] if c["name"] == "along_seam")
+    along["target"] = {"type": "ramp", "start": 0.007, "end": 0.01, "t0": 0.0, "duration": 5.0}
+    task = compile_task(parse_task(d))
     c = task.constraint("along_seam")
     profile = c.target
     original = profile.at
