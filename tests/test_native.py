@@ -231,9 +231,8 @@ def test_the_hierarchy_path_and_why(monkeypatch):
     assert qc.path == "native" and qc.why_python == ""
     _, qc = _qp_controller("conflict_priorities.json", monkeypatch, "auto")  # three levels, equalities
     assert qc.path == "native"
-    _, qc = _qp_controller("template:peg_in_hole", monkeypatch, "auto")  # 9 rows on 7 joints, then the posture
-    assert qc.path == "python"
-    assert qc.why_python == "9 rows held for lower levels on 7 joints (dependent holds need the SVD split)"
+    _, qc = _qp_controller("template:peg_in_hole", monkeypatch, "auto")  # 9 rows on 7 joints: split by an SVD
+    assert qc.path == "native" and qc.why_python == ""
     _, qc = _qp_controller("obstacle_reach.json", monkeypatch, "auto")  # collision rows: inequalities
     assert qc.path == "python" and qc.why_python == "inequality rows (they need the QP)"
     spec = _spec("planar_unfold.json").model_copy(deep=True)
@@ -245,11 +244,13 @@ def test_the_hierarchy_path_and_why(monkeypatch):
     assert qc.path == "python" and qc.why_python == "control.shortcut = false"
 
 
-@pytest.mark.parametrize("name", ["seam_following_geometric.json", "conflict_priorities.json", "redundant_height.json"])
+@pytest.mark.parametrize("name", ["seam_following_geometric.json", "conflict_priorities.json", "redundant_height.json",
+                                  "template:peg_in_hole"])
 def test_the_compiled_hierarchy_solves_what_the_python_hierarchy_solves(name, monkeypatch):
     """The same x as solve_raw (levels held lexicographically, the posture below) on random rows and
-    rates; a tick whose closed-form point leaves the bounds, or whose data is not finite, is left to
-    Python (settled False)."""
+    rates, also where the holds are dependent (the peg: 9 rows held on 7 joints, split by an SVD on
+    both paths); a tick whose closed-form point leaves the bounds, or whose data is not finite, is
+    left to Python (settled False)."""
     from taskspec.solver.control.hierarchy import solve_raw
 
     task, qc = _qp_controller(name, monkeypatch, "auto")

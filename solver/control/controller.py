@@ -124,9 +124,9 @@ class QPController:
     def _native_hierarchy(self):
         """(the compiled closed form of this plan's levels, '') when every level has equality rows only,
         there are no hard rows and the closed-form shortcut is on; else (None, why). The compiled
-        hierarchy settles the ticks whose closed-form points are inside the bounds with well-conditioned
-        holds (the common tick); the others (a bound active: the QP, relaxation, fallback; nearly
-        dependent holds) run in Python, as on the Python path."""
+        hierarchy settles the ticks whose closed-form points are inside the bounds (the common tick;
+        dependent holds split by an SVD as on the Python path); the others (a bound active: the QP,
+        relaxation, fallback) run in Python, as on the Python path."""
         use, why = native_wanted()
         if not use:  # no extension, or TASKSPEC_TICK=python: that is the reason, whatever the plan
             return None, why
@@ -138,12 +138,6 @@ class QPController:
             return None, "hard rows (torque limits or hard collision rows: they need the QP)"
         if not self.shortcut:
             return None, "control.shortcut = false"
-        held_rows = sum(lv[1] for lv in self._levels[:-1])
-        if self._posture_rows is not None:
-            held_rows += len(self._posture_rows)
-        if held_rows > self.task.nv:
-            return None, (f"{held_rows} rows held for lower levels on {self.task.nv} joints (dependent holds "
-                          "need the SVD split)")
         rows = np.arange(self.task.n_rows)
         held = [] if self._posture_rows is None else np.nonzero(self._posture_rows.any(axis=0))[0].tolist()
         levels = [(rows[eq_rows].tolist() if n_eq else [], w, np.diagonal(H0).copy(), bool(with_posture),

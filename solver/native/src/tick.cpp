@@ -28,6 +28,7 @@
 #include <pinocchio/algorithm/joint-configuration.hpp>
 #include <Eigen/Cholesky>
 #include <Eigen/LU>
+#include <Eigen/SVD>
 
 #include <pybind11/numpy.h>
 #include <pybind11/pybind11.h>
@@ -730,11 +731,12 @@ class NativeLaws {
 //     H = H0 + Je^T W Je + lm (e^T W e) diag(w_q),   g = -Je^T W rate - posture_diag .* posture_rate
 //     x = argmin 1/2 x^T H x + g^T x  s.t.  A x = b      (the KKT system; Cholesky without holds)
 //
-// where A x = b holds the rows of the levels above at the values they reached. A tick is settled
-// here when every level's point lies inside the variable bounds (to 1e-9) and the holds are well
-// conditioned; otherwise solve() returns settled = false and the Python path decides the whole
-// tick (the QP solver, relaxation, fallback, the SVD of nearly dependent holds, non-finite data):
-// those ticks are then exactly the Python path's.
+// where A x = b holds the rows of the levels above at the values they reached; holds that are
+// dependent or nearly so (more rows than joints, or rcond(A A^T) small) are split by an SVD as
+// split_holds does (the strong directions held exactly, the weak ones as a penalty). A tick is
+// settled here when every level's point lies inside the variable bounds (to 1e-9); otherwise
+// solve() returns settled = false and the Python path decides the whole tick (the QP solver,
+// relaxation, fallback, non-finite data): those ticks are then exactly the Python path's.
 class NativeHierarchy {
   public:
     struct Level {
@@ -842,7 +844,8 @@ class NativeHierarchy {
             H_.selfadjointView<Eigen::Lower>().rankUpdate(sJ_.transpose());
             H_.triangularView<Eigen::StrictlyUpper>() = H_.transpose();
             H_.diagonal() += lv.H0;
-            Eigen::VectorXd g = -(Je_.transpose() * (lv.w.array() * r.array()).matrix());
+            g_ = -(Je_.transpose() * (lv.w.array() * r.array()).matrix());
+            Eigen::VectorXd& g = g_;
             if (m && lm_ != 0.0) H_.diagonal() += (lm_ * e.dot((lv.w.array() * e.array()).matrix())) * w_q_;
             if (lv.posture) {
                 if (pr.size() != n) throw std::invalid_argument("the posture's level needs the posture rate");
@@ -854,25 +857,41 @@ class NativeHierarchy {
                 if (llt_.info() != Eigen::Success) return {false, nan};
                 x = llt_.solve(-g);
             } else {
-                if (m_A > n) return {false, nan};  // dependent holds: Python's SVD
-                G_.noalias() = A_ * A_.transpose();
-                llt_.compute(G_);
-                if (llt_.info() != Eigen::Success) return {false, nan};
                 // Python keeps the holds as they are when LAPACK's estimate rcond(A A^T) > 10 HOLD_RTOL^2
                 // = 1e-7 (with m max diag(G) for its 1-norm); here the same estimate, with a margin of 2
-                // on the safe side, else Python decides (and may split the holds by an SVD)
-                const double anorm = m_A * G_.diagonal().maxCoeff();
-                const double rc = Eigen::internal::rcond_estimate_helper(anorm, llt_);
-                if (!(rc > 2e-7)) return {false, nan};
-                K_.setZero(n + m_A, n + m_A);
-                K_.topLeftCorner(n, n) = H_;
-                K_.topRightCorner(n, m_A) = A_.transpose();
-                K_.bottomLeftCorner(m_A, n) = A_;
-                K_.bottomRightCorner(m_A, m_A).diagonal().setConstant(-KKT_REG);
-                Eigen::VectorXd rhs(n + m_A);
-                rhs << -g, b_;
-                lu_.compute(K_);
-                x = lu_.solve(rhs).head(n);
+                // (between the two thresholds the split below keeps every direction: the same holds)
+                bool split = m_A > n;
+                if (!split) {
+                    G_.noalias() = A_ * A_.transpose();
+                    llt_.compute(G_);
+                    split = llt_.info() != Eigen::Success;
+                    if (!split) {
+                        const double anorm = m_A * G_.diagonal().maxCoeff();
+                        split = !(Eigen::internal::rcond_estimate_helper(anorm, llt_) > 2e-7);
+                    }
+                }
+                if (split) {
+                    if (!split_holds(n)) return {false, nan};
+                } else {
+                    Ah_ = A_;
+                    bh_ = b_;
+                }
+                const int mh = static_cast<int>(Ah_.rows());
+                if (mh == 0) {  // no direction left to hold (all weak, or A = 0): the penalised level alone
+                    llt_.compute(H_);
+                    if (llt_.info() != Eigen::Success) return {false, nan};
+                    x = llt_.solve(-g_);
+                } else {
+                    K_.setZero(n + mh, n + mh);
+                    K_.topLeftCorner(n, n) = H_;
+                    K_.topRightCorner(n, mh) = Ah_.transpose();
+                    K_.bottomLeftCorner(mh, n) = Ah_;
+                    K_.bottomRightCorner(mh, mh).diagonal().setConstant(-KKT_REG);
+                    Eigen::VectorXd rhs(n + mh);
+                    rhs << -g_, bh_;
+                    lu_.compute(K_);
+                    x = lu_.solve(rhs).head(n);
+                }
             }
             if (!x.allFinite()) return {false, nan};
             slack = std::numeric_limits<double>::infinity();
@@ -898,14 +917,47 @@ class NativeHierarchy {
         return {true, slack};
     }
 
+    // solver/control/qp.py split_holds: A = U S V^T, c = S^-1 U^T b; the directions with S_i >= HOLD_RTOL
+    // S_max are held exactly (V_i^T x = c_i, into Ah_, bh_), the weaker ones cost HOLD_PENALTY S_i^2
+    // (V_i^T x - c_i)^2 (added to H_, g_). False if the SVD fails.
+    bool split_holds(int n) {
+        svd_.compute(A_, Eigen::ComputeThinU | Eigen::ComputeThinV);
+        if (svd_.info() != Eigen::Success) return false;
+        const Eigen::VectorXd& S = svd_.singularValues();
+        const Eigen::MatrixXd &U = svd_.matrixU(), &V = svd_.matrixV();
+        Ah_.resize(0, n);
+        bh_.resize(0);
+        if (!S.size() || !(S(0) > 0)) return true;
+        const Eigen::VectorXd c = (U.transpose() * b_).cwiseQuotient((S.array() > 0).select(S, 1.0).matrix());
+        int strong = 0;
+        for (Eigen::Index i = 0; i < S.size(); ++i) strong += S(i) >= HOLD_RTOL * S(0);
+        Ah_.resize(strong, n);
+        bh_.resize(strong);
+        int k = 0;
+        for (Eigen::Index i = 0; i < S.size(); ++i) {
+            if (S(i) >= HOLD_RTOL * S(0)) {
+                Ah_.row(k) = V.col(i).transpose();
+                bh_(k++) = c(i);
+            } else if (S(i) > 0) {
+                const double w = HOLD_PENALTY * S(i) * S(i);
+                H_.noalias() += w * V.col(i) * V.col(i).transpose();
+                g_.noalias() -= (w * c(i)) * V.col(i);
+            }
+        }
+        return true;
+    }
+
+    static constexpr double HOLD_RTOL = 1e-4;     // solver/control/qp.py HOLD_RTOL
+    static constexpr double HOLD_PENALTY = 1e10;  // solver/control/qp.py HOLD_PENALTY
     static constexpr double FEAS_TOL = 1e-9;   // solver/control/qp.py _FEAS_TOL
     static constexpr double KKT_REG = 1e-14;   // solver/control/qp.py _KKT_REG
     std::vector<Level> levels_;
     Eigen::VectorXd posture_, w_q_;
     double lm_;
     int nv_;
-    Eigen::MatrixXd Je_, sJ_, H_, A_, G_, K_;
-    Eigen::VectorXd b_;
+    Eigen::MatrixXd Je_, sJ_, H_, A_, G_, K_, Ah_;
+    Eigen::VectorXd b_, bh_, g_;
+    Eigen::BDCSVD<Eigen::MatrixXd> svd_;
     Eigen::LLT<Eigen::MatrixXd> llt_;
     Eigen::PartialPivLU<Eigen::MatrixXd> lu_;
 };
