@@ -114,13 +114,22 @@ _ONE_DOF = {"JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevoluteU
 """joints whose pin.difference(q0, q1) is q1 - q0 (the compiled posture rate)"""
 
 
+def _floats(a) -> list[float]:
+    return np.asarray(a, dtype=float).tolist()
+
+
+def _ints(a) -> list[int]:
+    return [int(i) for i in a]
+
+
 def native_laws(controller) -> tuple[object | None, list, str]:
     """(the compiled laws of a plan's controller, the Python target steps ``[targets(t)]`` to run
     before them (the profiles the extension does not evaluate: plain sines it does), '') or (None,
-    [], why the laws run in Python). First-order control only (velocity
-    mode), every law with a compiled twin (:meth:`Law.compiled`); the estimators' feedforward too. The
-    joint-velocity bounds and the posture rate are compiled too where the robot's joints allow it
-    (every coordinate a limited 1-DOF joint; else Python gives them to each call)."""
+    [], why the laws run in Python). First-order control only (velocity mode), every law with a
+    compiled twin (:meth:`Law.compiled`), the estimators' feedforward included. The joint-velocity
+    bounds are compiled where the mode says how (:meth:`VelocityMode.compiled_bounds`; else Python
+    gives them to each call), the posture rate as ``q_rest - q`` for 1-DOF joints, else through
+    Pinocchio's ``difference`` in C++ (a joint kind the extension lacks: in Python)."""
     if controller.order != 1:
         return None, [], "second-order laws (acceleration and torque modes) are not compiled yet"
     ext, out, task = extension(), controller.out, controller.task
@@ -135,35 +144,30 @@ def native_laws(controller) -> tuple[object | None, list, str]:
             steps.append(targets)
         if kind == "geometric":
             rows_, ang, gain, ci, cm, ff, sines = rows
-            laws.add_geometric([int(i) for i in rows_], [int(i) for i in ang], np.asarray(gain, dtype=float).tolist(),
-                               [int(i) for i in ci], np.asarray(cm, dtype=float).tolist(), ff)
+            laws.add_geometric(_ints(rows_), _ints(ang), _floats(gain), _ints(ci), _floats(cm), ff)
             if sines is not None:
                 s_rows, *per_row = sines
-                laws.add_sines([int(i) for i in s_rows], *(np.asarray(a, dtype=float).tolist() for a in per_row), ff)
+                laws.add_sines(_ints(s_rows), *(_floats(a) for a in per_row), ff)
         elif kind == "force":
             r_lo, f_lo, n, ks, kp, ci, cm, Fd, Fdot = rows
-            laws.add_force(int(r_lo), int(f_lo), int(n), np.asarray(ks, dtype=float).tolist(),
-                           np.asarray(kp, dtype=float).tolist(), [int(i) for i in ci],
-                           np.asarray(cm, dtype=float).tolist(), Fd, Fdot)
+            laws.add_force(int(r_lo), int(f_lo), int(n), _floats(ks), _floats(kp), _ints(ci), _floats(cm), Fd, Fdot)
         else:
             return None, [], f"compiled rows of kind '{kind}' are unknown to the extension"
     if controller._feedforward:  # -J_u chi_hat' on the equality rows, after the laws
-        laws.set_feedforward([int(i) for i in controller._ff_eq])
-    bounds = getattr(controller.mode, "compiled_bounds", lambda: None)()
-    floats = lambda a: np.asarray(a, dtype=float).tolist()  # noqa: E731
+        laws.set_feedforward(_ints(controller._ff_eq))
+    bounds = controller.mode.compiled_bounds()
     if bounds is not None and bounds[0] == "all":
         _, factor, v_max, f_lo, f_hi = bounds
-        laws.set_bounds(float(factor), floats(v_max), floats(f_lo), floats(f_hi))
+        laws.set_bounds(float(factor), _floats(v_max), _floats(f_lo), _floats(f_hi))
     elif bounds is not None:
         _, factor, v_max, lim_v, lim_q, q_lo, q_hi = bounds
-        laws.set_bounds_some(float(factor), floats(v_max), [int(i) for i in lim_v], [int(i) for i in lim_q],
-                             floats(q_lo), floats(q_hi))
+        laws.set_bounds_some(float(factor), _floats(v_max), _ints(lim_v), _ints(lim_q), _floats(q_lo), _floats(q_hi))
     model = task.model
     if controller._native_posture:
-        gain, q_rest = float(controller.posture_gain), floats(task.q_rest)
+        gain, q_rest = float(controller.posture_gain), _floats(task.q_rest)
         if model.nq == model.nv and all(model.joints[j].shortname() in _ONE_DOF for j in range(1, model.njoints)):
             laws.set_posture(gain, q_rest)
-        else:  # Pinocchio's difference on the model, in C++ (a joint kind it lacks: the posture stays in Python)
+        else:
             try:
                 laws.set_posture_model(ext.NativeKinematics(_joints(model), [], model.nq, model.nv), gain, q_rest)
             except ValueError:

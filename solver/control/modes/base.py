@@ -75,6 +75,11 @@ class Mode:
         """Variable bounds lb <= x <= ub."""
         raise NotImplementedError
 
+    def compiled_bounds(self) -> tuple | None:
+        """What the compiled tick needs to compute :meth:`bounds` itself, or None: Python gives them to
+        each compiled call (see :meth:`VelocityMode.compiled_bounds`)."""
+        return None
+
     def hard_rows(self, q: np.ndarray, qdot: np.ndarray) -> HardRows | None:
         """Rows l <= C x <= u that every level must satisfy."""
         return None
