@@ -372,16 +372,22 @@ def _gizmo_pixels(ui: Page) -> tuple[np.ndarray, np.ndarray]:
     """(mask of the pixels the gizmo draws, the picture with it): the View
     tab's 'gizmos' toggle switched off and on again."""
     box = ui.field("gizmos")
-    with_gizmo = wait_for(lambda: ui.canvas(), 5, "a canvas picture")
+    with_gizmo = wait_for(ui.still, 15, "the picture to settle (gizmo shown)")
     box.uncheck()
-    without = wait_for(lambda: (lambda img: img if np.mean(np.abs(img - with_gizmo).max(axis=2) > 40) > 2e-4
-                                else None)(ui.canvas()), 15, "the gizmo to disappear (View: gizmos off)")
+    without = wait_for(lambda: (lambda img: img if img is not None and
+                                np.mean(np.abs(img - with_gizmo).max(axis=2) > 40) > 2e-4 else None)(ui.still()),
+                       15, "the gizmo to disappear (View: gizmos off)")
     box.check()
-    again = wait_for(lambda: (lambda img: img if np.mean(np.abs(img - without).max(axis=2) > 40) > 2e-4
-                              else None)(ui.canvas()), 15, "the gizmo to come back (View: gizmos on)")
-    mask = np.abs(again - without).max(axis=2) > 40
-    mask[:, ui.scene_part():] = False  # the control panel floats over the canvas: its checkbox changed too
-    return mask, again
+
+    def back():  # a settled picture in which the gizmo is drawn whole (its red x arrow among its pixels)
+        img = ui.still()
+        if img is None:
+            return None
+        mask = np.abs(img - without).max(axis=2) > 40
+        mask[:, ui.scene_part():] = False  # the control panel floats over the canvas: its checkbox changed too
+        return (mask, img) if np.count_nonzero(mask & _red(img)) > 20 else None
+
+    return wait_for(back, 15, "the gizmo to come back (View: gizmos on)")
 
 
 def _red(img: np.ndarray) -> np.ndarray:
