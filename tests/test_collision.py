@@ -259,6 +259,67 @@ def test_talos_self_collision_keeps_every_pair_apart_and_stops_the_crossing_hand
     print(f"talos_self_collision: min distance {d.min() * 1000:.2f} mm (d_safe {d_safe * 1000:.0f} mm)")
 
 
+def _hull_distance(Va: np.ndarray, Vb: np.ndarray) -> float:
+    """The distance of two convex hulls from their vertices alone, independently of coal's GJK: the QP
+    min |Va^T l - Vb^T m|^2 over the convex weights l, m (piqp, tight tolerances)."""
+    import piqp
+
+    na, nb = len(Va), len(Vb)
+    D = np.hstack([Va.T, -Vb.T])
+    A = np.zeros((2, na + nb))
+    A[0, :na] = A[1, na:] = 1.0
+    s = piqp.DenseSolver()
+    s.settings.eps_abs = s.settings.eps_rel = 1e-12
+    s.settings.max_iter = 1000
+    s.setup(D.T @ D + 1e-14 * np.eye(na + nb), np.zeros(na + nb), A, np.ones(2), None, None, None,
+            np.zeros(na + nb), np.full(na + nb, np.inf))
+    s.solve()
+    return float(np.linalg.norm(D @ np.asarray(s.result.x)))
+
+
+def test_coals_distance_on_the_compiled_hulls_is_the_hulls_true_distance():
+    """coal's distance, as the controller asks it (one stateless query per pair), on Talos's compiled
+    convex hulls equals the hulls' distance computed independently (a QP over their vertices) for every
+    pair closer than 3 cm, on the configurations of the shipped self-collision run and on random arm
+    poses about half_sitting: to 1e-5 m. The mesh's own buildConvexRepresentation kept points that
+    are not extreme, and GJK then reported a gripper pair 7 mm further apart than it was."""
+    import coal
+
+    spec = load_task(TALOS)
+    task = compile_task(spec)
+    cc, model = task.collision, task.model
+    gm, data = cc.geometry, model.createData()
+    gd = pin.GeometryData(gm)
+    rng = np.random.default_rng(2)
+    log = simulate(task, progress=False)
+    configs = list(log["q"][::40]) + [task.q0 + np.concatenate([np.zeros(7), rng.normal(0, 0.4, model.nq - 7)])
+                                      for _ in range(6)]
+    checked = 0
+    for q in configs:
+        pin.forwardKinematics(model, data, q)
+        pin.updateGeometryPlacements(model, data, gm, gd)
+        for cp in gm.collisionPairs:
+            a, b = cp.first, cp.second
+            ga, gb = gm.geometryObjects[a].geometry, gm.geometryObjects[b].geometry
+            if not (isinstance(ga, coal.ConvexBase) and isinstance(gb, coal.ConvexBase)):
+                continue
+            Ma, Mb = gd.oMg[a], gd.oMg[b]
+            if np.linalg.norm(Ma.translation - Mb.translation) > 0.6:  # far apart: not a candidate
+                continue
+            r = coal.DistanceResult()
+            coal.distance(ga, coal.Transform3s(Ma.rotation, Ma.translation), gb,
+                          coal.Transform3s(Mb.rotation, Mb.translation), coal.DistanceRequest(), r)
+            if not 0.0 < r.min_distance < 0.03:
+                continue
+            Va = np.asarray(ga.points()) @ Ma.rotation.T + Ma.translation
+            Vb = np.asarray(gb.points()) @ Mb.rotation.T + Mb.translation
+            truth = _hull_distance(Va, Vb)
+            assert abs(r.min_distance - truth) < 1e-5, (gm.geometryObjects[a].name, gm.geometryObjects[b].name,
+                                                        r.min_distance, truth)
+            checked += 1
+    assert checked >= 50, checked
+
+
 # --------------------------------------------------------------------------- the analysis names the bound
 
 

@@ -116,13 +116,18 @@ _CONVEX: dict[int, tuple[pin.GeometryModel, list]] = {}
 
 
 def _convex(obj: pin.GeometryObject) -> pin.GeometryObject:
-    """A copy of a robot's geometry object whose mesh is its convex hull (primitives stay)."""
+    """A copy of a robot's geometry object whose mesh is its convex hull (primitives stay).
+
+    The hull is qhull's on the mesh's vertices (:func:`_points_hull`), not the mesh's own
+    ``buildConvexRepresentation``: that one keeps vertices which are not extreme (Talos's gripper
+    links: 101 points, of which 67 span the hull), and coal's GJK, whose support function climbs
+    from vertex to neighbouring vertex, can then stop at a wrong support point and report a distance
+    millimetres too large (7 mm on a gripper pair of ``talos_self_collision.json``, coal 3.0.3: the
+    controller let the pair come to 8.9 mm with d_safe 10 mm)."""
     o = obj.copy()
     g = o.geometry
     if isinstance(g, coal.BVHModelBase):
-        if g.convex is None:
-            g.buildConvexRepresentation(False)
-        o.geometry = g.convex
+        o.geometry = _points_hull(np.asarray(g.vertices()))
     return o
 
 
