@@ -15,7 +15,7 @@ install: $(STAMP)
 $(STAMP): pyproject.toml setup.py solver/native/src/tick.cpp
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
-	$(PY) -m pip install -q 'setuptools>=70.1' wheel 'pybind11>=2.12' 'pin>=4.1,<5' 'cmeel-eigen>=3.4'
+	$(PY) -m pip install -q 'setuptools>=70.1' wheel 'pybind11>=2.12' 'pin>=4.1,<5' 'cmeel-eigen>=3.4' 'piqp>=0.7'
 	$(PY) -m pip install -q --no-build-isolation -e '.[dev,ray]'
 	touch $(STAMP)
 

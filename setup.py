@@ -10,6 +10,15 @@ The extension is optional: without a C++17 compiler ``pip install .`` still inst
 which then runs the whole tick on the Python path (``taskspec.solver.native.WHY_NOT`` says so, and
 ``tests/test_native.py`` fails: the project's own CI must build it).
 
+The QP levels (``src/qp_level.cpp``) use piqp's C++ (header-only, on Eigen): the dense solver of the
+same piqp version the Python path calls, so the two paths agree to round-off. Its headers are in
+piqp's source distribution on the package index, not in its wheel: the build fetches that sdist for
+the installed piqp's version (``pip download``, so the user's index settings hold) and keeps its
+``include/`` in ``build/piqp-<version>/`` (or reads ``TASKSPEC_PIQP_INCLUDE``). Without them the
+extension is built without the QP levels: those ticks then run on the Python path.
+
+The two sources compile in parallel (``TASKSPEC_BUILD_JOBS``, default: every core).
+
 A build of the same source with the same compiler, flags and headers is reused from
 ``build/native-cache/`` (a cache like ccache's, keyed on all of those): the editable install and the
 wheel that ``tests/test_install.py`` builds compile the extension once between them. Delete the
@@ -19,14 +28,17 @@ folder, or set ``TASKSPEC_NATIVE_CACHE=0``, to compile afresh.
 from __future__ import annotations
 
 import hashlib
+import importlib.metadata
 import os
 import shutil
 import subprocess
 import sys
+import tarfile
+import tempfile
 from pathlib import Path
 
 import pybind11
-from pybind11.setup_helpers import Pybind11Extension, build_ext
+from pybind11.setup_helpers import ParallelCompile, Pybind11Extension, build_ext
 from setuptools import setup
 
 HERE = Path(__file__).resolve().parent
@@ -42,6 +54,71 @@ def _cmeel_include(marker: str) -> str:
     raise RuntimeError(f"no cmeel.prefix/include/{marker} on sys.path: the build needs pin and cmeel-eigen")
 
 
+def _download_sdist(version: str, folder: str) -> Path:
+    """piqp's sdist of ``version`` into ``folder``: through pip (the user's index settings hold), else,
+    where pip cannot run (an isolated build environment may hide it), from PyPI's simple index (its
+    JSON form) with the archive's SHA-256 checked."""
+    cmd = [sys.executable, "-m", "pip", "download", f"piqp=={version}", "--no-binary", ":all:", "--no-deps",
+           "-q", "-d", folder]
+    if subprocess.run(cmd, capture_output=True, timeout=600).returncode == 0:
+        return next(Path(folder).glob("piqp-*.tar.gz"))
+    import json
+    import urllib.request
+
+    name = f"piqp-{version}.tar.gz"
+    req = urllib.request.Request("https://pypi.org/simple/piqp/",  # PEP 691: the simple index as JSON
+                                 headers={"Accept": "application/vnd.pypi.simple.v1+json"})
+    with urllib.request.urlopen(req, timeout=60) as r:
+        sdist = next(f for f in json.load(r)["files"] if f["filename"] == name)
+    with urllib.request.urlopen(sdist["url"], timeout=300) as r:
+        blob = r.read()
+    if hashlib.sha256(blob).hexdigest() != sdist["hashes"]["sha256"]:
+        raise OSError(f"{name} does not match its SHA-256")
+    out = Path(folder) / name
+    out.write_bytes(blob)
+    return out
+
+
+def _fetch_piqp(version: str, dest: Path) -> None:
+    """piqp's ``include/`` from its sdist of ``version`` into ``dest`` (atomically: a folder renamed)."""
+    with tempfile.TemporaryDirectory() as tmp:
+        sdist = _download_sdist(version, tmp)
+        with tarfile.open(sdist) as tar:
+            members = [m for m in tar.getmembers()
+                       if m.isfile() and "/include/piqp/" in m.name and m.name.count("/") >= 3]
+            tar.extractall(tmp, members=members, filter="data")
+        inc = next(Path(tmp).glob("piqp-*/include"))
+        part = dest.with_name(dest.name + ".part")
+        shutil.rmtree(part, ignore_errors=True)
+        part.parent.mkdir(parents=True, exist_ok=True)
+        shutil.copytree(inc, part / "include")
+        if not dest.exists():
+            os.replace(part, dest)
+        shutil.rmtree(part, ignore_errors=True)
+
+
+def _piqp_include() -> tuple[str, str] | None:
+    """(piqp's include folder, its version) for the compiled QP levels, or None (with why, on stderr)."""
+    try:
+        version = importlib.metadata.version("piqp")
+    except importlib.metadata.PackageNotFoundError:
+        print("taskspec: piqp is not in the build environment: the compiled tick is built without its QP levels",
+              file=sys.stderr)
+        return None
+    given = os.environ.get("TASKSPEC_PIQP_INCLUDE")
+    if given:
+        return given, version
+    dest = HERE / "build" / f"piqp-{version}"
+    if not (dest / "include" / "piqp" / "piqp.hpp").exists():
+        try:
+            _fetch_piqp(version, dest)
+        except (OSError, ValueError, KeyError, subprocess.SubprocessError, StopIteration, tarfile.TarError) as e:
+            print(f"taskspec: could not fetch piqp {version}'s headers ({e}): the compiled tick is built without "
+                  "its QP levels (set TASKSPEC_PIQP_INCLUDE to piqp's include folder)", file=sys.stderr)
+            return None
+    return str(dest / "include"), version
+
+
 def _extensions():
     try:
         pin_inc = _cmeel_include("pinocchio/multibody.hpp")
@@ -49,14 +126,16 @@ def _extensions():
     except RuntimeError as e:
         print(f"taskspec: not building the compiled tick: {e}", file=sys.stderr)
         return []
+    piqp = _piqp_include()
     return [Pybind11Extension(
         "taskspec.solver.native._tick",
-        ["solver/native/src/tick.cpp"],
-        include_dirs=[pin_inc, eigen_inc],
+        ["solver/native/src/tick.cpp", "solver/native/src/qp_level.cpp"],
+        include_dirs=[pin_inc, eigen_inc, "solver/native/src"] + ([piqp[0]] if piqp else []),
         # what Pinocchio's CMake target sets for its users: Boost.MPL lists long enough for its
         # joint variant (25 kinds); no template instantiation declared (header-only use)
         define_macros=[("BOOST_MPL_LIMIT_LIST_SIZE", "30"), ("BOOST_MPL_LIMIT_VECTOR_SIZE", "30"),
-                       ("BOOST_MPL_CFG_NO_PREPROCESSED_HEADERS", None), ("NDEBUG", None)],
+                       ("BOOST_MPL_CFG_NO_PREPROCESSED_HEADERS", None), ("NDEBUG", None)]
+                      + ([("TASKSPEC_PIQP_VERSION", f'"{piqp[1]}"')] if piqp else []),
         # -O2 after Python's own -O3 (no measurable difference, less compile time); -g0: no debug
         # information for Pinocchio's templates (it doubles the object and slows the build)
         extra_compile_args=["-O2", "-g0"],
@@ -68,7 +147,7 @@ def _extensions():
 def _key(ext, compiler_cmd: list[str]) -> str:
     """What the built extension depends on: its sources, the headers' versions, compiler and flags."""
     h = hashlib.sha256()
-    for src in ext.sources:
+    for src in sorted(set(ext.sources) | {str(p) for p in Path("solver/native/src").glob("*.hpp")}):
         h.update(Path(src).read_bytes())
     for inc in ext.include_dirs:
         for marker in ("pinocchio/config.hpp", "Eigen/src/Core/util/Macros.h"):
@@ -106,4 +185,5 @@ class CachedBuildExt(build_ext):
         return None
 
 
+ParallelCompile("TASKSPEC_BUILD_JOBS", default=0).install()
 setup(ext_modules=_extensions(), cmdclass={"build_ext": CachedBuildExt})

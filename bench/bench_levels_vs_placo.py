@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import time
 from pathlib import Path
@@ -172,16 +173,25 @@ def main(argv=None) -> int:
     model, q0 = pink_model(SC)
     poses = frame_poses(model, q0, (*SOLES, LEFT, RIGHT))
     spec, goal, box = taskspec_levels(q0, poses)
-    ts, pl = TaskspecSide(spec), PlacoLevels(q0, poses, goal, box)
+    ts = TaskspecSide(spec)  # TASKSPEC_QP as the caller's environment says (python by default)
+    before = os.environ.get("TASKSPEC_QP")
+    os.environ["TASKSPEC_QP"] = "native"  # the same problem with the QP levels compiled (read at construction)
+    try:
+        tq = TaskspecSide(spec)
+    finally:
+        os.environ.pop("TASKSPEC_QP") if before is None else os.environ.update(TASKSPEC_QP=before)
+    pl = PlacoLevels(q0, poses, goal, box)
     if ts.task.model.nq != model.nq:
         raise SystemExit(f"taskspec's model nq {ts.task.model.nq} differs from Pinocchio's {model.nq}")
-    # the closed loops, timed in interleaved blocks of steps (the order alternating)
+    # the closed loops, timed in interleaved blocks of steps (the order rotating)
     per = max(1, a.steps // a.blocks)
-    times = {"taskspec": [], "placo": [], "placo_core": []}
-    qs = {"taskspec": [], "placo": []}
+    objs = {"taskspec": ts, "taskspec_qp_native": tq, "placo": pl}
+    names = list(objs)
+    times = {"taskspec": [], "taskspec_qp_native": [], "placo": [], "placo_core": []}
+    qs = {n: [] for n in names}
     for b in range(a.blocks):
-        for side in (("taskspec", "placo") if b % 2 == 0 else ("placo", "taskspec")):
-            obj = ts if side == "taskspec" else pl
+        for side in names[b % 3:] + names[:b % 3]:
+            obj = objs[side]
             for k in range(per):
                 t0 = time.perf_counter_ns()
                 obj.step()
@@ -195,16 +205,24 @@ def main(argv=None) -> int:
     out = {"steps": per * a.blocks, "median_us": med, "p99_us": {k: float(np.percentile(v, 99)) for k, v in times.items()},
            "ratio_taskspec_placo": med["taskspec"] / med["placo"],
            "ratio_taskspec_placo_core": med["taskspec"] / med["placo_core"],
+           "ratio_taskspec_qp_native_placo": med["taskspec_qp_native"] / med["placo"],
+           "ratio_taskspec_qp_native_placo_core": med["taskspec_qp_native"] / med["placo_core"],
            "taskspec_qp_ticks": int(ts.qp_ticks), "taskspec_non_optimal_ticks": int(ts.non_optimal_ticks),
-           "taskspec_path": ts.sim.controller.tick_path,
-           "taskspec": _facts(model, qs["taskspec"], goal, box), "placo": _facts(model, qs["placo"], goal, box)}
+           "taskspec_qp_native_qp_ticks": int(tq.qp_ticks),
+           "taskspec_path": ts.sim.controller.tick_path, "taskspec_qp_native_path": tq.sim.controller.tick_path,
+           "max_dq_qp_native_python": float(np.max(np.abs(np.array(qs["taskspec"]) - np.array(qs["taskspec_qp_native"])))),
+           **{n: _facts(model, qs[n], goal, box) for n in names}}
     print(f"Talos, 3 levels, CoM box and joint limits active: {out['steps']} steps per side, medians [us]")
     print(f"  taskspec {med['taskspec']:.1f}  placo {med['placo']:.1f}  placo core {med['placo_core']:.1f}   "
           f"ts/placo {out['ratio_taskspec_placo']:.2f}  ts/core {out['ratio_taskspec_placo_core']:.2f}")
-    print(f"  taskspec solved {ts.qp_ticks} of {ts.sim.n} ticks with its QP (non-optimal: {ts.non_optimal_ticks})")
-    for side in ("taskspec", "placo"):
+    print(f"  taskspec, QP levels compiled (TASKSPEC_QP=native) {med['taskspec_qp_native']:.1f}   "
+          f"ts/placo {out['ratio_taskspec_qp_native_placo']:.2f}  ts/core {out['ratio_taskspec_qp_native_placo_core']:.2f}"
+          f"   max |dq| against the Python QP {out['max_dq_qp_native_python']:.1e} rad")
+    print(f"  taskspec solved {ts.qp_ticks} of {ts.sim.n} ticks with its QP (non-optimal: {ts.non_optimal_ticks}); "
+          f"compiled {tq.qp_ticks} of {tq.sim.n}")
+    for side in names:
         f = out[side]
-        print(f"  {side:9s} CoM on its bound {100 * f['com_on_bound_share']:.0f} % of the steps, "
+        print(f"  {side:18s} CoM on its bound {100 * f['com_on_bound_share']:.0f} % of the steps, "
               f"{f['joints_at_a_limit_at_the_end']} joints at a limit at the end, the gripper "
               f"{f['reach_distance_start_m']:.3f} -> {f['reach_distance_end_m']:.3f} m from its target")
     if a.json:

@@ -149,8 +149,8 @@ def _run(args, guard) -> int:
 
 
 def _path_line(path: dict) -> str:
-    """Which code ran the tick, from summary.json's solver.path: 'compiled kinematics, hierarchy and laws,
-    the rest in Python' or 'Python (why)'."""
+    """Which code ran the tick, from summary.json's solver.path: 'compiled kinematics, hierarchy, laws and
+    QP levels, the rest in Python' or 'Python (why)'."""
     kin, plans = path.get("kinematics", {}), list(path.get("hierarchy", {}).values())
     native = [kin.get("path") == "native"] + [p.get("path") == "native" for p in plans]
     why = list(dict.fromkeys([kin.get("why_python", "")] + [p.get("why_python", "") for p in plans]))
@@ -168,6 +168,11 @@ def _path_line(path: dict) -> str:
     if laws:
         parts.append("laws" if laws == len(plans) else f"laws of {laws} of {len(plans)} phases")
         why += [w for w in dict.fromkeys(p.get("why_laws_python", "") for p in plans) if w and w not in why]
+    qps = sum(p.get("qp") == "native" for p in plans)
+    if qps:
+        parts.append("QP levels" if qps == len(plans) else f"QP levels of {qps} of {len(plans)} phases")
+    why += [w for w in dict.fromkeys(p.get("why_qp_python", "") for p in plans if p.get("path") == "native")
+            if w and w not in why]
     listed = parts[0] if len(parts) == 1 else f"{', '.join(parts[:-1])} and {parts[-1]}"
     line = f"compiled {listed}, the rest in Python"
     return line + (f" (Python where: {'; '.join(why)})" if why else "")

@@ -44,6 +44,10 @@ def random_configuration(model, rng: np.random.Generator, *, margin: float = 0.0
         elif nq == 2 and nv == 1:
             a = rng.uniform(-np.pi, np.pi)
             q[iq : iq + 2] = np.cos(a), np.sin(a)
+        elif nq == 4 and nv == 3:  # planar: x, y, cos theta, sin theta
+            a = rng.uniform(-np.pi, np.pi)
+            q[iq : iq + 2] = rng.uniform(-1, 1, 2)
+            q[iq + 2 : iq + 4] = np.cos(a), np.sin(a)
         elif nq == 7 and nv == 6:
             quat = rng.normal(size=4)
             q[iq : iq + 3] = rng.uniform(-1, 1, 3)

@@ -191,7 +191,9 @@ def test_the_summary_names_the_path(monkeypatch):
     s = summarize(api.simulate(spec, duration=0.05, progress=False))
     assert s["solver"]["path"]["kinematics"] == {"path": "native", "why_python": "", "python_charts": []}
     assert s["solver"]["path"]["rest"] == "python"
-    assert s["solver"]["path"]["hierarchy"] == {"task": {"path": "native", "laws": "native"}}
+    assert s["solver"]["path"]["hierarchy"] == {"task": {
+        "path": "native", "laws": "native", "qp": "python",
+        "why_qp_python": "TASKSPEC_QP is not 'native' (QP ticks on the Python path: the reference's results to round-off)"}}
     monkeypatch.setenv("TASKSPEC_TICK", "python")
     s = summarize(api.simulate(spec, duration=0.05, progress=False))
     assert s["solver"]["path"]["kinematics"]["path"] == "python"
@@ -218,10 +220,11 @@ def test_the_choice_of_path(monkeypatch):
 # --------------------------------------------------------------------------- the compiled closed-form hierarchy
 
 
-def _qp_controller(name: str, monkeypatch, path: str):
+def _qp_controller(name: str, monkeypatch, path: str, qp: str = "python"):
     from taskspec.solver.control.controller import QPController
 
     monkeypatch.setenv("TASKSPEC_TICK", path)
+    monkeypatch.setenv("TASKSPEC_QP", qp)
     task = compile_task(_spec(name))
     return task, QPController(task)
 
@@ -233,8 +236,11 @@ def test_the_hierarchy_path_and_why(monkeypatch):
     assert qc.path == "native"
     _, qc = _qp_controller("template:peg_in_hole", monkeypatch, "auto")  # 9 rows on 7 joints: split by an SVD
     assert qc.path == "native" and qc.why_python == ""
-    _, qc = _qp_controller("obstacle_reach.json", monkeypatch, "auto")  # collision rows: inequalities
+    _, qc = _qp_controller("obstacle_reach.json", monkeypatch, "auto")  # collision rows: they need the QP
     assert qc.path == "python" and qc.why_python == "inequality rows (they need the QP)"
+    _, qc = _qp_controller("obstacle_reach.json", monkeypatch, "auto", qp="native")  # the QP in C++ too
+    assert qc.path == "native" and qc.qp_path == {"qp": "native"}
+    assert qc.laws_path == {"laws": "python", "why_laws_python": "hard rows (the compiled laws' call takes none)"}
     spec = _spec("planar_unfold.json").model_copy(deep=True)
     spec.control.shortcut = False
     monkeypatch.setenv("TASKSPEC_TICK", "auto")
@@ -244,43 +250,187 @@ def test_the_hierarchy_path_and_why(monkeypatch):
     assert qc.path == "python" and qc.why_python == "control.shortcut = false"
 
 
+class _LevelCtx:  # what QPController.levels reads of a tick
+    def __init__(self, task, rng):
+        self.q = random_configuration(task.model, rng)
+        self.qdot = np.zeros(task.nv)
+        self.kin = type("K", (), {"J": rng.normal(size=(task.n_rows, task.nv))})()
+
+
+def _same_x(x, x_py, tol):
+    np.testing.assert_allclose(x, x_py, rtol=0, atol=tol * max(1.0, np.abs(x_py).max()))
+
+
+def _near_optimum(x, x_opt):
+    np.testing.assert_allclose(x, x_opt, rtol=0, atol=QP_TOL)
+
+
+QP_TOL = 3e-5
+"""[rad/s] x of a QP'd tick against the lexicographic optimum (the Python hierarchy solved to eps 1e-12;
+measured: <= 1e-5 on these random problems). Not against the Python path at its own tolerance: both are
+piqp's dense solver at eps_abs 1e-8, eps_rel 1e-9, but built with other instructions (piqp's wheel
+dispatches to AVX2 or AVX-512 where the CPU has them; the extension is built for the baseline), so their
+iterates part at round-off and stop at different points of the optimum's neighbourhood, where x is free
+by the residual over H's smallest eigenvalue, and the relative residual is large where a level holds a
+weak direction by HOLD_PENALTY (1e10): the Python path's x was 3e-5 from the optimum where the compiled
+one was 4e-7. A wrong problem (a hold, a bound or a row missing) is off by the bounds' size, 1e-2."""
+
+
+def _optimum(qc, ctx, lb, ub, monkeypatch, hard=None):
+    """The Python hierarchy's x with piqp at eps 1e-12 (the lexicographic optimum to ~1e-10)."""
+    from taskspec.solver.control import qp as qp_module
+    from taskspec.solver.control.hierarchy import solve_raw
+
+    with monkeypatch.context() as m:
+        m.setattr(qp_module, "PIQP_PRIMARY", {"eps_abs": 1e-12, "eps_rel": 1e-13, "max_iter": 500})
+        return solve_raw(qc.levels(ctx), lb, ub, qc.backend, hard, True)[0]
+
+
 @pytest.mark.parametrize("name", ["seam_following_geometric.json", "conflict_priorities.json", "redundant_height.json",
                                   "template:peg_in_hole"])
 def test_the_compiled_hierarchy_solves_what_the_python_hierarchy_solves(name, monkeypatch):
-    """The same x as solve_raw (levels held lexicographically, the posture below) on random rows and
-    rates, also where the holds are dependent (the peg: 9 rows held on 7 joints, split by an SVD on
-    both paths); a tick whose closed-form point leaves the bounds, or whose data is not finite, is
-    left to Python (settled False)."""
+    """The same flags as solve_raw (levels held lexicographically, the posture below) on random rows and
+    rates, also where the holds are dependent (the peg: 9 rows held on 7 joints, split by an SVD on both
+    paths): the closed form where it is inside wide bounds (x to 1e-10 of the Python path's), piqp's QP
+    in C++ where narrow bounds bind (Flag.QP and Flag.LIMIT as in Python, x the optimum to QP_TOL); a
+    tick whose data is not finite is left to Python (settled False)."""
     from taskspec.solver.control.hierarchy import solve_raw
 
-    task, qc = _qp_controller(name, monkeypatch, "auto")
-    assert qc.path == "native" and len(qc._levels) >= 2
+    task, qc = _qp_controller(name, monkeypatch, "auto", qp="native")
+    assert qc.path == "native" and len(qc._levels) >= 2 and qc.qp_path == {"qp": "native"}
     nv, n = task.nv, task.n_rows
     rng = np.random.default_rng(5)
-
-    class Ctx:  # what QPController.levels reads
-        pass
-
     for trial in range(20):
-        ctx = Ctx()
-        ctx.q = random_configuration(task.model, rng)
-        ctx.qdot = np.zeros(nv)
-        ctx.kin = type("K", (), {"J": rng.normal(size=(n, nv))})()
+        ctx = _LevelCtx(task, rng)
         qc.out.rate[:] = rng.normal(size=n) * 0.1
         qc.out.err_z[:] = rng.normal(size=n) * 0.01
         wide = trial % 2 == 0
-        lb, ub = (np.full(nv, -1e3), np.full(nv, 1e3)) if wide else (np.full(nv, -1e-4), np.full(nv, 1e-4))
-        x_py, status, flags = solve_raw(qc.levels(ctx), lb, ub, qc.backend, None, True)
+        lb, ub = (np.full(nv, -1e3), np.full(nv, 1e3)) if wide else (np.full(nv, -1e-2), np.full(nv, 1e-2))
+        x_py, status, flags_py = solve_raw(qc.levels(ctx), lb, ub, qc.backend, None, True)
         x = np.empty(nv)
         pr = qc.posture_rate(ctx.q, ctx.qdot) if qc._native_posture else None
-        settled, slack = qc._native.solve(ctx.kin.J, qc.out.rate, qc.out.err_z, pr, lb, ub, x)
+        settled, flags = qc._native.solve(ctx.kin.J, qc.out.rate, qc.out.err_z, None, None, pr, lb, ub, x)
+        assert settled and status == 0 and flags == flags_py
         if wide:
-            assert settled and status == 0
-            np.testing.assert_allclose(x, x_py, rtol=0, atol=1e-10 * max(1.0, np.abs(x_py).max()))
-        else:  # the closed form breaks a bound: the QP in Python decides
-            assert not settled and flags & 8  # Flag.QP
+            assert not flags & 8  # no QP: the closed form
+            _same_x(x, x_py, 1e-10)
+        else:  # the closed form breaks a bound: the QP, in C++
+            assert flags & 8 and flags & 1  # Flag.QP, Flag.LIMIT
+            _near_optimum(x, _optimum(qc, ctx, lb, ub, monkeypatch))
+            assert (x >= lb).all() and (x <= ub).all()
     qc.out.rate[0] = np.nan
-    assert qc._native.solve(ctx.kin.J, qc.out.rate, qc.out.err_z, pr, lb, ub, np.empty(nv))[0] is False
+    assert qc._native.solve(ctx.kin.J, qc.out.rate, qc.out.err_z, None, None, pr, lb, ub, np.empty(nv))[0] is False
+
+
+@pytest.mark.parametrize("name", ["template:mobile_manipulation", "template:humanoid_reach"])
+def test_the_compiled_hierarchy_with_inequality_rows_is_the_python_one(name, monkeypatch):
+    """Levels with inequality rows (the mobile manipulator's ranges; Talos's balance range): random rows
+    whose inequalities bind, or are inside, or are widened below (a higher level's rows reached what
+    they could), give the Python hierarchy's flags, and its x (the closed form) or the optimum (QP_TOL)."""
+    from taskspec.solver.control.hierarchy import solve_raw
+
+    task, qc = _qp_controller(name, monkeypatch, "auto", qp="native")
+    assert qc.path == "native" and qc._native_ineq and qc.qp_path == {"qp": "native"}
+    nv, n = task.nv, task.n_rows
+    rng = np.random.default_rng(7)
+    qps = 0
+    for trial in range(30):
+        ctx = _LevelCtx(task, rng)
+        out = qc.out
+        out.rate[:] = rng.normal(size=n) * 0.1
+        out.err_z[:] = rng.normal(size=n) * 0.01
+        mid = rng.normal(size=n) * 0.05
+        half = rng.uniform(0.0, 0.2, size=n) if trial % 3 else np.full(n, 1e3)
+        out.rate_lo[:], out.rate_hi[:] = mid - half, mid + half
+        if trial % 5 == 0:
+            out.rate_hi[:] = np.inf  # one-sided rows (the velocity damper)
+        lb, ub = np.full(nv, -0.5), np.full(nv, 0.5)
+        x_py, status, flags_py = solve_raw(qc.levels(ctx), lb, ub, qc.backend, None, True)
+        x = np.empty(nv)
+        pr = qc.posture_rate(ctx.q, ctx.qdot) if qc._native_posture else None
+        settled, flags = qc._native.solve(ctx.kin.J, out.rate, out.err_z, out.rate_lo, out.rate_hi, pr, lb, ub, x)
+        if status != 0:  # relaxed or fallback: the Python path's, handed back
+            assert not settled
+            continue
+        assert settled and flags == flags_py, (trial, flags, flags_py)
+        if flags & 8:
+            _near_optimum(x, _optimum(qc, ctx, lb, ub, monkeypatch))
+        else:
+            _same_x(x, x_py, 1e-10)
+        qps += bool(flags & 8)
+    assert qps >= 10  # the inequalities bound: the QP ran in C++
+
+
+def test_the_compiled_qp_is_piqps(monkeypatch):
+    """One level's QP in C++ (src/qp_level.cpp: piqp's dense solver of the version the Python path calls,
+    its settings and retry) against QPBackend's piqp on random problems with equality rows, two-sided
+    and one-sided inequality rows and bounds: solved where the Python path solves (retried where it
+    retried), x the optimum (piqp at eps 1e-12) to 1e-6 of its size; an infeasible one fails on both."""
+    from taskspec.solver.control import qp as qp_module
+    from taskspec.solver.control.qp import QPBackend
+
+    ext = native.extension()
+    assert ext.PIQP_VERSION, "built without piqp's headers"
+    backend = QPBackend("piqp")
+    rng = np.random.default_rng(3)
+    solved = 0
+    for trial in range(40):
+        n = int(rng.integers(3, 14))
+        M = rng.normal(size=(n, n))
+        H = M @ M.T + 0.1 * np.eye(n)
+        g = rng.normal(size=n)
+        mA, mC = int(rng.integers(0, 3)), int(rng.integers(0, 8))
+        A, b = rng.normal(size=(mA, n)), rng.normal(size=mA) * 0.1
+        C = rng.normal(size=(mC, n))
+        l = rng.normal(size=mC) * 0.1 - 0.2
+        u = np.where(rng.random(mC) < 0.3, np.inf, l + 0.3)
+        lb, ub = np.full(n, -0.5), np.where(rng.random(n) < 0.2, np.inf, 0.5)
+        args = (H, g, A if mA else None, b if mA else None, C if mC else None, l if mC else None,
+                u if mC else None, lb, ub)
+        x_py = backend.solve(*args)
+        got, x = ext.solve_qp(H, g, A, b, C, l, u, lb, ub)
+        if x_py is None:
+            assert got == 2
+            continue
+        assert got in (0, 1) and (got == 1) == backend.retried
+        with monkeypatch.context() as m:
+            m.setattr(qp_module, "PIQP_PRIMARY", {"eps_abs": 1e-12, "eps_rel": 1e-13, "max_iter": 500})
+            x_opt = backend.solve(*args)
+        _same_x(x, x_opt, 1e-6)
+        solved += 1
+    assert solved >= 30
+    C = np.array([[1.0, 0.0], [1.0, 0.0]])  # x0 >= 1 and x0 <= -1
+    infeasible = (np.eye(2), np.zeros(2), np.zeros((0, 2)), np.zeros(0), C, np.array([1.0, -np.inf]),
+                  np.array([np.inf, -1.0]), np.full(2, -5.0), np.full(2, 5.0))
+    assert ext.solve_qp(*infeasible)[0] == 2
+    assert backend.solve(*infeasible[:2], None, None, *infeasible[4:]) is None
+
+
+def test_what_keeps_the_qp_levels_in_python_is_named(monkeypatch):
+    """By default a tick that needs a QP runs it in Python (the closed form stays compiled); with
+    TASKSPEC_QP=native another solver named by the task does the same; the summary's path and the run's
+    line say so; a bad TASKSPEC_QP names the choices."""
+    from taskspec.cli.main import _path_line
+    from taskspec.solver.control.controller import QPController
+
+    spec = _spec("conflict_priorities.json").model_copy(deep=True)
+    monkeypatch.setenv("TASKSPEC_TICK", "auto")
+    monkeypatch.delenv("TASKSPEC_QP", raising=False)
+    qc = QPController(compile_task(spec))
+    assert qc.path == "native" and qc.qp_path == {"qp": "python", "why_qp_python": (
+        "TASKSPEC_QP is not 'native' (QP ticks on the Python path: the reference's results to round-off)")}
+    monkeypatch.setenv("TASKSPEC_QP", "native")
+    assert QPController(compile_task(spec)).qp_path == {"qp": "native"}
+    line = _path_line(api.Controller(spec).tick_path)
+    assert line.startswith("compiled kinematics, hierarchy, laws and QP levels, the rest in Python"), line
+    spec.control.solver = "daqp"
+    qc = QPController(compile_task(spec))
+    assert qc.path == "native" and qc.qp_path == {
+        "qp": "python", "why_qp_python": "control.solver = 'daqp' (the compiled QP levels are piqp's)"}
+    assert "control.solver = 'daqp'" in _path_line(api.Controller(spec).tick_path)
+    monkeypatch.setenv("TASKSPEC_QP", "fast")
+    with pytest.raises(ValueError, match="TASKSPEC_QP='fast': use one of python, native"):
+        QPController(compile_task(spec))
 
 
 # --------------------------------------------------------------------------- the compiled laws, bounds and posture

@@ -24,17 +24,16 @@ import pinocchio as pin
 
 from ..compile.task import CompiledTask
 from ..spec.relations import EQ
-from .hierarchy import BOUND_TOL, HardRows, LevelProblem, solve_raw
+from .hierarchy import HardRows, LevelProblem, solve_raw
 from .laws import Law, RowTargets, get_law
 from .laws.feedback import feedback
 from ..compile.gains import default_kd
 from .modes import Mode
 from ..native import wanted as native_wanted
-from .native_stage import native_hierarchy, native_laws
+from .native_stage import native_hierarchy, native_laws, native_qp
 from .qp import QPBackend
-from .status import Flag, Status
+from .status import Status
 
-_LIMIT = Flag.LIMIT.value
 
 
 def _rows_index(rows: list[int]):
@@ -110,6 +109,8 @@ class QPController:
             trace = H0.trace() if not len(eq) else None
             self._levels.append((_rows_index(list(eq)), len(eq), _rows_index(list(ineq)), len(ineq),
                                  lv.posture, H0, w, w_full, trace))
+        self.why_qp_python = ""
+        self._native_ineq = False
         self._native, self.why_python = self._native_hierarchy()
         """the compiled closed form of the levels (None: the hierarchy runs in Python), and why not"""
         self.path = "python" if self._native is None else "native"
@@ -122,28 +123,44 @@ class QPController:
         self._nv = task.nv
 
     def _native_hierarchy(self):
-        """(the compiled closed form of this plan's levels, '') when every level has equality rows only,
-        there are no hard rows and the closed-form shortcut is on; else (None, why). The compiled
-        hierarchy settles the ticks whose closed-form points are inside the bounds (the common tick;
-        dependent holds split by an SVD as on the Python path); the others (a bound active: the QP,
-        relaxation, fallback) run in Python, as on the Python path."""
+        """(the compiled levels of this plan, '') when the closed-form shortcut is on, and, unless the QPs
+        are compiled too (``TASKSPEC_QP=native``: see ``qp_path``), the plan has neither inequality nor
+        hard rows; else (None, why). The compiled hierarchy solves each level as the Python path does:
+        the closed form where it is inside the bounds and inequalities (dependent holds split by an SVD
+        as split_holds does), else piqp's dense QP in C++ where compiled. A tick it cannot finish so
+        (a QP in Python; a QP that fails twice: the Python path's daqp, relaxation or fallback;
+        non-finite data) runs again in Python."""
         use, why = native_wanted()
         if not use:  # no extension, or TASKSPEC_TICK=python: that is the reason, whatever the plan
             return None, why
         if not self._levels:
             return None, "no priority level"
-        if any(lv[3] for lv in self._levels):
-            return None, "inequality rows (they need the QP)"
-        if self._hard_rows is not None or self._law_hard:
-            return None, "hard rows (torque limits or hard collision rows: they need the QP)"
         if not self.shortcut:
             return None, "control.shortcut = false"
+        why_qp = native_qp(self.task.spec.control.solver)
+        if why_qp:  # the QP ticks in Python: plans that need the QP as a rule stay there whole
+            if any(lv[3] for lv in self._levels):
+                return None, "inequality rows (they need the QP)"
+            if self._hard_rows is not None or self._law_hard:
+                return None, "hard rows (torque limits or hard collision rows: they need the QP)"
         rows = np.arange(self.task.n_rows)
         held = [] if self._posture_rows is None else np.nonzero(self._posture_rows.any(axis=0))[0].tolist()
         levels = [(rows[eq_rows].tolist() if n_eq else [], w, np.diagonal(H0).copy(), bool(with_posture),
-                   held if with_posture else [])
-                  for eq_rows, n_eq, _, _, with_posture, H0, w, _, _ in self._levels]
-        return native_hierarchy(levels, self.posture_diag, self._w_q, self.lm_damping)
+                   held if with_posture else [], rows[in_rows].tolist() if n_in else [])
+                  for eq_rows, n_eq, in_rows, n_in, with_posture, H0, w, _, _ in self._levels]
+        native, why = native_hierarchy(levels, self.posture_diag, self._w_q, self.lm_damping)
+        self.why_qp_python = why_qp
+        native.set_qp(not why_qp)
+        self._native_ineq = any(lv[3] for lv in self._levels)
+        return native, why
+
+    @property
+    def qp_path(self) -> dict:
+        """{'qp': 'native'} when the levels' QPs (a tick with an active bound or inequality) are solved in
+        the compiled call too, else {'qp': 'python', 'why_qp_python': why}."""
+        if self._native is not None and not self.why_qp_python:
+            return {"qp": "native"}
+        return {"qp": "python", "why_qp_python": self.why_qp_python or self.why_python}
 
     @property
     def laws_path(self) -> dict:
@@ -207,7 +224,7 @@ class QPController:
         """Laws, levels, hierarchy: sets ctx.x, ctx.tau, ctx.status, ctx.flags.
         Never raises: a failure commands the mode's safe stop with status error."""
         try:
-            if self._native_laws is not None:  # laws, bounds, posture and the closed form in one native call
+            if self._native_laws is not None:  # laws, bounds, posture and the levels in one native call
                 if self._native_tick(ctx):
                     return
                 lb, ub = self._native_bounds
@@ -221,16 +238,18 @@ class QPController:
                 out.rate_lo[ineq] -= zu[ineq]
                 out.rate_hi[ineq] -= zu[ineq]
             lb, ub = self.mode.bounds(ctx.q, ctx.qdot)
-            settled = False
-            if self._native is not None:  # the common tick in one native call; any other in Python below
+            if self._native is not None:  # the levels in one native call; a tick it hands back in Python below
                 x = np.empty(self.task.nv)
                 pr = self.posture_rate(ctx.q, ctx.qdot) if self._native_posture else None
-                settled, slack = self._native.solve(ctx.kin.J, self.out.rate, self.out.err_z, pr, lb, ub, x)
+                out = self.out
+                lo, hi = (out.rate_lo, out.rate_hi) if self._native_ineq else (None, None)
+                hard = self._hard(ctx)
+                settled, flags = self._native.solve(ctx.kin.J, out.rate, out.err_z, lo, hi, pr, lb, ub, x,
+                                                    *((None,) * 3 if hard is None else (hard.C, hard.l, hard.u)))
                 if settled:
-                    status, flags = 0, (_LIMIT if slack <= BOUND_TOL else 0)
-            if not settled:
-                return self._python_hierarchy(ctx, lb, ub)
-            self._finish(ctx, x, status, flags)
+                    return self._finish(ctx, x, 0, flags)
+                return self._python_hierarchy(ctx, lb, ub, hard)
+            self._python_hierarchy(ctx, lb, ub)
         except Exception as e:  # the loop must survive anything: report, stand still
             self._failed(ctx, e)
 
@@ -247,20 +266,27 @@ class QPController:
         if self._native_posture and not nl.posture:
             pr = self.posture_rate(ctx.q, ctx.qdot)
         x = np.empty(self._nv)
-        settled, slack = self._native.tick(nl, t, ctx.kin.z, ctx.F_m if self._force_laws else None, ctx.q,
+        settled, flags = self._native.tick(nl, t, ctx.kin.z, ctx.F_m if self._force_laws else None, ctx.q,
                                            ctx.zdot_u if self._feedforward else None, ctx.kin.J, pr, lb, ub, x)
         if settled:
-            self._finish(ctx, x, 0, _LIMIT if slack <= BOUND_TOL else 0)
+            self._finish(ctx, x, 0, flags)
             return True
         self._native_bounds = (lb, ub) if lb is not None else nl.state()[:2]
         return False
 
-    def _python_hierarchy(self, ctx, lb, ub) -> None:
-        """The levels' QPs in Python (the reference path, and the ticks the compiled one hands over)."""
+    def _hard(self, ctx) -> HardRows | None:
+        """This tick's hard rows: the mode's (torque limits) and the laws' (hard collision rows), or None."""
+        hard = self._hard_rows(ctx.q, ctx.qdot) if self._hard_rows is not None else None
+        if self._law_hard:
+            hard = _stack_hard([hard] + [law.hard_rows(ctx) for law in self._law_hard])
+        return hard
+
+    def _python_hierarchy(self, ctx, lb, ub, hard=False) -> None:
+        """The levels' QPs in Python (the reference path, and the ticks the compiled one hands over, with
+        the hard rows it was given: ``hard``, False to make them here)."""
         try:
-            hard = self._hard_rows(ctx.q, ctx.qdot) if self._hard_rows is not None else None
-            if self._law_hard:
-                hard = _stack_hard([hard] + [law.hard_rows(ctx) for law in self._law_hard])
+            if hard is False:
+                hard = self._hard(ctx)
             x, status, flags = solve_raw(self.levels(ctx), lb, ub, self.backend, hard, self.shortcut)
             self._finish(ctx, x, status, flags)
         except Exception as e:  # the loop must survive anything: report, stand still

@@ -9,9 +9,11 @@ plans of other charts (rotation, pose6, a user's own) run in Python after it, on
 
 from __future__ import annotations
 
+import importlib.metadata
+
 import numpy as np
 
-from ..native import extension, wanted
+from ..native import QP_ENV, extension, qp_choice, wanted
 from ..compile.charts.cylindrical import CylindricalChart
 from ..compile.charts.distance import DistanceChart, PositionPlan
 from ..compile.charts.pose import PoseChart, PosePlan
@@ -99,14 +101,36 @@ def build(task, plans, z: np.ndarray, J: np.ndarray) -> tuple[NativeStage | None
 
 
 def native_hierarchy(levels: list[tuple], posture_diag: np.ndarray, w_q: np.ndarray, lm_damping: float):
-    """(the compiled closed form of a plan's priority levels, '').
+    """(the compiled levels of a plan, '').
     ``levels``: per level (its equality rows, their weights, the diagonal of its constant Hessian part,
-    the posture is in it, the joints held below it); see ``NativeHierarchy`` in src/tick.cpp and
-    :meth:`QPController._native_hierarchy`, which asks :func:`taskspec.solver.native.wanted` first."""
+    the posture is in it, the joints held below it, its inequality rows); see ``NativeHierarchy`` in
+    src/tick.cpp and :meth:`QPController._native_hierarchy`, which asks
+    :func:`taskspec.solver.native.wanted` first."""
     lv = [([int(i) for i in eq], np.asarray(w, dtype=float), np.asarray(h0, dtype=float), bool(post),
-           [int(j) for j in held]) for eq, w, h0, post, held in levels]
+           [int(j) for j in held], [int(i) for i in ineq]) for eq, w, h0, post, held, ineq in levels]
     return extension().NativeHierarchy(lv, np.asarray(posture_diag, dtype=float), np.asarray(w_q, dtype=float),
                                        float(lm_damping)), ""
+
+
+_PIQP = importlib.metadata.version("piqp")
+"""the piqp the Python path's QPBackend calls"""
+
+
+def native_qp(solver: str) -> str:
+    """Why a plan's QPs are not solved in the compiled call ('' if they are): ``TASKSPEC_QP=native`` asks
+    for it (:func:`taskspec.solver.native.qp_choice`), and the plan's solver (control.solver) must be
+    piqp, the same version as the extension's (built from its sdist: see setup.py), so that the two
+    paths run the same solver with the same settings."""
+    if qp_choice() != "native":
+        return f"{QP_ENV} is not 'native' (QP ticks on the Python path: the reference's results to round-off)"
+    built = extension().PIQP_VERSION
+    if solver != "piqp":
+        return f"control.solver = {solver!r} (the compiled QP levels are piqp's)"
+    if not built:
+        return "the extension was built without piqp's headers (setup.py could not fetch them)"
+    if built != _PIQP:
+        return f"piqp {_PIQP} runs the Python path, the extension has piqp {built}: rebuild it (pip install .)"
+    return ""
 
 
 _ONE_DOF = {"JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevoluteUnaligned", "JointModelPX",
@@ -132,6 +156,8 @@ def native_laws(controller) -> tuple[object | None, list, str]:
     Pinocchio's ``difference`` in C++ (a joint kind the extension lacks: in Python)."""
     if controller.order != 1:
         return None, [], "second-order laws (acceleration and torque modes) are not compiled yet"
+    if controller._hard_rows is not None or controller._law_hard:
+        return None, [], "hard rows (the compiled laws' call takes none)"
     ext, out, task = extension(), controller.out, controller.task
     laws = ext.NativeLaws(out.z_d, out.err, out.err_z, out.rate, out.F_d, task.nv, task.model.nq)
     steps = []
@@ -175,4 +201,4 @@ def native_laws(controller) -> tuple[object | None, list, str]:
     return laws, steps, ""
 
 
-__all__ = ["NativeStage", "build", "native_hierarchy", "native_laws"]
+__all__ = ["NativeStage", "build", "native_hierarchy", "native_laws", "native_qp"]

@@ -13,7 +13,8 @@ there and whether to use it:
 What runs natively today: the kinematics stage (joint Jacobians, the placement and Jacobian of
 every robot-attached feature, the rows of the pose, distance, cylindrical and spherical charts),
 and in one more call the first-order laws, the joint-velocity bounds, the posture rate and the
-closed form of the priority levels; the MuJoCo plant's servo substep. The rest of the tick runs
+closed form of the priority levels (and, with ``TASKSPEC_QP=native``, their QPs: :func:`qp_choice`);
+the MuJoCo plant's servo substep. The rest of the tick runs
 in Python. :class:`taskspec.solver.control.kinematics.Kinematics` (``path``) and
 :class:`taskspec.solver.control.controller.QPController` (``path``, ``laws_path``) say which
 path they took and why; ``Controller.tick_path`` gathers it for the summary.
@@ -63,9 +64,26 @@ def wanted() -> tuple[bool, str]:
     return True, ""
 
 
+QP_ENV = "TASKSPEC_QP"
+QP_CHOICES = ("python", "native")
+
+
+def qp_choice() -> str:
+    """Where the ticks that need a QP are solved, as ``TASKSPEC_QP`` asks: ``python`` (the default: the
+    compiled call hands such a tick back to the Python path, so the compiled log is the reference's to
+    round-off) or ``native`` (piqp's dense solver in C++ within the compiled call, also for plans with
+    inequality and hard rows: the same solver and settings as the Python path, but another build of it,
+    so the two agree to its tolerance, not to round-off). ValueError naming the choices."""
+    v = os.environ.get(QP_ENV, "python").strip().lower() or "python"
+    if v not in QP_CHOICES:
+        raise ValueError(f"{QP_ENV}={v!r}: use one of {', '.join(QP_CHOICES)}")
+    return v
+
+
 def extension():
     """The compiled module (None when not :data:`AVAILABLE`)."""
     return _tick
 
 
-__all__ = ["AVAILABLE", "CHOICES", "ENV", "WHY_NOT", "choice", "extension", "wanted"]
+__all__ = ["AVAILABLE", "CHOICES", "ENV", "QP_CHOICES", "QP_ENV", "WHY_NOT", "choice", "extension", "qp_choice",
+           "wanted"]

@@ -94,7 +94,7 @@ class Controller:
         implementation, until they have compiled twins)."""
         qps = [self._qp] if self.phases is None else [pl.controller for pl in self.phases.plans]
         names = ["task"] if self.phases is None else [pl.name for pl in self.phases.plans]
-        hier = {n: ({"path": q.path, **q.laws_path} if q.path == "native" else
+        hier = {n: ({"path": q.path, **q.laws_path, **q.qp_path} if q.path == "native" else
                     {"path": "python", "why_python": q.why_python}) for n, q in zip(names, qps)}
         return {"kinematics": self.kin.describe(), "hierarchy": hier, "rest": "python"}
 

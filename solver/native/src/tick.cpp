@@ -30,10 +30,14 @@
 #include <Eigen/LU>
 #include <Eigen/SVD>
 
+#include "qp_level.hpp"
 #include <pybind11/numpy.h>
 #include <pybind11/pybind11.h>
 #include <pybind11/eigen.h>
 #include <pybind11/stl.h>
+
+using taskspec::QPOutcome;
+using taskspec::solve_qp;
 
 namespace py = pybind11;
 namespace pin = pinocchio;
@@ -744,6 +748,7 @@ class NativeHierarchy {
         Eigen::VectorXd w, H0;     // their weights; the diagonal of its constant Hessian part
         bool posture;              // the posture is in this level
         std::vector<int> hold_joints;  // joints held below it (the posture above lower levels)
+        std::vector<int> ineq;     // its inequality rows (rate_lo <= J_i x <= rate_hi)
     };
 
     NativeHierarchy(const std::vector<py::tuple>& levels, Eigen::VectorXd posture_diag, Eigen::VectorXd w_q,
@@ -753,41 +758,68 @@ class NativeHierarchy {
         if (posture_.size() != nv_) throw std::invalid_argument("NativeHierarchy: posture and w_q differ in size");
         for (const auto& t : levels) {
             Level lv{t[0].cast<std::vector<int>>(), t[1].cast<Eigen::VectorXd>(), t[2].cast<Eigen::VectorXd>(),
-                     t[3].cast<bool>(), t[4].cast<std::vector<int>>()};
+                     t[3].cast<bool>(), t[4].cast<std::vector<int>>(),
+                     t.size() > 5 ? t[5].cast<std::vector<int>>() : std::vector<int>{}};
             if (lv.w.size() != static_cast<Eigen::Index>(lv.eq.size()) || lv.H0.size() != nv_)
                 throw std::invalid_argument("NativeHierarchy: a level's sizes differ");
             for (int j : lv.hold_joints)
                 if (j < 0 || j >= nv_) throw std::invalid_argument("NativeHierarchy: held joint out of range");
+            n_ineq_ += static_cast<int>(lv.ineq.size());
             levels_.push_back(std::move(lv));
         }
         if (levels_.empty()) throw std::invalid_argument("NativeHierarchy: no level");
     }
 
-    py::tuple solve(const Array& J, const Array& rate, const Array& err_z, py::object posture_rate,
-                    const Array& lb, const Array& ub, py::array_t<double> x_out) {
+    // The levels on rows the laws filled in Python: (settled, flags); see levels_solve.
+    py::tuple solve(const Array& J, const Array& rate, const Array& err_z, py::object rate_lo, py::object rate_hi,
+                    py::object posture_rate, const Array& lb, const Array& ub, py::array_t<double> x_out,
+                    py::object hard_C, py::object hard_l, py::object hard_u) {
         const int n = nv_;
         if (J.ndim() != 2 || J.shape(1) != n) throw std::invalid_argument("J has the wrong shape");
         const py::ssize_t rows = J.shape(0);
         if (rate.shape(0) != rows || err_z.shape(0) != rows) throw std::invalid_argument("rate, err_z: wrong size");
         if (lb.shape(0) != n || ub.shape(0) != n) throw std::invalid_argument("bounds: wrong size");
         const double* pr = nullptr;
-        Array a;
+        Array a, a_lo, a_hi;
         if (!posture_rate.is_none()) {
             a = posture_rate.cast<Array>();
             if (a.ndim() != 1 || a.shape(0) != n) throw std::invalid_argument("posture rate: wrong size");
             pr = a.data();
         }
-        auto [settled, slack] = closed_form(J.data(), rows, rate.data(), err_z.data(), pr, lb.data(), ub.data(),
-                                            writable(x_out, n, "x"));
-        return py::make_tuple(settled, slack);
+        const double *lo = nullptr, *hi = nullptr;
+        if (n_ineq_) {
+            if (rate_lo.is_none() || rate_hi.is_none())
+                throw std::invalid_argument("the plan has inequality rows: give rate_lo, rate_hi");
+            a_lo = rate_lo.cast<Array>();
+            a_hi = rate_hi.cast<Array>();
+            if (a_lo.shape(0) != rows || a_hi.shape(0) != rows) throw std::invalid_argument("rate_lo, rate_hi: wrong size");
+            lo = a_lo.data();
+            hi = a_hi.data();
+        }
+        n_hard_ = 0;
+        if (!hard_C.is_none()) {  // the hard rows (torque limits, hard collision rows): first in C, never softened
+            const Eigen::MatrixXd C = hard_C.cast<Eigen::MatrixXd>();
+            const Eigen::VectorXd hl = hard_l.cast<Eigen::VectorXd>(), hu = hard_u.cast<Eigen::VectorXd>();
+            if (C.cols() != n || hl.size() != C.rows() || hu.size() != C.rows())
+                throw std::invalid_argument("hard rows: wrong size");
+            n_hard_ = static_cast<int>(C.rows());
+            hard_C_ = C;
+            hard_l_ = hl;
+            hard_u_ = hu;
+        }
+        auto [settled, flags] = levels_solve(J.data(), rows, rate.data(), err_z.data(), lo, hi, pr, lb.data(),
+                                             ub.data(), writable(x_out, n, "x"));
+        n_hard_ = 0;
+        return py::make_tuple(settled, flags);
     }
 
     // One call for the tick after the targets: the laws' rows, the bounds and the posture rate (where
-    // ``laws`` compiles them; else ``lb``, ``ub``, ``posture_rate`` from Python), then the closed form.
+    // ``laws`` compiles them; else ``lb``, ``ub``, ``posture_rate`` from Python), then the levels.
     py::tuple tick(NativeLaws& laws, double t, const Array& z, py::object F_m, const Array& q, py::object zdot_u,
                    const Array& J,
                    py::object posture_rate, py::object lb, py::object ub, py::array_t<double> x_out) {
         const int n = nv_;
+        if (n_ineq_) throw std::invalid_argument("the compiled laws have no inequality rows");
         laws.run(t, z, F_m, q, zdot_u);
         if (J.ndim() != 2 || J.shape(1) != n || J.shape(0) != z.shape(0)) throw std::invalid_argument("J has the wrong shape");
         Array a_pr, a_lb, a_ub;
@@ -806,28 +838,73 @@ class NativeHierarchy {
             u = a_ub.data();
         }
         const py::ssize_t rows = J.shape(0);
-        auto [settled, slack] = closed_form(J.data(), rows, laws.rate(), laws.err_z(), pr, l, u,
-                                            writable(x_out, n, "x"));
-        return py::make_tuple(settled, slack);
+        auto [settled, flags] = levels_solve(J.data(), rows, laws.rate(), laws.err_z(), nullptr, nullptr, pr, l, u,
+                                             writable(x_out, n, "x"));
+        return py::make_tuple(settled, flags);
     }
 
+    // Solve the levels' QPs here (piqp, qp_level.cpp) when the Python path's solver is the same piqp;
+    // false: a tick that needs a QP is handed back (the Python path solves it).
+    void set_qp(bool on) { qp_ = on; }
+
   private:
-    std::pair<bool, double> closed_form(const double* J, py::ssize_t rows, const double* rate, const double* err_z,
-                                        const double* prp, const double* lbp, const double* ubp, double* x_out) {
+    static constexpr int LIMIT = 1, QP = 8, RETRY = 16;  // solver/control/status.py Flag
+
+    // solver/control/hierarchy.py solve_raw with qp.py solve_level, level by level: the closed form
+    // (the KKT system on the holds, split by an SVD where they are dependent), kept where it is inside
+    // the bounds and this and the higher levels' inequalities; else piqp's dense QP (qp_level.cpp) with
+    // the same settings and retry as QPBackend. (true, flags) when every level solved so (status
+    // optimal); (false, 0) for what the Python path does otherwise (a QP that fails twice: daqp, then
+    // relaxation or fallback; non-finite data; a failed factorisation): it solves the tick again.
+    std::pair<bool, int> levels_solve(const double* J, py::ssize_t rows, const double* rate, const double* err_z,
+                                      const double* rlo, const double* rhi, const double* prp, const double* lbp,
+                                      const double* ubp, double* x_out) {
         const int n = nv_;
         Eigen::Map<const RowMat> Jm(J, rows, n);
         Eigen::Map<const Eigen::VectorXd> l(lbp, n), u(ubp, n);
+        lb_ = l;
+        ub_ = u;
         Eigen::VectorXd pr;
         if (prp != nullptr) pr = Eigen::Map<const Eigen::VectorXd>(prp, n);
         const double nan = std::numeric_limits<double>::quiet_NaN();
         int m_A = 0;  // rows held so far
+        int m_C = n_hard_;  // inequality rows so far: the hard rows, this and the higher levels'
         A_.resize(0, n);
         b_.resize(0);
+        C_.resize(m_C, n);
+        cl_.resize(m_C);
+        cu_.resize(m_C);
+        if (m_C) {
+            C_ = hard_C_;
+            cl_ = hard_l_;
+            cu_ = hard_u_;
+            // qp.py check_finite, on the hard rows as the first level sees them
+            if (!C_.allFinite() || cl_.hasNaN() || cu_.hasNaN()) return {false, 0};
+        }
         Eigen::VectorXd x;
         double slack = nan;
+        bool slack_known = false;
+        int flags = 0;
         for (size_t p = 0; p < levels_.size(); ++p) {
             const Level& lv = levels_[p];
             const int m = static_cast<int>(lv.eq.size());
+            const int n_in = static_cast<int>(lv.ineq.size());
+            if (n_in) {
+                C_.conservativeResize(m_C + n_in, n);
+                cl_.conservativeResize(m_C + n_in);
+                cu_.conservativeResize(m_C + n_in);
+                for (int k = 0; k < n_in; ++k) {
+                    const int i = lv.ineq[k];
+                    if (i < 0 || i >= rows) throw std::invalid_argument("row index out of range");
+                    C_.row(m_C + k) = Jm.row(i);
+                    cl_(m_C + k) = rlo[i];
+                    cu_(m_C + k) = rhi[i];
+                }
+                m_C += n_in;
+                // qp.py check_finite: C finite, l and u not NaN (infinite bounds are legitimate)
+                if (!C_.bottomRows(n_in).allFinite() || cl_.tail(n_in).hasNaN() || cu_.tail(n_in).hasNaN())
+                    return {false, 0};
+            }
             Je_.resize(m, n);
             Eigen::VectorXd r(m), e(m);
             for (int k = 0; k < m; ++k) {
@@ -851,10 +928,12 @@ class NativeHierarchy {
                 if (pr.size() != n) throw std::invalid_argument("the posture's level needs the posture rate");
                 g -= (posture_.array() * pr.array()).matrix();
             }
-            if (!std::isfinite(g.dot(g) + H_.trace())) return {false, nan};
+            if (!std::isfinite(g.dot(g) + H_.trace())) return {false, 0};
             if (m_A == 0) {
+                Ah_.resize(0, n);  // nothing held: the QP below has no equality rows
+                bh_.resize(0);
                 llt_.compute(H_);
-                if (llt_.info() != Eigen::Success) return {false, nan};
+                if (llt_.info() != Eigen::Success) return {false, 0};
                 x = llt_.solve(-g);
             } else {
                 // Python keeps the holds as they are when LAPACK's estimate rcond(A A^T) > 10 HOLD_RTOL^2
@@ -871,7 +950,7 @@ class NativeHierarchy {
                     }
                 }
                 if (split) {
-                    if (!split_holds(n)) return {false, nan};
+                    if (!split_holds(n)) return {false, 0};
                 } else {
                     Ah_ = A_;
                     bh_ = b_;
@@ -879,7 +958,7 @@ class NativeHierarchy {
                 const int mh = static_cast<int>(Ah_.rows());
                 if (mh == 0) {  // no direction left to hold (all weak, or A = 0): the penalised level alone
                     llt_.compute(H_);
-                    if (llt_.info() != Eigen::Success) return {false, nan};
+                    if (llt_.info() != Eigen::Success) return {false, 0};
                     x = llt_.solve(-g_);
                 } else {
                     K_.setZero(n + mh, n + mh);
@@ -893,10 +972,27 @@ class NativeHierarchy {
                     x = lu_.solve(rhs).head(n);
                 }
             }
-            if (!x.allFinite()) return {false, nan};
-            slack = std::numeric_limits<double>::infinity();
-            for (int i = 0; i < n; ++i) slack = std::min(slack, std::min(x(i) - l(i), u(i) - x(i)));
-            if (!(slack >= -FEAS_TOL)) return {false, slack};  // a bound: the QP, in Python
+            if (!x.allFinite()) return {false, 0};
+            // qp.py solve_level's shortcut: the closed form, if inside the bounds and the rows
+            double s0 = std::numeric_limits<double>::infinity();
+            for (int i = 0; i < n; ++i) s0 = std::min(s0, std::min(x(i) - l(i), u(i) - x(i)));
+            bool inside = s0 >= -FEAS_TOL;
+            if (inside && m_C) {
+                const Eigen::VectorXd Cx = C_ * x;
+                for (int k = 0; k < m_C && inside; ++k)
+                    inside = !(Cx(k) < cl_(k) - FEAS_TOL) && !(Cx(k) > cu_(k) + FEAS_TOL);
+            }
+            if (inside) {
+                slack = s0;
+                slack_known = true;
+            } else {
+                if (!qp_) return {false, 0};  // QPs on the Python path (another solver, or another piqp)
+                const QPOutcome got = solve_qp(H_, g_, Ah_, bh_, C_, cl_, cu_, lb_, ub_, xq_);
+                if (got != QPOutcome::SOLVED && got != QPOutcome::SOLVED_ON_RETRY) return {false, 0};
+                flags |= QP | (got == QPOutcome::SOLVED_ON_RETRY ? RETRY : 0);
+                x = xq_;
+                slack_known = false;
+            }
             if (p + 1 == levels_.size()) break;
             const int add = m + static_cast<int>(lv.hold_joints.size());
             if (add) {  // this level's rows are held below at what they reached
@@ -911,10 +1007,23 @@ class NativeHierarchy {
                 }
                 m_A += add;
             }
+            if (n_in) {  // this level's inequalities, widened to what they reached, bind the levels below
+                const Eigen::VectorXd a = C_.bottomRows(n_in) * x;
+                cl_.tail(n_in) = cl_.tail(n_in).cwiseMin(a);
+                cu_.tail(n_in) = cu_.tail(n_in).cwiseMax(a);
+            }
         }
-        if (slack < 0.0) x = x.cwiseMax(l).cwiseMin(u);
+        if (!slack_known) {
+            slack = std::numeric_limits<double>::infinity();
+            for (int i = 0; i < n; ++i) slack = std::min(slack, std::min(x(i) - l(i), u(i) - x(i)));
+        }
+        if (std::isnan(slack) || slack == -std::numeric_limits<double>::infinity()) return {false, 0};
+        if (slack <= ((flags & QP) ? QP_BOUND_TOL : BOUND_TOL)) {
+            flags |= LIMIT;
+            if (slack < 0.0) x = x.cwiseMax(l).cwiseMin(u);
+        }
         std::copy(x.data(), x.data() + n, x_out);
-        return {true, slack};
+        return {true, flags};
     }
 
     // solver/control/qp.py split_holds: A = U S V^T, c = S^-1 U^T b; the directions with S_i >= HOLD_RTOL
@@ -951,7 +1060,16 @@ class NativeHierarchy {
     static constexpr double HOLD_PENALTY = 1e10;  // solver/control/qp.py HOLD_PENALTY
     static constexpr double FEAS_TOL = 1e-9;   // solver/control/qp.py _FEAS_TOL
     static constexpr double KKT_REG = 1e-14;   // solver/control/qp.py _KKT_REG
+    static constexpr double BOUND_TOL = 1e-9;     // solver/control/hierarchy.py BOUND_TOL
+    static constexpr double QP_BOUND_TOL = 1e-6;  // solver/control/hierarchy.py QP_BOUND_TOL
     std::vector<Level> levels_;
+    int n_ineq_ = 0;
+    int n_hard_ = 0;  // hard rows of this solve (solve's hard_C)
+    Eigen::MatrixXd hard_C_;
+    Eigen::VectorXd hard_l_, hard_u_;
+    bool qp_ = false;  // the levels' QPs here (set_qp); else a tick that needs one goes to Python
+    Eigen::MatrixXd C_;
+    Eigen::VectorXd cl_, cu_, lb_, ub_, xq_;
     Eigen::VectorXd posture_, w_q_;
     double lm_;
     int nv_;
@@ -1022,6 +1140,21 @@ PYBIND11_MODULE(_tick, m) {
     m.attr("CYLINDRICAL") = static_cast<int>(CYLINDRICAL);
     m.attr("SPHERICAL") = static_cast<int>(SPHERICAL);
     m.attr("PINOCCHIO_VERSION") = PINOCCHIO_VERSION;
+    m.attr("PIQP_VERSION") = taskspec::piqp_version();
+    // one level's QP alone (qp_level.cpp): (outcome 0 solved, 1 on retry, 2 failed, 3 not built, x);
+    // A and C may have zero rows
+    m.def("solve_qp", [](const Eigen::MatrixXd& H, const Eigen::VectorXd& g, const Eigen::MatrixXd& A,
+                         const Eigen::VectorXd& b, const Eigen::MatrixXd& C, const Eigen::VectorXd& l,
+                         const Eigen::VectorXd& u, const Eigen::VectorXd& lb, const Eigen::VectorXd& ub) {
+        const auto n = H.rows();
+        if (H.cols() != n || g.size() != n || lb.size() != n || ub.size() != n || A.cols() != n || C.cols() != n ||
+            b.size() != A.rows() || l.size() != C.rows() || u.size() != C.rows())
+            throw std::invalid_argument("solve_qp: the sizes differ");
+        Eigen::VectorXd x = Eigen::VectorXd::Zero(n);
+        const QPOutcome got = solve_qp(H, g, A, b, C, l, u, lb, ub, x);
+        return py::make_tuple(static_cast<int>(got), x);
+    }, py::arg("H"), py::arg("g"), py::arg("A"), py::arg("b"), py::arg("C"), py::arg("l"), py::arg("u"),
+       py::arg("lb"), py::arg("ub"));
     py::class_<NativeKinematics>(m, "NativeKinematics")
         .def(py::init<const std::vector<py::tuple>&, const std::vector<py::tuple>&, int, int>(),
              py::arg("joints"), py::arg("features"), py::arg("nq"), py::arg("nv"))
@@ -1034,7 +1167,10 @@ PYBIND11_MODULE(_tick, m) {
     py::class_<NativeHierarchy>(m, "NativeHierarchy")
         .def(py::init<const std::vector<py::tuple>&, Eigen::VectorXd, Eigen::VectorXd, double>(),
              py::arg("levels"), py::arg("posture_diag"), py::arg("w_q"), py::arg("lm_damping"))
-        .def("solve", &NativeHierarchy::solve)
+        .def("solve", &NativeHierarchy::solve, py::arg("J"), py::arg("rate"), py::arg("err_z"), py::arg("rate_lo"),
+             py::arg("rate_hi"), py::arg("posture_rate"), py::arg("lb"), py::arg("ub"), py::arg("x"),
+             py::arg("hard_C") = py::none(), py::arg("hard_l") = py::none(), py::arg("hard_u") = py::none())
+        .def("set_qp", &NativeHierarchy::set_qp)
         .def("tick", &NativeHierarchy::tick, py::arg("laws"), py::arg("t"), py::arg("z"), py::arg("F_m"), py::arg("q"),
              py::arg("zdot_u"), py::arg("J"),
              py::arg("posture_rate"), py::arg("lb"), py::arg("ub"), py::arg("x"));
