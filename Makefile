@@ -12,10 +12,10 @@ install: $(STAMP)
 # The build's own requirements (pyproject's [build-system]) go in first, so that the compiled tick
 # (setup.py, solver/native/src/tick.cpp) is built against the venv's own Pinocchio headers without a
 # second, isolated environment for the build; a change to the C++ rebuilds it.
-$(STAMP): pyproject.toml setup.py solver/native/src/tick.cpp
+$(STAMP): pyproject.toml setup.py solver/native/src/tick.cpp solver/native/src/qp_level.cpp solver/native/src/qp_level.hpp
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
-	$(PY) -m pip install -q 'setuptools>=70.1' wheel 'pybind11>=2.12' 'pin>=4.1,<5' 'cmeel-eigen>=3.4' 'piqp>=0.7'
+	$(PY) -m pip install -q 'setuptools>=70.1' wheel 'pybind11>=2.12' 'pin>=4.1,<5' 'cmeel-eigen>=3.4' 'piqp>=0.7' 'daqp>=0.10'
 	$(PY) -m pip install -q --no-build-isolation -e '.[dev,ray]'
 	touch $(STAMP)
 

@@ -10,14 +10,15 @@ The extension is optional: without a C++17 compiler ``pip install .`` still inst
 which then runs the whole tick on the Python path (``taskspec.solver.native.WHY_NOT`` says so, and
 ``tests/test_native.py`` fails: the project's own CI must build it).
 
-The QP levels (``src/qp_level.cpp``) use piqp's C++ (header-only, on Eigen): the dense solver of the
-same piqp version the Python path calls, so the two paths agree to round-off. Its headers are in
-piqp's source distribution on the package index, not in its wheel: the build fetches that sdist for
-the installed piqp's version (``pip download``, so the user's index settings hold) and keeps its
-``include/`` in ``build/piqp-<version>/`` (or reads ``TASKSPEC_PIQP_INCLUDE``). Without them the
-extension is built without the QP levels: those ticks then run on the Python path.
+The QP levels (``src/qp_level.cpp``) use DAQP (a dual active-set solver, C) and, as its second
+opinion, piqp's C++ (header-only, on Eigen: the dense solver the Python path calls). Their sources are
+in their source distributions on the package index, not in their wheels: the build fetches the sdist
+of the installed version of each (``pip download``, so the user's index settings hold, else PyPI's
+simple index, SHA-256 checked) and keeps DAQP's ``csrc/`` and piqp's ``include/`` in
+``build/<package>-<version>/`` (or reads ``TASKSPEC_DAQP_SOURCE``, ``TASKSPEC_PIQP_SOURCE``). Without
+them the extension is built without the QP levels: those ticks then run on the Python path.
 
-The two sources compile in parallel (``TASKSPEC_BUILD_JOBS``, default: every core).
+The sources compile in parallel (``TASKSPEC_BUILD_JOBS``, default: every core).
 
 A build of the same source with the same compiler, flags and headers is reused from
 ``build/native-cache/`` (a cache like ccache's, keyed on all of those): the editable install and the
@@ -54,19 +55,21 @@ def _cmeel_include(marker: str) -> str:
     raise RuntimeError(f"no cmeel.prefix/include/{marker} on sys.path: the build needs pin and cmeel-eigen")
 
 
-def _download_sdist(version: str, folder: str) -> Path:
-    """piqp's sdist of ``version`` into ``folder``: through pip (the user's index settings hold), else,
-    where pip cannot run (an isolated build environment may hide it), from PyPI's simple index (its
-    JSON form) with the archive's SHA-256 checked."""
-    cmd = [sys.executable, "-m", "pip", "download", f"piqp=={version}", "--no-binary", ":all:", "--no-deps",
+def _download_sdist(package: str, version: str, folder: str) -> Path:
+    """The sdist of ``package`` ``version`` into ``folder``: through pip (the user's index settings hold),
+    else, where pip cannot run (an isolated build environment may hide it, and pip also builds an sdist's
+    metadata, which needs the package's own build tools), from PyPI's simple index (its JSON form) with
+    the archive's SHA-256 checked."""
+    name = f"{package}-{version}.tar.gz"
+    # --no-binary for the package alone: its build tools (for the metadata pip prepares) come as wheels
+    cmd = [sys.executable, "-m", "pip", "download", f"{package}=={version}", "--no-binary", package, "--no-deps",
            "-q", "-d", folder]
-    if subprocess.run(cmd, capture_output=True, timeout=600).returncode == 0:
-        return next(Path(folder).glob("piqp-*.tar.gz"))
+    if subprocess.run(cmd, capture_output=True, timeout=600).returncode == 0 and (Path(folder) / name).exists():
+        return Path(folder) / name
     import json
     import urllib.request
 
-    name = f"piqp-{version}.tar.gz"
-    req = urllib.request.Request("https://pypi.org/simple/piqp/",  # PEP 691: the simple index as JSON
+    req = urllib.request.Request(f"https://pypi.org/simple/{package}/",  # PEP 691: the simple index as JSON
                                  headers={"Accept": "application/vnd.pypi.simple.v1+json"})
     with urllib.request.urlopen(req, timeout=60) as r:
         sdist = next(f for f in json.load(r)["files"] if f["filename"] == name)
@@ -79,44 +82,51 @@ def _download_sdist(version: str, folder: str) -> Path:
     return out
 
 
-def _fetch_piqp(version: str, dest: Path) -> None:
-    """piqp's ``include/`` from its sdist of ``version`` into ``dest`` (atomically: a folder renamed)."""
+_SOURCES = {"piqp": "include", "daqp": "csrc"}
+"""the folder of each package's sdist the build needs: piqp's C++ headers, DAQP's C sources and headers"""
+
+
+def _fetch(package: str, version: str, dest: Path) -> None:
+    """``_SOURCES[package]`` of its sdist of ``version`` into ``dest`` (atomically: a folder renamed)."""
+    sub = _SOURCES[package]
     with tempfile.TemporaryDirectory() as tmp:
-        sdist = _download_sdist(version, tmp)
+        sdist = _download_sdist(package, version, tmp)
         with tarfile.open(sdist) as tar:
-            members = [m for m in tar.getmembers()
-                       if m.isfile() and "/include/piqp/" in m.name and m.name.count("/") >= 3]
+            members = [m for m in tar.getmembers() if m.isfile() and m.name.split("/")[1:2] == [sub]]
             tar.extractall(tmp, members=members, filter="data")
-        inc = next(Path(tmp).glob("piqp-*/include"))
+        got = next(Path(tmp).glob(f"{package}-*/{sub}"))
         part = dest.with_name(dest.name + ".part")
         shutil.rmtree(part, ignore_errors=True)
         part.parent.mkdir(parents=True, exist_ok=True)
-        shutil.copytree(inc, part / "include")
+        shutil.copytree(got, part / sub)
         if not dest.exists():
             os.replace(part, dest)
         shutil.rmtree(part, ignore_errors=True)
 
 
-def _piqp_include() -> tuple[str, str] | None:
-    """(piqp's include folder, its version) for the compiled QP levels, or None (with why, on stderr)."""
+def _source_of(package: str, marker: str) -> tuple[Path, str] | None:
+    """(the folder of the package's sdist part the build needs, its version) for the compiled QP levels, or
+    None (with why, on stderr): the version installed in the build environment, fetched once into
+    build/<package>-<version>/ (or given by TASKSPEC_<PACKAGE>_SOURCE)."""
     try:
-        version = importlib.metadata.version("piqp")
+        version = importlib.metadata.version(package)
     except importlib.metadata.PackageNotFoundError:
-        print("taskspec: piqp is not in the build environment: the compiled tick is built without its QP levels",
+        print(f"taskspec: {package} is not in the build environment: the compiled QP levels are built without it",
               file=sys.stderr)
         return None
-    given = os.environ.get("TASKSPEC_PIQP_INCLUDE")
+    given = os.environ.get(f"TASKSPEC_{package.upper()}_SOURCE")
     if given:
-        return given, version
-    dest = HERE / "build" / f"piqp-{version}"
-    if not (dest / "include" / "piqp" / "piqp.hpp").exists():
+        return Path(given), version
+    dest = HERE / "build" / f"{package}-{version}"
+    if not (dest / _SOURCES[package] / marker).exists():
         try:
-            _fetch_piqp(version, dest)
+            _fetch(package, version, dest)
         except (OSError, ValueError, KeyError, subprocess.SubprocessError, StopIteration, tarfile.TarError) as e:
-            print(f"taskspec: could not fetch piqp {version}'s headers ({e}): the compiled tick is built without "
-                  "its QP levels (set TASKSPEC_PIQP_INCLUDE to piqp's include folder)", file=sys.stderr)
+            print(f"taskspec: could not fetch {package} {version}'s sources ({e}): the compiled QP levels are "
+                  f"built without it (set TASKSPEC_{package.upper()}_SOURCE to its sdist's {_SOURCES[package]}/)",
+                  file=sys.stderr)
             return None
-    return str(dest / "include"), version
+    return dest / _SOURCES[package], version
 
 
 def _extensions():
@@ -126,16 +136,27 @@ def _extensions():
     except RuntimeError as e:
         print(f"taskspec: not building the compiled tick: {e}", file=sys.stderr)
         return []
-    piqp = _piqp_include()
+    piqp = _source_of("piqp", "piqp/piqp.hpp")
+    daqp = _source_of("daqp", "include/api.h")
+    sources = ["solver/native/src/tick.cpp", "solver/native/src/qp_level.cpp"]
+    include = [pin_inc, eigen_inc, "solver/native/src"]
+    macros = [("BOOST_MPL_LIMIT_LIST_SIZE", "30"), ("BOOST_MPL_LIMIT_VECTOR_SIZE", "30"),
+              ("BOOST_MPL_CFG_NO_PREPROCESSED_HEADERS", None), ("NDEBUG", None)]
+    if piqp:
+        include.append(str(piqp[0]))
+        macros.append(("TASKSPEC_PIQP_VERSION", f'"{piqp[1]}"'))
+    if daqp:  # DAQP's C sources, compiled into the extension (gcc by their suffix)
+        sources += sorted(str(p.relative_to(HERE)) if p.is_relative_to(HERE) else str(p)
+                          for p in (daqp[0] / "src").glob("*.c"))
+        include.append(str(daqp[0] / "include"))
+        macros.append(("TASKSPEC_DAQP_VERSION", f'"{daqp[1]}"'))
     return [Pybind11Extension(
         "taskspec.solver.native._tick",
-        ["solver/native/src/tick.cpp", "solver/native/src/qp_level.cpp"],
-        include_dirs=[pin_inc, eigen_inc, "solver/native/src"] + ([piqp[0]] if piqp else []),
+        sources,
+        include_dirs=include,
         # what Pinocchio's CMake target sets for its users: Boost.MPL lists long enough for its
         # joint variant (25 kinds); no template instantiation declared (header-only use)
-        define_macros=[("BOOST_MPL_LIMIT_LIST_SIZE", "30"), ("BOOST_MPL_LIMIT_VECTOR_SIZE", "30"),
-                       ("BOOST_MPL_CFG_NO_PREPROCESSED_HEADERS", None), ("NDEBUG", None)]
-                      + ([("TASKSPEC_PIQP_VERSION", f'"{piqp[1]}"')] if piqp else []),
+        define_macros=macros,
         # -O2 after Python's own -O3 (no measurable difference, less compile time); -g0: no debug
         # information for Pinocchio's templates (it doubles the object and slows the build)
         extra_compile_args=["-O2", "-g0"],

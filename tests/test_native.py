@@ -267,13 +267,12 @@ def _near_optimum(x, x_opt):
 
 QP_TOL = 3e-5
 """[rad/s] x of a QP'd tick against the lexicographic optimum (the Python hierarchy solved to eps 1e-12;
-measured: <= 1e-5 on these random problems). Not against the Python path at its own tolerance: both are
-piqp's dense solver at eps_abs 1e-8, eps_rel 1e-9, but built with other instructions (piqp's wheel
-dispatches to AVX2 or AVX-512 where the CPU has them; the extension is built for the baseline), so their
-iterates part at round-off and stop at different points of the optimum's neighbourhood, where x is free
-by the residual over H's smallest eigenvalue, and the relative residual is large where a level holds a
-weak direction by HOLD_PENALTY (1e10): the Python path's x was 3e-5 from the optimum where the compiled
-one was 4e-7. A wrong problem (a hold, a bound or a row missing) is off by the bounds' size, 1e-2."""
+measured: <= 1.4e-5 on these random levels). Not against the Python path at its own tolerance: the
+compiled QP is DAQP's active-set solution, the Python path's piqp's interior-point iterate stopped at
+eps_abs 1e-8, eps_rel 1e-9, where x is free by the residual over H's smallest eigenvalue; and where a
+level holds a weak direction by HOLD_PENALTY (1e10) the problem is so ill-conditioned that both, and
+the reference, are only that close (the Python path's x was 3e-5 from the reference). A wrong problem
+(a hold, a bound or a row missing) is off by the bounds' size, 1e-2."""
 
 
 def _optimum(qc, ctx, lb, ub, monkeypatch, hard=None):
@@ -361,19 +360,19 @@ def test_the_compiled_hierarchy_with_inequality_rows_is_the_python_one(name, mon
     assert qps >= 10  # the inequalities bound: the QP ran in C++
 
 
-def test_the_compiled_qp_is_piqps(monkeypatch):
-    """One level's QP in C++ (src/qp_level.cpp: piqp's dense solver of the version the Python path calls,
-    its settings and retry) against QPBackend's piqp on random problems with equality rows, two-sided
-    and one-sided inequality rows and bounds: solved where the Python path solves (retried where it
-    retried), x the optimum (piqp at eps 1e-12) to 1e-6 of its size; an infeasible one fails on both."""
+def test_the_compiled_qp_finds_the_optimum(monkeypatch):
+    """One level's QP in C++ (src/qp_level.cpp: DAQP, then piqp's dense solver with the Python path's
+    settings and retry) against QPBackend's piqp on random problems with equality rows, two-sided and
+    one-sided inequality rows and bounds: solved where the Python path solves, x the optimum (piqp at
+    eps 1e-12) to 1e-6 of its size, mostly by DAQP alone; an infeasible one fails on both."""
     from taskspec.solver.control import qp as qp_module
     from taskspec.solver.control.qp import QPBackend
 
     ext = native.extension()
-    assert ext.PIQP_VERSION, "built without piqp's headers"
+    assert ext.PIQP_VERSION and ext.DAQP_VERSION, "built without its QP solvers"
     backend = QPBackend("piqp")
     rng = np.random.default_rng(3)
-    solved = 0
+    solved = first = 0
     for trial in range(40):
         n = int(rng.integers(3, 14))
         M = rng.normal(size=(n, n))
@@ -392,13 +391,14 @@ def test_the_compiled_qp_is_piqps(monkeypatch):
         if x_py is None:
             assert got == 2
             continue
-        assert got in (0, 1) and (got == 1) == backend.retried
+        assert got in (0, 1)
+        first += got == 0
         with monkeypatch.context() as m:
             m.setattr(qp_module, "PIQP_PRIMARY", {"eps_abs": 1e-12, "eps_rel": 1e-13, "max_iter": 500})
             x_opt = backend.solve(*args)
         _same_x(x, x_opt, 1e-6)
         solved += 1
-    assert solved >= 30
+    assert solved >= 30 and first >= solved - 2  # DAQP, an active-set method, rarely needs piqp
     C = np.array([[1.0, 0.0], [1.0, 0.0]])  # x0 >= 1 and x0 <= -1
     infeasible = (np.eye(2), np.zeros(2), np.zeros((0, 2)), np.zeros(0), C, np.array([1.0, -np.inf]),
                   np.array([np.inf, -1.0]), np.full(2, -5.0), np.full(2, 5.0))
@@ -408,8 +408,8 @@ def test_the_compiled_qp_is_piqps(monkeypatch):
 
 def test_what_keeps_the_qp_levels_in_python_is_named(monkeypatch):
     """By default a tick that needs a QP runs it in Python (the closed form stays compiled); with
-    TASKSPEC_QP=native another solver named by the task does the same; the summary's path and the run's
-    line say so; a bad TASKSPEC_QP names the choices."""
+    TASKSPEC_QP=native a solver the extension lacks does the same; the summary's path and the run's line
+    say so; a bad TASKSPEC_QP names the choices."""
     from taskspec.cli.main import _path_line
     from taskspec.solver.control.controller import QPController
 
@@ -423,11 +423,12 @@ def test_what_keeps_the_qp_levels_in_python_is_named(monkeypatch):
     assert QPController(compile_task(spec)).qp_path == {"qp": "native"}
     line = _path_line(api.Controller(spec).tick_path)
     assert line.startswith("compiled kinematics, hierarchy, laws and QP levels, the rest in Python"), line
-    spec.control.solver = "daqp"
-    qc = QPController(compile_task(spec))
-    assert qc.path == "native" and qc.qp_path == {
-        "qp": "python", "why_qp_python": "control.solver = 'daqp' (the compiled QP levels are piqp's)"}
-    assert "control.solver = 'daqp'" in _path_line(api.Controller(spec).tick_path)
+    spec.control.solver = "daqp"  # the compiled QP's first solver: compiled too
+    assert QPController(compile_task(spec)).qp_path == {"qp": "native"}
+    from taskspec.solver.control.native_stage import native_qp
+
+    # a solver the extension does not have (any other qpsolvers backend, where installed) stays in Python
+    assert native_qp("osqp") == "control.solver = 'osqp' (the compiled QP levels are DAQP's and piqp's)"
     monkeypatch.setenv("TASKSPEC_QP", "fast")
     with pytest.raises(ValueError, match="TASKSPEC_QP='fast': use one of python, native"):
         QPController(compile_task(spec))

@@ -9,8 +9,6 @@ plans of other charts (rotation, pose6, a user's own) run in Python after it, on
 
 from __future__ import annotations
 
-import importlib.metadata
-
 import numpy as np
 
 from ..native import QP_ENV, extension, qp_choice, wanted
@@ -112,24 +110,17 @@ def native_hierarchy(levels: list[tuple], posture_diag: np.ndarray, w_q: np.ndar
                                        float(lm_damping)), ""
 
 
-_PIQP = importlib.metadata.version("piqp")
-"""the piqp the Python path's QPBackend calls"""
-
-
 def native_qp(solver: str) -> str:
     """Why a plan's QPs are not solved in the compiled call ('' if they are): ``TASKSPEC_QP=native`` asks
-    for it (:func:`taskspec.solver.native.qp_choice`), and the plan's solver (control.solver) must be
-    piqp, the same version as the extension's (built from its sdist: see setup.py), so that the two
-    paths run the same solver with the same settings."""
+    for it (:func:`taskspec.solver.native.qp_choice`), the plan's solver (control.solver) is one the
+    extension has (DAQP first, piqp where it fails: src/qp_level.cpp), and the extension was built
+    with them (setup.py fetches their sources)."""
     if qp_choice() != "native":
         return f"{QP_ENV} is not 'native' (QP ticks on the Python path: the reference's results to round-off)"
-    built = extension().PIQP_VERSION
-    if solver != "piqp":
-        return f"control.solver = {solver!r} (the compiled QP levels are piqp's)"
-    if not built:
-        return "the extension was built without piqp's headers (setup.py could not fetch them)"
-    if built != _PIQP:
-        return f"piqp {_PIQP} runs the Python path, the extension has piqp {built}: rebuild it (pip install .)"
+    if solver not in ("piqp", "daqp"):
+        return f"control.solver = {solver!r} (the compiled QP levels are DAQP's and piqp's)"
+    if not extension().PIQP_VERSION:
+        return "the extension was built without its QP solvers (setup.py could not fetch their sources)"
     return ""
 
 

@@ -1141,6 +1141,7 @@ PYBIND11_MODULE(_tick, m) {
     m.attr("SPHERICAL") = static_cast<int>(SPHERICAL);
     m.attr("PINOCCHIO_VERSION") = PINOCCHIO_VERSION;
     m.attr("PIQP_VERSION") = taskspec::piqp_version();
+    m.attr("DAQP_VERSION") = taskspec::daqp_version();
     // one level's QP alone (qp_level.cpp): (outcome 0 solved, 1 on retry, 2 failed, 3 not built, x);
     // A and C may have zero rows
     m.def("solve_qp", [](const Eigen::MatrixXd& H, const Eigen::VectorXd& g, const Eigen::MatrixXd& A,
