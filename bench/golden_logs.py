@@ -5,7 +5,7 @@ changed nothing: run it before and after, then compare the two files.
     python bench/golden_logs.py run CASES_DIR OUT.json  # simulate every case, hash every log array
     python bench/golden_logs.py compare A.json B.json   # exit 1 on any difference, naming it
 
-The cases (102 logs): every task of ``saved_tasks/MANIFEST``, every template
+The cases (110 logs at this stop; 113 cases, 3 refused alike): every task of ``saved_tasks/MANIFEST``, every template
 at its defaults and the four bench tasks (Panda and Talos, closed form and QP
 forced), each for 2 s and 10 s in its own control mode and for 1 s forced into
 acceleration and torque mode (the free-flyer tasks torque mode refuses are
