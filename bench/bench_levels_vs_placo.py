@@ -179,7 +179,10 @@ def main(argv=None) -> int:
     try:
         tq = TaskspecSide(spec)
     finally:
-        os.environ.pop("TASKSPEC_QP") if before is None else os.environ.update(TASKSPEC_QP=before)
+        if before is None:
+            del os.environ["TASKSPEC_QP"]
+        else:
+            os.environ["TASKSPEC_QP"] = before
     pl = PlacoLevels(q0, poses, goal, box)
     if ts.task.model.nq != model.nq:
         raise SystemExit(f"taskspec's model nq {ts.task.model.nq} differs from Pinocchio's {model.nq}")

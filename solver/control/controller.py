@@ -127,9 +127,9 @@ class QPController:
         are compiled too (``TASKSPEC_QP=native``: see ``qp_path``), the plan has neither inequality nor
         hard rows; else (None, why). The compiled hierarchy solves each level as the Python path does:
         the closed form where it is inside the bounds and inequalities (dependent holds split by an SVD
-        as split_holds does), else piqp's dense QP in C++ where compiled. A tick it cannot finish so
-        (a QP in Python; a QP that fails twice: the Python path's daqp, relaxation or fallback;
-        non-finite data) runs again in Python."""
+        as split_holds does), else, where the QPs are compiled, DAQP's and then piqp's QP in C++ (see
+        src/qp_level.cpp). A tick it cannot finish so (a QP left to Python; a QP that fails on both:
+        relaxation or fallback; non-finite data) runs again in Python."""
         use, why = native_wanted()
         if not use:  # no extension, or TASKSPEC_TICK=python: that is the reason, whatever the plan
             return None, why
