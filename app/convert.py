@@ -84,12 +84,25 @@ def rpy_degrees(pose: Pose) -> tuple[float, float, float]:
 
 
 def parse_scalars(text: str) -> float | list[float]:
-    """'0.5' -> 0.5; '0.007, 0.035' or '[0.007, 0.035]' -> a list.
+    """'0.5' -> 0.5; '0.007, 0.035' or '[0.007, 0.035]' -> a list; '1, 0; 0, 2' or '[[1, 0], [0, 2]]' -> a
+    matrix (a list of rows).
 
     Raises ValueError with a readable reason."""
     s = text.strip()
     if not s:
         raise ValueError("empty: give a number, or one number per coordinate separated by commas")
+    if ";" in s:  # a matrix, row by row: 'a, b; c, d' (a compliant contact's stiffness)
+        rows = [parse_scalars(r) for r in s.split(";")]
+        return [r if isinstance(r, list) else [r] for r in rows]
+    if s.startswith("[["):
+        try:
+            m = json.loads(s)
+        except json.JSONDecodeError:
+            raise ValueError(f"'{text}' is not a matrix of numbers") from None
+        if not all(isinstance(r, list) and r and all(isinstance(x, (int, float)) and not isinstance(x, bool)
+                                                     for x in r) for r in m):
+            raise ValueError(f"'{text}' is not a matrix of numbers")
+        return [[float(x) for x in r] for r in m]
     if not s.startswith("["):
         s = f"[{s}]"
     try:
@@ -105,6 +118,8 @@ def parse_scalars(text: str) -> float | list[float]:
 def format_scalars(v) -> str:
     if v is None:
         return ""
+    if isinstance(v, (list, tuple)) and v and isinstance(v[0], (list, tuple)):  # a matrix: rows split by ';'
+        return "; ".join(", ".join(_num(x) for x in r) for r in v)
     if isinstance(v, (list, tuple)):
         return ", ".join(_num(x) for x in v) if len(v) != 1 else f"[{_num(v[0])}]"
     return _num(v)

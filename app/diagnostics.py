@@ -22,7 +22,7 @@ RATE = 2.0
 """[Hz] at most this many diagnoses (and analyses) a second"""
 STALL_WINDOW = 1.0
 """[s of sim] an error that has not moved for this long, away from zero, is reported as not reached"""
-STALL_TOL = {"m": 1e-3, "rad": 1e-2, "N": 0.5}
+STALL_TOL = {"m": 1e-3, "rad": 1e-2, "N": 0.5, "N m": 0.05}
 """errors below these count as reached"""
 STALL_STILL = 0.02
 """an error 'stays' when it changed by less than this fraction of itself over the window"""
@@ -69,7 +69,7 @@ def stalled_rows(hist, task, *, window: float = STALL_WINDOW) -> list[Stall]:
         for i, x in enumerate(c.coords):
             r = c.rows.start + i
             force = c.force_slice is not None
-            unit = "N" if force else c.chart.unit(x)
+            unit = ("N m" if c.chart.unit(x) == "rad" else "N") if force else c.chart.unit(x)
             e = float(now[r])
             if abs(e) > STALL_TOL[unit] and spread[r] <= STALL_STILL * abs(e) + 0.25 * STALL_TOL[unit]:
                 out.append(Stall(c.name, x, e, unit, force))

@@ -246,9 +246,33 @@ def set_relation(c: dict, relation: str) -> None:
 
 
 def set_kind(c: dict, kind: str, d: dict) -> None:
-    """A force constraint needs force settings; a geometric one must not have them."""
+    """A force constraint needs force settings (a compliant one a stiffness matrix: its diagonal from k, and
+    back); a geometric one must not have them."""
     if kind == "force" and not c.get("force"):
         c["force"] = {"stiffness": 1000.0, "sign": -1}
+    k = len(c.get("coords") or [])
+    if kind == "compliant":  # a stiffness matrix: k on the diagonal of the coordinates' block
+        f = c.get("force") or {"sign": -1}
+        ks = f.get("stiffness", 1000.0)
+        if not (isinstance(ks, list) and ks and isinstance(ks[0], list)):
+            ks = ks if isinstance(ks, list) and len(ks) == k else [ks if isinstance(ks, (int, float)) else 1000.0] * k
+            f = {**f, "stiffness": [[float(ks[i]) if i == j else 0.0 for j in range(k)] for i in range(k)],
+                 "frame": "coords", "damping": 0.0}
+        c["force"] = f
+    elif kind == "force" and isinstance((c.get("force") or {}).get("stiffness"), list) \
+            and c["force"]["stiffness"] and isinstance(c["force"]["stiffness"][0], list):
+        m = c["force"]["stiffness"]  # from a matrix back to k per coordinate: its diagonal (a 6 x 6's at the coords)
+        idx = list(range(k))
+        if len(m) == 6 and k != 6:
+            chart = kinds("chart").get(c.get("chart") or DEFAULT_CHART)
+            coords = list(chart.coords) if chart is not None else []
+            idx = [coords.index(x) if x in coords else 0 for x in c["coords"]]
+        c["force"] = {**c["force"], "stiffness": [float(m[i][i]) for i in idx if i < len(m)], "frame": "coords"}
+    sim = d["simulation"]["contacts"].get(c["name"])
+    if sim is not None:  # the simulated contact follows: a matrix is a compliant mount's, k_real a surface's
+        drop = ("stiffness", "damping", "opening") if kind == "compliant" else ("matrix",) if kind == "force" else ()
+        for key in drop:
+            sim.pop(key, None)
     if kind == "geometric":
         c["force"] = None
         d["simulation"]["contacts"].pop(c["name"], None)

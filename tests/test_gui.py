@@ -496,8 +496,9 @@ def test_every_field_of_the_task_model_has_a_widget(make_app):
                            "relation": c.relation, "target": c.ptype, "lower": c.slot, "upper": c.slot,
                            "gain": c.gain, "gain_d": c.gain_d, "weight": c.weight, "priority": c.priority,
                            "max_rate": c.max_rate, "force": c.stiffness, "enabled": c.enabled, **c.extra},
-        S.ForceSpec: {"stiffness": c.stiffness, "sign": c.sign, "damping": c.damping},
-        S.ContactSim: {"stiffness": c.k_real, "damping": c.c_real, "offset": c.surface, "opening": c.opening},
+        S.ForceSpec: {"stiffness": c.stiffness, "sign": c.sign, "damping": c.damping, "frame": c.force_frame},
+        S.ContactSim: {"stiffness": c.k_real, "damping": c.c_real, "offset": c.surface, "opening": c.opening,
+                       "matrix": c.k_matrix},
         S.Opening: {"center": c.opening, "radius": c.opening},
         S.Box: {"type": o.shape, "size": o.size3}, S.Plane: {"type": o.shape, "size": o.size2},
         S.Cylinder: {"type": o.shape, "radius": o.radius, "length": o.length},
@@ -703,3 +704,52 @@ def test_renaming_a_constraint_renames_it_in_the_phases_and_the_monitors(make_ap
     before = app.state.spec
     press(c.remove)
     assert app.state.spec == before and "transitions[0].when.of[0].signal" in message(app)
+
+
+def test_a_compliant_contacts_matrix_is_edited_in_the_panel_and_a_bad_one_refused(make_app):
+    """kind 'compliant': the stiffness field shows the mount's matrix row by row ('a, b; c, d'), an edit
+    changes the task, an asymmetric matrix is refused with the reason and the task is left as it was."""
+    app = make_app(ROOT / "saved_tasks" / "compliant_wrist.json")
+    cp = app.ui.constraints
+    cp.choose("press")
+    assert cp.stiffness.visible and cp.force_frame.visible and cp.k_matrix.visible and not cp.k_real.visible
+    assert cp.force_frame.value == "f2"
+    rows = [[float(x) for x in r.split(",")] for r in cp.stiffness.value.split(";")]
+    K = app.state.spec.constraints[1].force.stiffness
+    assert rows == K
+    new = [list(r) for r in K]
+    new[2][2] = 6000.0
+    cp.stiffness.value = "; ".join(", ".join(repr(x) for x in r) for r in new)
+    assert app.state.spec.constraints[1].force.stiffness[2][2] == 6000.0
+    before = app.state.spec
+    bad = [list(r) for r in new]
+    bad[0][4] = 999.0
+    cp.stiffness.value = "; ".join(", ".join(repr(x) for x in r) for r in bad)
+    assert app.state.spec == before
+    assert "symmetric" in (app.state.last_error or "")
+    cp.kind_.value = "force"  # back to a force row per coordinate: the matrix's diagonal at the coordinates
+    f = app.state.spec.constraints[1].force
+    assert f.stiffness == [6000.0, K[4][4], K[5][5]] and f.frame == "coords"  # z, beta, gamma of x y z alpha beta gamma
+
+
+def test_the_compliant_wrist_runs_in_the_gui_to_its_final_phase(make_app):
+    """The GUI's own simulation of the compliant contact: the phases to 'done', the wrench in the live table
+    and a frame of the scene and the panels drawn on the way (the contact's forces, the plots)."""
+    from taskspec.app.panels.constraints import live_rows
+
+    app = make_app(ROOT / "saved_tasks" / "compliant_wrist.json")
+    st = app.state
+    last = None
+    for k in range(9000):
+        rec = st.step()
+        if rec is None:  # the run ended in its final phase
+            break
+        last = rec
+        if k % 1500 == 0:
+            app._frame()
+    assert st.sim.phases.finished is not None and st.sim.phases.finished[0] == "success", st.sim.phases.finished
+    app._frame()
+    assert abs(last.F_true[0] - 10.0) < 0.2
+    rows = {r[0]: r for r in live_rows(st.task, last)}
+    assert [rows[f"press.{x} (force)"][4] for x in ("z", "beta", "gamma")] == ["N", "N m", "N m"]
+    assert float(rows["press.z (force)"][1]) == pytest.approx(10.0, abs=0.2)

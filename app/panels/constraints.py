@@ -155,7 +155,9 @@ class ConstraintsPanel(ItemPanel):
     def _force_fields(self) -> None:
         """The contact model (k, sign, c) and the simulated contact (k_real, c_real, surface offset, opening)."""
         gui, b, item, cdict, contact = self.gui, self.binder, self.item, self.item_dict, self._contact
-        self.stiffness = b.bind_scalars(gui.add_text("stiffness k [N/m]", "1000"), "force stiffness",
+        self.stiffness = b.bind_scalars(gui.add_text("stiffness k [N/m]", "1000",
+                                                     hint="k per coordinate, or one for all; a compliant contact: "
+                                                          "its matrix, rows split by ';'"), "force stiffness",
                                         lambda s: item(s).force.stiffness,
                                         lambda d, v: cdict(d)["force"].__setitem__("stiffness", v))
         self.sign = b.bind(gui.add_dropdown("sign", ("-1", "1"), hint="-1: pushing (decreasing z) increases F"),
@@ -184,6 +186,17 @@ class ConstraintsPanel(ItemPanel):
                               "contact opening",
                               lambda s: format_opening(contact(s).opening if contact(s) else None),
                               lambda d, v: self._set_contact(d, "opening", parse_opening(v)))
+
+        self.force_frame = b.bind(gui.add_dropdown("stiffness matrix basis", ("coords", "f2"),
+                                                   hint="a compliant contact: 'coords', K in the constraint's "
+                                                        "coordinates; 'f2', the mount's 6 x 6 at f2 (v, omega)"),
+                                  "force frame", lambda s: item(s).force.frame,
+                                  lambda d, v: cdict(d)["force"].__setitem__("frame", v))
+        self.k_matrix = b.bind(gui.add_text("simulated mount K_real", "",
+                                            hint="a compliant contact's real mount, rows split by ';' (in the "
+                                                 "model's basis); empty: the model's"),
+                               "contact matrix", lambda s: format_scalars(contact(s).matrix) if contact(s) else "",
+                               lambda d, v: self._set_contact(d, "matrix", parse_matrix(v)), same=_same_matrix)
 
     # ------------------------------------------------------------------ coordinates
 
@@ -240,7 +253,7 @@ class ConstraintsPanel(ItemPanel):
         contacts = d["simulation"]["contacts"]
         entry = contacts.setdefault(self.selected, {"stiffness": None, "offset": 0.0})
         entry[field] = value
-        if entry.get("stiffness") is None and not entry.get("offset") and entry.get("opening") is None:
+        if not entry.get("offset") and all(entry.get(k) is None for k in ("stiffness", "damping", "opening", "matrix")):
             contacts.pop(self.selected)
 
     # ------------------------------------------------------------------ refresh
@@ -267,7 +280,12 @@ class ConstraintsPanel(ItemPanel):
         for name, h in self.p.items():
             h.visible = ptype is not None and name in _FIELDS[ptype]
         is_force = c is not None and c.kind == "force"
-        for h in (self.stiffness, self.sign, self.k_real, self.surface, self.opening):
+        compliant = c is not None and c.kind == "compliant"  # a stiffness matrix, a rigid contact: no k_real, opening
+        for h in (self.stiffness, self.sign):
+            h.visible = is_force or compliant
+        for h in (self.force_frame, self.k_matrix):
+            h.visible = compliant
+        for h in (self.k_real, self.surface, self.opening):
             h.visible = is_force
         for h in (self.f1, self.f2, self.chart, self.kind_, self.relation, self.enabled, self.ptype, self.rename,
                   self.remove, *self.coords.values()):
@@ -312,6 +330,23 @@ def _same_list(a: str, b: str) -> bool:
 def _same_json(a: str, b: str) -> bool:
     try:
         return parse_json(a, list, "") == parse_json(b, list, "")
+    except ValueError:
+        return False
+
+
+def parse_matrix(text: str):
+    """'' -> None (the model's), else a matrix 'a, b; c, d' (ValueError if it is not one)."""
+    if not text.strip():
+        return None
+    m = parse_scalars(text)
+    if not (isinstance(m, list) and m and isinstance(m[0], list)):
+        raise ValueError(f"'{text}' is not a matrix: give its rows separated by ';'")
+    return m
+
+
+def _same_matrix(a: str, b: str) -> bool:
+    try:
+        return parse_matrix(a) == parse_matrix(b)
     except ValueError:
         return False
 
@@ -462,11 +497,12 @@ def live_rows(task, rec, z_now=None) -> list[tuple[str, str, str, str, str]]:
             label = f"{c.name}.{x}"
             if c.force_slice is not None:
                 j = c.force_slice.start + i
+                fu = "N m" if c.chart.unit(x) == "rad" else "N"  # a force row on an angle is a moment
                 if rec is None or len(rec.F) <= j:
-                    out.append((label + " (force)", "–", "–", "–", "N"))
+                    out.append((label + " (force)", "–", "–", "–", fu))
                 else:
                     out.append((label + " (force)", f"{rec.F[j]:.3f}", f"{rel}{rec.F_d[j]:.3f}",
-                                f"{rec.error[r]:+.3f}", "N"))
+                                f"{rec.error[r]:+.3f}", fu))
                 continue
             k, unit = _display(c.chart.unit(x))
             if rec is None or len(rec.z) <= r:

@@ -22,6 +22,7 @@ import numpy as np
 import pinocchio as pin
 
 from .charts import Chart, get_chart
+from .compliance import Mount
 from .collision import COLLISION_CHART, CompiledCollision, compile_collision, row_coords, self_collision_constraints
 from ..spec.errors import Issue, TaskError, did_you_mean
 from ..spec.registry import LAWS, MODES
@@ -91,6 +92,10 @@ class CompiledConstraint:
     """rows in the flat force arrays"""
     opening: tuple[float, float, float] | None = None
     """(x, y, radius) [m] of a hole in the real surface, in f1 (simulation.contacts.<name>.opening)"""
+    mount: Mount | None = None
+    """a compliant contact's stiffness matrix (kind 'compliant', :mod:`.compliance`): the model's"""
+    mount_real: Mount | None = None
+    """the real mount (simulation.contacts.<name>.matrix; default the model's)"""
 
     @property
     def ksign(self) -> np.ndarray:
@@ -182,6 +187,10 @@ def com_root(model: pin.Model, ref: str) -> int | None:
     return roots[0]
 
 
+def _is_matrix(v) -> bool:
+    return isinstance(v, list) and bool(v) and isinstance(v[0], list)
+
+
 def _vec(v, k: int) -> np.ndarray:
     a = np.asarray(v, dtype=float)
     return np.full(k, float(a)) if a.ndim == 0 else a.copy()
@@ -243,10 +252,18 @@ def _check_solver(name: str) -> None:
 def _force_settings(cc: CompiledConstraint, c, spec: TaskSpec, frow: int) -> None:
     """The stiffness k, its sign and the real contact (simulation.contacts) of a force constraint's rows."""
     k = len(c.coords)
-    ks = _vec(c.force.stiffness, k)
-    cc.k, cc.sign = ks, np.full(k, float(c.force.sign))
     sim = spec.simulation.contacts.get(c.name)
-    cc.k_real = np.full(k, sim.stiffness) if sim and sim.stiffness else ks.copy()
+    if _is_matrix(c.force.stiffness):  # a compliant mount (kind 'compliant'): F = K_c pen, K_c a matrix
+        cc.mount = Mount(np.array(c.force.stiffness, dtype=float), c.force.frame, cc.chart, cc.sel, c.force.sign)
+        cc.mount_real = Mount(np.array(sim.matrix, dtype=float), c.force.frame, cc.chart, cc.sel, c.force.sign) \
+            if sim and sim.matrix else cc.mount
+        I3, o3 = np.eye(3), np.zeros(3)
+        ks = np.diag(cc.mount.stiffness(I3, o3, I3, o3)).copy()  # per row, for display (undeformed, aligned)
+        cc.k_real = np.diag(cc.mount_real.stiffness(I3, o3, I3, o3)).copy()
+    else:
+        ks = _vec(c.force.stiffness, k)
+        cc.k_real = np.full(k, sim.stiffness) if sim and sim.stiffness else ks.copy()
+    cc.k, cc.sign = ks, np.full(k, float(c.force.sign))
     cc.damping = _vec(c.force.damping, k)
     cc.damping_real = np.full(k, float(sim.damping)) if sim and sim.damping is not None else cc.damping.copy()
     cc.offset = sim.offset if sim else 0.0

@@ -92,6 +92,11 @@ def write_csv(log, f) -> None:
             if k in a:
                 cols.append(a[k])
                 names += [f"{k}[{x}]" for x in c.coords]
+        k = f"{c.name}/deformation"
+        if k in a:  # a compliant contact's mount: 6 in f2's axes, or one per coordinate
+            cols.append(a[k])
+            f2 = c.mount_real is not None and c.mount_real.frame == "f2"
+            names += [f"{k}[{x}]" for x in (("dx", "dy", "dz", "rx", "ry", "rz") if f2 else c.coords)]
     more, more_names = csv_columns(log)  # sensing and estimation (U/, S/, E/, z_true)
     cols += more
     names += more_names

@@ -173,7 +173,7 @@ def draw_plots(log, out: Path, names: PlotNames, written) -> list[Path]:
             ax.plot(t, a[f"{c.name}/F"][:, i], lw=0.6, color="0.6", label="F measured")
             ax.plot(t, a[f"{c.name}/F_true"][:, i], lw=1.2, color="C0", label="F")
             ax.plot(t, a[f"{c.name}/F_d"][:, i], "--", lw=1.0, color="C3", label="F_d")
-            ax.set_ylabel(f"{label} [N]")
+            ax.set_ylabel(f"{label} [{'N m' if c.chart.unit(coord) == 'rad' else 'N'}]")  # on an angle: a moment
             ax.grid(alpha=0.3)
         finish(plt, fig, axes, f"{log.task.spec.name}: contact forces", "lower right", out / names.forces)
     estimator_plots(log, out, plt, finish, names.estimators)

@@ -44,6 +44,10 @@ class Recorder:
         self.F = np.zeros((T, nf))
         self.F_true = np.zeros((T, nf))
         self.F_d = np.zeros((T, nf))
+        self.mounts = [c for c in task.constraints if c.mount_real is not None]
+        """compliant contacts: their mount's deformation is logged (``C/deformation``)"""
+        self.deformation = {c.name: np.zeros((T, 6 if c.mount_real.frame == "f2" else len(c.coords)))
+                            for c in self.mounts}
         self.time_us = np.zeros(T)
         self.status = np.zeros(T, dtype=np.int8)
         self.flags = np.zeros(T, dtype=np.int8)
@@ -91,6 +95,10 @@ class Recorder:
             self.F[i] = rec.F
             self.F_true[i] = rec.F_true
             self.F_d[i] = rec.F_d
+            for c in self.mounts:  # the real mount under the real wrench, at the record's feature poses
+                self.deformation[c.name][i] = c.mount_real.deformation(
+                    rec.F_true[c.force_slice], rec.feature_R[c.f1], rec.feature_p[c.f1], rec.feature_R[c.f2],
+                    rec.feature_p[c.f2])
         self.time_us[i] = rec.time_us
         self.status[i] = rec.status
         self.flags[i] = rec.flags
@@ -117,7 +125,8 @@ class Recorder:
 
     def arrays(self) -> dict[str, np.ndarray]:
         """The log: ``t``, ``q``, ``qdot`` (``qddot``, ``tau``); per constraint C
-        ``C/z``, ``C/z_d``, ``C/error`` (and ``C/F``, ``C/F_true``, ``C/F_d``),
+        ``C/z``, ``C/z_d``, ``C/error`` (and ``C/F``, ``C/F_true``, ``C/F_d``; a compliant contact's
+        ``C/deformation``: its real mount's, dx dy dz rx ry rz in f2's axes [m, rad], or per coordinate),
         in the order of its coordinates; ``solver/time_us|status|flags``. Oldest first."""
         w = self.window()
         out: dict[str, np.ndarray] = {"t": self.t[w], "q": self.q[w], "qdot": self.qdot[w]}
@@ -135,6 +144,8 @@ class Recorder:
                 out[f"{c.name}/F"] = F[:, c.force_slice]
                 out[f"{c.name}/F_true"] = Ft[:, c.force_slice]
                 out[f"{c.name}/F_d"] = Fd[:, c.force_slice]
+            if c.name in self.deformation:
+                out[f"{c.name}/deformation"] = self.deformation[c.name][w]
         if self.task.spec.phases:
             out["phase"] = self.phase[w]
         if self.sensing.active:

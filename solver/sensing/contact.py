@@ -24,6 +24,16 @@ real world: the model's, or the one displaced by an object's truth. A
 contact may have an ``opening`` (a hole in a plate): over it there is no
 surface, F_true = 0, and a peg pushed down by its force law falls in.
 
+A compliant contact (kind 'compliant', :mod:`taskspec.solver.compile.compliance`) is rigid, with
+the compliance in the tool's mount: its rows push together,
+
+    F_true = K_c,real pen   while pen_1 > 0 and F_true,1 > 0 (the first coordinate is the contact's
+                            normal: it pushes, never pulls), else 0
+
+(K_c,real from the real mount, ``simulation.contacts.<name>.matrix``, at the real features' poses;
+the surface offset moves the normal only; the face's other rows are bilateral while in contact:
+the contact stays flush).
+
 This is the one contact law of the project: every force row of every task
 meets its surface here.
 """
@@ -71,10 +81,15 @@ class Contacts:
                 continue
             s = c.force_slice
             self.k_real[s], self.sign[s], self.offset[s] = c.k_real, c.sign, c.offset
+            if c.mount_real is not None:  # a compliant contact's offset is its normal's (the first row): a flush face
+                self.offset[s.start + 1:s.stop] = 0.0
             if c.damping_real is not None:
                 self.damping[s] = c.damping_real
             rows[s] = np.arange(c.rows.start, c.rows.stop)
         self.rows = rows
+        self.mounts = [(c.force_slice, c.rows, c.f1, c.f2, c.mount_real) for c in task.constraints
+                       if c.force_slice is not None and c.mount_real is not None]
+        """the compliant contacts: (force rows, rows, f1, f2, the real mount)"""
         self.openings = Openings(task)
         self.damped = bool(np.any(self.damping > 0))
         """some real contact has damping: :meth:`force` needs the rows' rate zdot"""
@@ -98,6 +113,10 @@ class Contacts:
             F = self.k_real * np.maximum(pen, 0.0)
         if self.openings.items:
             self.openings.apply(F, R, p)
+        for fs, _, i1, i2, mount in self.mounts:
+            pen_c = pen[fs]
+            Fc = mount.stiffness(R[i1], p[i1], R[i2], p[i2]) @ pen_c if pen_c[0] > 0.0 else None
+            F[fs] = Fc if Fc is not None and Fc[0] > 0.0 else 0.0  # a contact pushes, never pulls
         return F
 
 

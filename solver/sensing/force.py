@@ -89,6 +89,7 @@ class ForceSensorModel(SensorModel):
         self.features = sorted({f for c in cs for f in (c.f1, c.f2)})
         super().__init__(spec, index, task)
         self.ks = np.zeros(self.dim)
+        self._mounts = [c for c in cs if c.mount is not None]
         self.plans = []
         for c in cs:
             s = c.force_slice
@@ -188,7 +189,12 @@ class ForceSensorModel(SensorModel):
         J = np.zeros((self.dim, view.n_cols))
         for plan in self.plans:
             plan.evaluate(view.R, view.p, view.Jv, view.Jw, z, J)
-        return self.ks * z, self.ks[:, None] * J
+        h, H = self.ks * z, self.ks[:, None] * J
+        for c in self._mounts:  # a compliant contact: h = sign K_c z over its rows (K_c a matrix)
+            s = c.force_slice
+            S = c.mount.sign * c.mount.stiffness(view.R[c.f1], view.p[c.f1], view.R[c.f2], view.p[c.f2])
+            h[s], H[s] = S @ z[s], S @ J[s]
+        return h, H
 
 
 __all__ = ["ForceSensorModel", "ForceSensorSpec"]

@@ -140,8 +140,14 @@ class ForceSpec(_Model):
     f1 and pushing (decreasing z) increases the force. With a ``damping`` c
     (paper IV, remark (iii)): F = sign * (k z + c zdot)."""
 
-    stiffness: Scalars = Field(description="model stiffness k [N/m, or N m/rad for an angle]")
+    stiffness: Scalars | list[list[float]] = Field(
+        description="model stiffness k [N/m, or N m/rad for an angle]; for kind 'compliant' a symmetric "
+                    "positive-definite matrix: k x k in the coordinates, or 6 x 6 at f2 (frame 'f2')")
     sign: Literal[-1, 1] = -1
+    frame: Literal["coords", "f2"] = Field(
+        "coords", description="kind 'compliant': the basis of the stiffness matrix, 'coords' (the constraint's "
+                              "coordinates: F = K pen) or 'f2' (the tool mount's 6 x 6 stiffness at f2's origin in "
+                              "f2's axes, on (v, omega))")
     damping: Scalars = Field(0.0, description="model contact damping c [N s/m, or N m s/rad for an angle], >= 0, "
                                               "one per coordinate or one for all; 0 = a pure stiffness")
 
@@ -164,8 +170,9 @@ class ConstraintSpec(_Model):
                             "singularity at beta = +-pi/2), 'pose6' (x y z rx ry rz), or any registered chart",
     )
     coords: list[str] = Field(min_length=1, description="coordinates of the chart that are constrained")
-    kind: str = Field("geometric", description="the law that turns it into QP rows: 'geometric', 'force', or any "
-                                               "registered law")
+    kind: str = Field("geometric", description="the law that turns it into QP rows: 'geometric', 'force', "
+                                               "'compliant' (a rigid contact through a compliant mount's stiffness "
+                                               "matrix), 'collision', or any registered law")
     relation: Literal["=", "<=", ">=", "range"] = "="
     target: Profile | None = Field(
         None, description="z_d(t) [m, rad], or F_d(t) [N] for a force constraint; on the 'rotation' and 'pose6' "
@@ -294,6 +301,8 @@ class ContactSim(_Model):
     stiffness: float | None = Field(None, ge=MIN_STIFFNESS, le=MAX_STIFFNESS, description="k_real [N/m]; default the model's")
     damping: float | None = Field(None, ge=0, le=MAX_STIFFNESS,
                                   description="c_real [N s/m, or N m s/rad]; default the model's force.damping")
+    matrix: list[list[float]] | None = Field(None, description="kind 'compliant': the real mount's stiffness "
+                                                                "matrix, in the model's force.frame; default the model's")
     offset: Value = Field(0.0, description="real surface position along the coordinate [m]")
     opening: Opening | None = Field(None, description="a hole in the real surface (no contact over it)")
 

@@ -62,6 +62,12 @@ class ForceLaw(Law):
         if c.force is None:
             return [Issue(f"{path}.force", "a force constraint needs force.stiffness")]
         k = len(c.coords)
+        if isinstance(c.force.stiffness, list) and any(isinstance(s, list) for s in c.force.stiffness):
+            return [Issue(f"{path}.force.stiffness", "a stiffness matrix is a compliant contact's: kind 'compliant' "
+                                                     "(kind 'force' takes k per coordinate, or one k for all)")]
+        if c.force.frame != "coords":
+            return [Issue(f"{path}.force.frame", f"'{c.force.frame}' is for a compliant contact's 6 x 6 stiffness "
+                                                 "(kind 'compliant')")]
         ks = c.force.stiffness if isinstance(c.force.stiffness, list) else [c.force.stiffness]
         if isinstance(c.force.stiffness, list) and len(ks) != k:
             return [Issue(f"{path}.force.stiffness", f"has {len(ks)} entries for {k} coordinates")]

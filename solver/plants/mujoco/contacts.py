@@ -36,7 +36,8 @@ class ContactReader:
         m = system.model
         self._f6 = np.zeros(6)
         self._probe_row = {int(g): k for k, g in enumerate(system.probe_geoms)}
-        self.n_force = max((s.row for s in system.surfaces), default=-1) + 1
+        self.n_force = max(system.n_force, max((s.row for s in system.surfaces), default=-1) + 1)
+        self._mounts = system.mounts
         self._robot_body = set(int(b) for b in system.robot_bodies[1:])
         self._m = m
         self._below: dict[int, set[int]] = {}
@@ -61,6 +62,8 @@ class ContactReader:
         n = data.ncon
         if not n:
             return F
+        if self._mounts:  # the compliant contacts' wrench rows (:mod:`.mounts`)
+            self._mounts.forces(data, F)
         pair_row = self._pair_row
         con = data.contact  # the geom ids as one list: no MjContact struct per contact (the hot loop)
         if self._elliptic:  # mj_contactForce copies efc_force[efc_address] (nothing for an excluded contact)

@@ -1,7 +1,8 @@
 """The MuJoCo model of a task, built with ``mujoco.MjSpec`` from the compiled
 task (no XML is written): the robots (:mod:`.robots`), the objects and welds
 (:mod:`.objects`), the force constraints' spring-mounted surfaces
-(:mod:`.surfaces`), with the options the plant's settings give.
+(:mod:`.surfaces`) and the compliant contacts' mounts (:mod:`.mounts`), with the options the plant's
+settings give.
 
 Physics: the ``implicitfast`` integrator (joint damping and the surfaces'
 spring damping implicit), a step h = control.dt / ceil(control.dt /
@@ -23,6 +24,7 @@ from ...compile.task import CompiledTask
 from ...sensing.scene import SceneGeometry
 from ...sensing.truth import Truth
 from ...spec.errors import Issue, TaskError
+from .mounts import Mounts, add_mounts
 from .objects import add_objects, add_welds, default_welds
 from .robots import JointMap, add_actuators, add_collision_geometry, add_robots, joint_map
 from .spec import MujocoPlantSpec
@@ -56,6 +58,10 @@ class MujocoSystem:
     welds: list[str] = field(default_factory=list)
     robot_bodies: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
     """MuJoCo body id of every Pinocchio joint (index: joint id; 0 the world)"""
+    mounts: Mounts | None = None
+    """the compliant contacts' mounts (:mod:`.mounts`)"""
+    n_force: int = 0
+    """the task's force rows"""
 
 
 def _friction(task: CompiledTask):
@@ -97,7 +103,8 @@ def build(task: CompiledTask, settings: MujocoPlantSpec) -> MujocoSystem:
             f = task.features[c.f1]
             real_f1[c.f1] = world.features[c.f1] if world is not None and c.f1 in world.features else (f.R_off, f.p_off)
     surfaces = add_surfaces(spec, task, bodies, real_f1, settings, _friction(task))
-    mocap = add_objects(spec, task, bodies, scene, truth, data)
+    mounts, carried = add_mounts(spec, task, bodies, settings, _friction(task))
+    mocap = add_objects(spec, task, bodies, scene, truth, data, carried)
     weld_names = settings.welds if settings.welds is not None else default_welds(task, data)
     welds = add_welds(spec, task, weld_names, data, "plant.welds")
     try:
@@ -122,6 +129,8 @@ def build(task: CompiledTask, settings: MujocoPlantSpec) -> MujocoSystem:
         welds=welds,
         robot_bodies=np.array([0] + [mujoco.mj_name2id(mj, mujoco.mjtObj.mjOBJ_BODY, model.names[j])
                                      for j in range(1, model.njoints)], dtype=int),
+        mounts=Mounts(mj, mounts, task),
+        n_force=task.n_force,
     )
 
 

@@ -50,10 +50,12 @@ def _geom_of(shape, spec_shape, static: bool) -> dict:
 
 
 def add_objects(spec: mujoco.MjSpec, task: CompiledTask, bodies: dict, scene: SceneGeometry, truth: Truth,
-                data: pin.Data) -> list[tuple[str, int]]:
+                data: pin.Data, carried: dict | None = None) -> list[tuple[str, int]]:
     """Every object with a shape as a geom (see the module docstring); ``data``: the Pinocchio data at the initial
-    configuration (forward kinematics done). Returns the mocap bodies: (body name, object index) to move each
-    tick. TaskError names a solid that cannot be."""
+    configuration (forward kinematics done); ``carried``: {object index: (body, p, R)} for objects on a body of
+    their own at (p, R) in their joint's frame (a compliant mount, :mod:`.mounts`). Returns the mocap bodies:
+    (body name, object index) to move each tick. TaskError names a solid that cannot be."""
+    carried = carried or {}
     world = truth.world(0.0, data) if not truth.empty else None
     mocap = []
     for j, (o, so) in enumerate(zip(task.spec.objects, scene.objects)):
@@ -89,6 +91,9 @@ def add_objects(spec: mujoco.MjSpec, task: CompiledTask, bodies: dict, scene: Sc
             body = bodies[so.joint]
             Mj = data.oMi[so.joint]
             M = Mj.inverse() * pin.SE3(R, p)
+            if j in carried:  # on its mount: the pose in the mount's body
+                body, pm, Rm = carried[j]
+                M = pin.SE3(Rm, pm).inverse() * M
             pose = dict(pos=M.translation, quat=quat_wxyz(M.rotation))
             group = GROUP_CARRIED
             if o.solid:  # a carried solid is part of the robot: it collides with the world's solids

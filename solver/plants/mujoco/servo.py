@@ -101,10 +101,16 @@ class Servo:
     def tick(self, model: mujoco.MjModel, data: mujoco.MjData, command, q: np.ndarray) -> None:
         """Run the substeps of one control tick under ``command`` (q: the Pinocchio configuration at its start)."""
         act = self.dof
+        mounts = self.system.mounts
         if command.order == 2 and command.tau is not None:
             data.ctrl[:] = self._to_mujoco(q, command.tau)
             for _ in range(self.system.substeps):
-                mujoco.mj_step(model, data)
+                if mounts:  # a compliant mount's full K: its spring force at this step's state
+                    mujoco.mj_step1(model, data)
+                    mounts.apply(data)
+                    mujoco.mj_step2(model, data)
+                else:
+                    mujoco.mj_step(model, data)
             return
         if data is not getattr(self, "_data", None):
             self._bind(data)
@@ -136,6 +142,8 @@ class Servo:
             else:
                 mujoco.mj_mulM(model, data, Ma, a)
                 data.ctrl[:] = Ma[act] + data.qfrc_bias[act]
+            if mounts:
+                mounts.apply(data)
             mujoco.mj_step2(model, data)
 
     def _tick_contiguous(self, model, data, order: int, x: np.ndarray) -> None:
@@ -144,6 +152,11 @@ class Servo:
         without the copies; each substep's servo law in one compiled call where the extension is there."""
         step1, step2, mulM = mujoco.mj_step1, mujoco.mj_step2, mujoco.mj_mulM
         law, Ma, a, Ma_act, bias, ctrl = self._law, self._Ma, self._a, self._Ma_act, self._bias, self._ctrl
+        mounts = self.system.mounts
+        if mounts:  # a compliant mount's spring force at each step's state, before its dynamics
+            def step2(model, data, _step2=step2):
+                mounts.apply(data)
+                _step2(model, data)
         add = np.add
         if law is not None:
             for _ in range(self.system.substeps):

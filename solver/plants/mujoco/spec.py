@@ -27,12 +27,14 @@ class MujocoPlantSpec(PlantSpec):
     servo_kd: float = Field(200.0, ge=0, le=1e4, description="joint servo damping [1/s]")
     tracking_limit: float = Field(0.05, gt=0, le=1.0, description="[rad, m] the servo's reference stays within "
                                                                  "this of the measured joint (no wind-up at a stop)")
-    surface_mass: float = Field(0.2, gt=0, le=1e3, description="[kg] mass of each spring-mounted contact surface")
+    surface_mass: float = Field(0.2, gt=0, le=1e3, description="[kg] mass of each spring-mounted contact surface, "
+                                                               "and of the tool on a compliant contact's mount")
     contact_timeconst: float = Field(0.01, gt=0, le=0.1, description="[s] time constant of the probe-surface "
                                                                       "contacts (MuJoCo's solref; at least two "
                                                                       "physics steps)")
     surface_damping: float = Field(0.7, ge=0, le=10, description="damping ratio of each surface's spring "
-                                                                "(c = 2 zeta sqrt(k m))")
+                                                                "(c = 2 zeta sqrt(k m)), and of each compliant "
+                                                                "mount's joint")
     surface_extent: float = Field(0.5, gt=0, le=10, description="[m] half-size of a flat contact surface around "
                                                                "f1 (the kinematic plant's is unbounded)")
     probe_radius: float = Field(1e-3, gt=0, le=0.05, description="[m] the sphere at each force constraint's f2 "

@@ -133,7 +133,7 @@ def add_surfaces(spec: mujoco.MjSpec, task: CompiledTask, bodies: dict, real_f1:
     out = []
     names = {c.name: i for i, c in enumerate(task.spec.constraints)}
     for c in task.constraints:
-        if c.force_slice is None:
+        if c.force_slice is None or c.mount is not None:  # a compliant contact: a rigid face, a mount (.mounts)
             continue
         path = f"constraints[{names[c.name]}]"
         _where(task, c, path)

@@ -15,6 +15,7 @@ from __future__ import annotations
 from ..assets import asset_file, task_folder
 from ..errors import Issue, unique_names
 from ..registry import CHARTS, LAWS, MODES
+from ..stiffness import matrix_issues
 from ..task import TaskSpec
 from .phases import check_phases
 from .profiles import profile_issues, range_issues
@@ -133,6 +134,26 @@ def _check_contacts(spec: TaskSpec, names: _Names) -> list[Issue]:
         elif sim.opening is not None and ((c.chart or "pose") != "pose" or list(c.coords) != ["z"]):
             issues.append(Issue(f"{p}.opening", f"an opening is a hole in f1's x-y plane: it needs a force constraint "
                                                 f"on the pose chart's z alone (got {c.chart or 'pose'} {list(c.coords)})"))
+        elif c.kind == "compliant":
+            issues.extend(_check_compliant_contact(c, sim, p))
+        elif sim.matrix is not None:
+            issues.append(Issue(f"{p}.matrix", f"a stiffness matrix is for a compliant contact (kind 'compliant'); "
+                                               f"'{name}' is kind '{c.kind}': give simulation.contacts.{name}.stiffness"))
+    return issues
+
+
+def _check_compliant_contact(c, sim, p: str) -> list[Issue]:
+    """A compliant contact's real mount is a matrix like the model's (or the model's itself)."""
+    issues = []
+    for key in ("stiffness", "damping", "opening"):
+        if getattr(sim, key) is not None:
+            issues.append(Issue(f"{p}.{key}", f"a compliant contact's real mount is simulation.contacts.{c.name}.matrix "
+                                              f"(a rigid contact, no {key})"))
+    if sim.matrix is not None:
+        chart = CHARTS.get(c.chart or "pose")
+        n = len(chart.coords) if chart is not None else 0
+        for sub, msg in matrix_issues(sim.matrix, len(c.coords), c.force.frame if c.force else "coords", n):
+            issues.append(Issue(f"{p}.matrix{sub}", msg))
     return issues
 
 
