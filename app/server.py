@@ -36,8 +36,9 @@ from pathlib import Path
 
 import viser
 
-from taskspec.solver import load_task
+from taskspec.solver import TaskError, load_task
 from taskspec.solver.inspect import SAVED_TASKS
+from taskspec.solver.sweep import is_sweep_folder, open_sweep
 
 from .access import WILDCARD, Access, guarded_server, is_loopback, page_url
 from .camera import framing
@@ -45,6 +46,7 @@ from .diagnostics import Diagnostics
 from .document import EMPTY_TEMPLATE
 from .operator import OperatorSession
 from .replay.run import ReplayError, load_run
+from .replay.sweep import SweepBrowser
 from .replay.viewer import ReplayViewer
 from .scene import SharedScene
 from .session import STATUS_EVERY, Session
@@ -317,8 +319,20 @@ def run_gui(file: str | None, host: str = "127.0.0.1", port: int = 8080, folder:
 
 def run_replay(folders: list[str], host: str = "127.0.0.1", port: int = 8080, *, token: str | None = None) -> None:
     """Serve the replay of one finished run, or two compared (``taskspec gui --replay OUT [--replay OUT2]``),
+    or a sweep's folder as a table of runs, any of them replayed (:class:`~.replay.sweep.SweepBrowser`),
     until Ctrl-C. A folder that is not a replayable run raises :class:`ReplayError` before anything is
     served."""
+    if any(is_sweep_folder(f) for f in folders):
+        if len(folders) != 1:
+            raise ReplayError("a sweep's folder is replayed alone (its table picks the run): give one --replay")
+        try:
+            open_sweep(folders[0])
+        except TaskError as e:
+            raise ReplayError(f"'{folders[0]}' is not a readable sweep: {e}") from None
+        _serve(host, port, token, "taskspec sweep", lambda server: SweepBrowser(server, folders[0]),
+               lambda port_, token_: f"taskspec sweep table of {folders[0]} on {page_url(host, port_, token_)}\n"
+                                     "  (open this URL; Ctrl-C stops)")
+        return
     runs = [load_run(f) for f in folders]
     _serve(host, port, token, "taskspec replay", lambda server: ReplayViewer(server, runs),
            lambda port_, token_: f"taskspec replay of {', '.join(str(r.folder) for r in runs)} on "

@@ -327,7 +327,8 @@ def build_parser() -> argparse.ArgumentParser:
                         "form, Start / Stop, the phase in words, the outcome), without the editor")
     g.add_argument("--replay", action="append", metavar="OUT_DIR",
                    help="show a finished run (taskspec run's --out folder) instead of a live simulation; "
-                        "given twice, the second is drawn as a ghost and compared")
+                        "given twice, the second is drawn as a ghost and compared; a sweep's --out folder: its "
+                        "table of runs, any of them replayed")
     g.set_defaults(func=cmd_gui)
 
     f = sub.add_parser("frames", help="list a robot's joints (with their limits) and frames",

@@ -395,3 +395,19 @@ def test_new_library_tasks_are_canonical_and_described(path):
     assert dumps(spec) == path.read_text()
     assert "taskspec analyze" in spec.description
     compile_task(spec)
+
+
+def test_a_phased_task_is_analysed_with_the_constraints_of_its_phase():
+    """The analysis of a task with phases names only the running phase's constraints: compliant_wrist's
+    'align' (all six coordinates) before the contact, its 'press' and 'hold' after; surface_polishing's approach
+    has no 'press' to conflict with (it did when every constraint was analysed, active or not)."""
+    from taskspec.solver import analyze
+
+    tasks = Path(__file__).resolve().parent.parent / "saved_tasks"
+    a0 = analyze(tasks / "compliant_wrist.json", 0.0)
+    assert [lv.constraints for lv in a0.levels if not lv.posture] == [("align",)] and a0.levels[0].rank == 6
+    a5 = analyze(tasks / "compliant_wrist.json", 5.0)
+    assert [set(lv.constraints) for lv in a5.levels if not lv.posture] == [{"press", "hold"}]
+    assert a5.levels[0].dependent == ()  # the contact's rows and the free ones: independent
+    p = analyze(tasks / "templates" / "surface_polishing.json", 0.0)
+    assert all("press" not in lv.constraints for lv in p.levels) and all(not lv.dependent for lv in p.levels)

@@ -278,3 +278,26 @@ def test_the_mujoco_plant_refuses_a_mount_it_cannot_build():
     with pytest.raises(TaskError) as e:
         simulate(parse_task(d), duration=0.01, progress=False, plant="mujoco")
     assert any(i.path == "constraints[1].force.frame" and "6 x 6" in i.message for i in e.value.issues)
+
+
+def test_the_force_sensors_measurement_model_of_a_compliant_contact_is_sign_K_c_z():
+    """What an estimator predicts a force sensor reads (h, and its Jacobian H): sign K_c z over the contact's
+    rows, the block a matrix (the kinematic plant's truth at an in-contact pose, with the model's mount)."""
+    from taskspec.solver.sensing.force import ForceSensorModel, ForceSensorSpec
+
+    d = wrist()
+    d["simulation"] = {}  # the real mount is the model's
+    spec = parse_task(d)
+    task, kin, q = contact_task()
+    task = compile_task(spec)
+    kin = Kinematics(task)
+    kin.update(q)
+    (c,) = [c for c in task.constraints if c.name == "press"]
+    sensor = ForceSensorModel(ForceSensorSpec(name="ft", kind="force", sigma=0.1), 0, task)
+    view = SimpleNamespace(R=kin.R, p=kin.p, Jv=kin.Jv, Jw=kin.Jw, n_cols=task.nv)
+    h, H = sensor.predict(view)
+    F = Contacts(task).force(kin.z, kin.R, kin.p)[c.force_slice]
+    assert F[0] > 1.0
+    np.testing.assert_allclose(h[c.force_slice], F, rtol=1e-12, atol=1e-12)  # offset 0: pen = sign z
+    S = c.mount.sign * c.mount.stiffness(kin.R[c.f1], kin.p[c.f1], kin.R[c.f2], kin.p[c.f2])
+    np.testing.assert_allclose(H[c.force_slice], S @ kin.J[c.rows], rtol=1e-12, atol=1e-9)

@@ -43,10 +43,16 @@ GHOST_OPACITY = 0.35
 
 
 class ReplayViewer:
-    def __init__(self, server, runs: list[Run]):
+    """The replay of ``runs`` (one, or two compared) on ``server``; ``title``: its widgets in a folder of that
+    name (a sweep's page, where the replay of one run replaces another's: :meth:`close`)."""
+
+    def __init__(self, server, runs: list[Run], *, title: str | None = None):
         if not runs:
             raise ValueError("a replay needs a run")
         self.server = server
+        self.title = title
+        self.root = None
+        """the folder holding the widgets (with a title)"""
         self.runs = runs[:2]
         self.main = self.runs[0]
         self.tick = 0
@@ -69,7 +75,7 @@ class ReplayViewer:
         scene = self.server.scene
         scene.set_up_direction("+z")
         scene.configure_default_lights(enabled=True, cast_shadow=False)
-        scene.add_grid("/grid", width=2.0, height=2.0, cell_size=0.1, shadow_opacity=0.0)
+        self._grid = scene.add_grid("/grid", width=2.0, height=2.0, cell_size=0.1, shadow_opacity=0.0)
         for i, run in enumerate(self.runs):
             nodes = []
             for piece in robot_geometry(run.task):
@@ -103,6 +109,13 @@ class ReplayViewer:
     # ------------------------------------------------------------------ gui
 
     def _build_gui(self) -> None:
+        if self.title is None:
+            return self._widgets()
+        self.root = self.server.gui.add_folder(self.title, expand_by_default=True)
+        with self.root:
+            self._widgets()
+
+    def _widgets(self) -> None:
         gui = self.server.gui
         run = self.main
         lines = [f"**replay** · {r.label()}" + (" · *ghost*" if i else "") for i, r in enumerate(self.runs)]
@@ -288,6 +301,19 @@ class ReplayViewer:
     def stop(self) -> None:
         self._stop.set()
         self._thread.join(timeout=5.0)
+
+    def close(self) -> None:
+        """Stop, and take this replay's widgets and scene nodes off the page (another replay follows)."""
+        self.stop()
+        with self._lock:
+            if self.root is not None:
+                self.root.remove()
+            for nodes in self.robot_nodes:
+                for h, _, _ in nodes:
+                    h.remove()
+            for h in self.feature_nodes.values():
+                h.remove()
+            self._grid.remove()
 
 
 def _range(series: list[np.ndarray]) -> tuple[float, float]:

@@ -572,7 +572,8 @@ def _dependents(J, rows, dep, indep, higher, d, side, etol, cons, rc, coord_of) 
 
 def analyze_simulation(sim: Simulation, **kw) -> SpecAnalysis:
     """:func:`analyze` of a running :class:`Simulation` at its last tick (its kinematics and the controller's
-    targets of that tick). Before its first tick, a private copy takes one tick from the same state, so the
+    targets of that tick; in a task with phases, the constraints, priorities and levels of the phase that
+    commands the next tick: a constraint no phase activates is not analysed). Before its first tick, a private copy takes one tick from the same state, so the
     targets are known (the simulation itself is not touched). Call it between steps."""
     if sim.n == 0:
         other = Simulation(sim.task)
@@ -582,7 +583,7 @@ def analyze_simulation(sim: Simulation, **kw) -> SpecAnalysis:
         t = 0.0
     else:
         t = (sim.n - 1) * sim.task.dt
-    return analyze(sim.task, sim.kin, out=sim.qp.out, t=t, **kw)
+    return analyze(sim.task, sim.kin, out=sim.qp.out, t=t, levels=sim.qp.task.levels, **kw)
 
 
 def analyze_at(spec_or_task: TaskSpec | CompiledTask | str | Path, t: float | None = None, **kw) -> SpecAnalysis:
@@ -599,7 +600,7 @@ def analyze_at(spec_or_task: TaskSpec | CompiledTask | str | Path, t: float | No
     n = int(round(t / sim.task.dt))
     for _ in range(n + 1):  # the last tick is the one at n dt: its kinematics and targets are analysed
         sim.step()
-    return analyze(sim.task, sim.kin, out=sim.qp.out, t=n * sim.task.dt, **kw)
+    return analyze(sim.task, sim.kin, out=sim.qp.out, t=n * sim.task.dt, levels=sim.qp.task.levels, **kw)
 
 
 __all__ = ["ACTIVE_TOL", "CONFLICT", "DEPENDENT", "DependentRow", "ETOL", "LevelAnalysis", "NEAR", "REDUNDANT", "RTOL",
