@@ -38,7 +38,7 @@ import viser
 
 from taskspec.solver import TaskError, load_task
 from taskspec.solver.inspect import SAVED_TASKS
-from taskspec.solver.sweep import is_sweep_folder, open_sweep
+from taskspec.solver.inspect import is_sweep_folder, open_sweep
 
 from .access import WILDCARD, Access, guarded_server, is_loopback, page_url
 from .camera import framing

@@ -38,6 +38,7 @@ from .run.introspect import describe_robot
 from .run.outputs import OutputError, set_aside
 from .run.signals import SignalGuard
 from .spec.reading import MAX_FILE_BYTES
+from .sweep.reopen import SweepFolder, is_sweep_folder, open_sweep
 
 _KINDS = {"chart": CHARTS, "law": LAWS, "mode": MODES, "sensor": SENSORS, "process_model": PROCESS_MODELS,
           "monitor": MONITORS, "estimator": ESTIMATORS, "plant": PLANTS}
@@ -80,4 +81,6 @@ __all__ = [
     "make_plant",
     # the runner's outputs, signals, and a robot's frames for the command line
     "OutputError", "set_aside", "SignalGuard", "MAX_FILE_BYTES", "describe_robot",
+    # a sweep's folder read back (the GUI's table of runs)
+    "SweepFolder", "is_sweep_folder", "open_sweep",
 ]

@@ -3,7 +3,7 @@ replayed below the table.
 
 The table is ``runs.csv``: per run its success, outcome, final or error phase and the first KPIs. A
 picked run is simulated again, headless, from its task (its case file, or built from the sweep:
-run i is a pure function of the sweep and i, :mod:`taskspec.solver.sweep.reopen`), into a folder of
+run i is a pure function of the sweep and i: the core's sweep reopen module), into a folder of
 the session's own (the sweep's folder is only read), and shown by a :class:`~.viewer.ReplayViewer`,
 which replaces the previous run's. The simulation runs in a thread of its own: the page stays live,
 and a second pick while one runs waits for it.
@@ -17,7 +17,7 @@ import threading
 from pathlib import Path
 
 from taskspec.solver import run_task
-from taskspec.solver.sweep import SweepFolder, open_sweep
+from taskspec.solver.inspect import SweepFolder, open_sweep
 
 from .run import ReplayError, load_run
 from .viewer import ReplayViewer
