@@ -106,14 +106,14 @@ def test_the_contact_stiffness_is_the_gradient_of_the_mounts_least_energy():
     assert abs(dz[4]) > 1e-3 and abs(dz[2]) > 1e-3  # ry [rad] and dz [m] under 10 N along z
 
 
-def contact_task(z_above: float = -4e-4) -> tuple:
-    """The shipped task compiled, its robot where the peg's end is flush with the face ``z_above`` [m] along
-    its normal (negative: into it), found by solving the 'align' constraint."""
+def contact_task(z_above: float = -4e-4, beta: float = 0.0) -> tuple:
+    """The shipped task compiled, its robot where the peg's end is ``z_above`` [m] along the face's normal
+    (negative: into it), tilted ``beta`` [rad] about its y axis, found by solving the 'align' constraint."""
     spec = parse_task(wrist())
     task = compile_task(spec)
     kin = Kinematics(task)
     (align,) = [c for c in task.constraints if c.name == "align"]
-    goal = np.array([0.0, 0.0, z_above, 0.1, 0.0, 0.0])
+    goal = np.array([0.0, 0.0, z_above, 0.1, beta, 0.0])
     q = task.q0.copy()
     for _ in range(100):
         kin.update(q)
@@ -249,12 +249,18 @@ def test_bad_compliance_is_refused_with_its_path(edit, path, words):
     assert any(p == path and words in m for p, m in issues), issues
 
 
-def test_on_mujoco_the_wrench_converges_and_the_mount_deflects_as_modelled():
+@pytest.mark.parametrize("friction", [0.3, 0.0])
+def test_on_mujoco_the_wrench_converges_and_the_mount_deflects_as_modelled(friction):
     """The MuJoCo plant builds the mount (a body on six joints, the full K as applied forces) and a rigid face:
-    the real wrench converges within 2 %, and the mount's joint deflection at the end is the model's
-    deformation under that wrench, C W F."""
+    the real wrench converges within 2 % (the shipped friction 0.3, and none). On a frictionless face, where the
+    tool slides freely along the contact's free directions as the model assumes, the mount's joint deflection
+    at the end is the model's deformation under that wrench, C W F (with friction the face holds the tool
+    sideways: the deflection then differs by ~5 %)."""
     pytest.importorskip("mujoco")
-    task = compile_task(parse_task(wrist()))
+    d = wrist()
+    for o in d["objects"]:
+        o["friction"] = friction
+    task = compile_task(parse_task(d))
     plant = make_plant(task, "mujoco")
     log = simulate(task, progress=False, plant=plant)
     assert log.finished is not None and log.finished[0] == "success", (log.finished, log.events)
@@ -262,11 +268,13 @@ def test_on_mujoco_the_wrench_converges_and_the_mount_deflects_as_modelled():
     assert abs(F[-1, 0] - Fd[-1, 0]) <= 0.02 * 10.0
     assert np.abs(F[-1, 1:] - Fd[-1, 1:]).max() <= 0.02 * 10.0 * 0.012
     assert F[:, 0].max() < 12.0
+    assert np.abs(log["hold/z"][-1]).max() < 1e-5  # the real tool where 'hold' asks (modal rows, in physics)
     (mount,) = plant.system.mounts.rows
     q_m = plant.data.qpos[mount.qpos]  # dp, dtheta in f2's axes: the deformation to first order
     D = log["press/deformation"][-1]
-    assert np.abs(q_m - D).max() < 0.03 * np.abs(D).max(), (q_m, D)
     assert abs(q_m[4]) > 1e-3  # the coupled tilt, in the physics too
+    if friction == 0.0:
+        assert np.abs(q_m - D).max() < 1e-3 * np.abs(D).max(), (q_m, D)
 
 
 def test_the_mujoco_plant_refuses_a_mount_it_cannot_build():
@@ -301,3 +309,74 @@ def test_the_force_sensors_measurement_model_of_a_compliant_contact_is_sign_K_c_
     np.testing.assert_allclose(h[c.force_slice], F, rtol=1e-12, atol=1e-12)  # offset 0: pen = sign z
     S = c.mount.sign * c.mount.stiffness(kin.R[c.f1], kin.p[c.f1], kin.R[c.f2], kin.p[c.f2])
     np.testing.assert_allclose(H[c.force_slice], S @ kin.J[c.rows], rtol=1e-12, atol=1e-9)
+
+
+def torque_run(plant: str):
+    d = wrist()
+    d.setdefault("control", {})["mode"] = "torque"
+    task = compile_task(parse_task(d))
+    return task, simulate(task, progress=False, plant=plant)
+
+
+def test_in_torque_mode_the_drives_hold_the_contact_forces():
+    """Paper IV.C, eqs. 22-23: the joint torque carries J_Z^T (sign F) for the force rows on top of M qddot + h.
+    At rest against the face (the end of the kinematic run) the logged torque is gravity plus the torque that
+    holds the measured wrench: tau = g(q) + J_Z,F^T (s F)."""
+    task, log = torque_run("kinematic")
+    assert log.finished is not None and log.finished[0] == "success", log.finished
+    q, qdot, tau, F = log["q"][-1], log["qdot"][-1], log["tau"][-1], log["press/F"][-1]
+    assert np.abs(qdot).max() < 1e-3
+    kin = Kinematics(task)
+    kin.update(q)
+    (c,) = [c for c in task.constraints if c.name == "press"]
+    tau_c = kin.J[c.rows].T @ (c.sign * F)
+    g = pin.computeGeneralizedGravity(task.model, task.model.createData(), q)
+    assert np.abs(tau_c).max() > 0.5  # 10 N at the arm's reach: a torque the test can see
+    np.testing.assert_allclose(tau, g + tau_c, rtol=0, atol=2e-3 * np.abs(tau_c).max())
+
+
+def test_in_torque_mode_on_mujoco_the_arm_presses_the_face():
+    """MuJoCo's face pushes back on the arm: without the contact torque the approach stalled at 0.05 N; with
+    it the wrench comes to 10 N (within 2 %, the moments within 0.03 N m: a steady offset, the second-order
+    force law having no integral and MuJoCo's arm not being exactly the model's)."""
+    pytest.importorskip("mujoco")
+    _, log = torque_run("mujoco")
+    F = log["press/F_true"]
+    assert abs(F[-1, 0] - 10.0) <= 0.2 and np.abs(F[-1, 1:]).max() <= 0.03  # measured 10.09 N, 0.02 N m
+    assert F[:, 0].max() < 12.0
+
+
+def test_the_free_rows_control_where_the_tool_really_is():
+    """The modal decoupling (De Schutter et al. 1997; the paper's footnote 5): 'hold' (x, y, alpha, the
+    coordinates the contact leaves free) names the real tool. In contact its rows are the real tool's
+    coordinates, the undeformed tool moved by the mount's deformation (against the independent least-energy
+    equilibrium, to first order), and their Jacobian is their derivative."""
+    task, kin, q = contact_task(z_above=-4e-4, beta=-1e-3)  # pressed in, and tilted: the contact turns it back
+    (c,) = [c for c in task.constraints if c.name == "press"]
+    (g,) = [g for g in task.constraints if g.name == "hold"]
+    chart = c.chart
+    R1, p1, R2, p2 = kin.R[c.f1], kin.p[c.f1], kin.R[c.f2], kin.p[c.f2]
+    d, R = R1.T @ (p2 - p1), R1.T @ R2
+    nominal = chart.values(d, R)[g.sel]
+    _, delta = least_energy(c.mount.K, d, R, c.sel, chart)  # the model's mount: the controller's belief
+    X = pin.SE3(R, d) * pin.exp6(pin.Motion(delta[:3], delta[3:]))
+    real = chart.values(X.translation, X.rotation)[g.sel]
+    shift, modal = real - nominal, kin.z[g.rows] - nominal
+    assert np.abs(shift).max() > 5e-6  # 0.4 mm into the face moves the tool's free coordinates
+    np.testing.assert_allclose(modal, shift, rtol=0, atol=1e-2 * np.abs(shift).max())  # measured 3e-3
+    J = kin.J[g.rows].copy()
+    h = 1e-7
+    fd = np.zeros_like(J)
+    for i in range(task.model.nv):
+        e = np.zeros(task.model.nv)
+        e[i] = h
+        kin.update(pin.integrate(task.model, q, e))
+        zp = kin.z[g.rows].copy()
+        kin.update(pin.integrate(task.model, q, -e))
+        fd[:, i] = (zp - kin.z[g.rows]) / (2 * h)
+    kin.update(q)
+    np.testing.assert_allclose(fd, J, rtol=0, atol=1e-3 * np.abs(J).max())
+    # out of contact the rows are the undeformed tool's
+    task, kin, q = contact_task(z_above=1e-3)
+    R1, p1, R2, p2 = kin.R[c.f1], kin.p[c.f1], kin.R[c.f2], kin.p[c.f2]
+    np.testing.assert_allclose(kin.z[g.rows], chart.values(R1.T @ (p2 - p1), R1.T @ R2)[g.sel], rtol=0, atol=1e-15)

@@ -53,18 +53,24 @@ class Mount:
         """[m/N, rad/(N m)] the compliance K^-1"""
         self.constant = frame == "coords"
 
+    def chart_compliance(self, R1, p1, R2, p2) -> tuple[np.ndarray, np.ndarray]:
+        """(G, C_1) at the features' poses ('f2' mounts): G = [D_p D_w] the chart's rate map (all its
+        coordinates), C_1 the mount's compliance in f1's axes at f2's origin."""
+        R = R1.T @ R2
+        _, Dp, Dw, _ = self.chart.local(R1.T @ (p2 - p1), R)
+        C1 = np.zeros((6, 6))
+        C = self.C
+        C1[:3, :3], C1[:3, 3:] = R @ C[:3, :3] @ R.T, R @ C[:3, 3:] @ R.T
+        C1[3:, :3], C1[3:, 3:] = R @ C[3:, :3] @ R.T, R @ C[3:, 3:] @ R.T
+        return np.hstack([Dp, Dw]), C1
+
     def parts(self, R1, p1, R2, p2) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:
         """(K_c, W, C_1) at the features' poses: W (6 x k) the wrench basis in f1's axes, C_1 the
         mount's compliance there (both None for a 'coords' block)."""
         if self.constant:
             return self.K, None, None
-        R = R1.T @ R2
-        _, Dp, Dw, _ = self.chart.local(R1.T @ (p2 - p1), R)
-        W = np.hstack([Dp[self.sel], Dw[self.sel]]).T
-        C1 = np.zeros((6, 6))
-        C = self.C
-        C1[:3, :3], C1[:3, 3:] = R @ C[:3, :3] @ R.T, R @ C[:3, 3:] @ R.T
-        C1[3:, :3], C1[3:, 3:] = R @ C[3:, :3] @ R.T, R @ C[3:, 3:] @ R.T
+        G, C1 = self.chart_compliance(R1, p1, R2, p2)
+        W = G[self.sel].T
         Kc = np.linalg.inv(W.T @ C1 @ W)
         return 0.5 * (Kc + Kc.T), W, C1
 
@@ -84,4 +90,54 @@ class Mount:
         return np.concatenate([R.T @ d1[:3], R.T @ d1[3:]])
 
 
-__all__ = ["Mount"]
+class ModalRows:
+    """The rows of the geometric constraints on a compliant contact's free coordinates, made the real
+    tool's (the modal decoupling of De Schutter et al. 1997; the paper's footnote 5).
+
+    A geometric constraint between the same features, on the same chart, whose coordinates the contact
+    leaves free (``x, y, alpha`` beside a contact on ``z, beta, gamma``) names f2, the real tool. In
+    contact (the undeformed tool pressed in along the normal, its force pushing) the real tool is the
+    undeformed one moved by the mount's deformation, whose free part follows the constrained one,
+
+        z_f,real = z_f - P z_c,    J_f,real = J_f - P J_c,    P = C_z[f, c] C_z[c, c]^-1,   C_z = G C_1 G^T
+
+    (the chart's compliance C_z: the mount's in the chart's coordinates; z_c - offset with the model's
+    contact at 0): the rows control where the tool really is, and a flange motion along them moves
+    it without changing the force (the flange twists T of the free modes and K^-1 W of the force
+    modes are K-orthogonal). Out of contact P = 0. P's own change with the pose is left out of J, as
+    K_c's is of the force rows. Mounts given as a block in the coordinates have no free modes."""
+
+    def __init__(self, task):
+        self.items = []
+        for c in task.constraints:
+            if c.mount is None or c.mount.constant:
+                continue
+            for g in task.constraints:
+                if g.kind == "geometric" and (g.f1, g.f2) == (c.f1, c.f2) and g.chart is c.chart \
+                        and not set(int(i) for i in g.sel) & set(int(i) for i in c.sel):
+                    self.items.append((c, g))
+
+    def __bool__(self) -> bool:
+        return bool(self.items)
+
+    def apply(self, z: np.ndarray, J: np.ndarray, R, p) -> None:
+        """Make the free rows the real tool's, in place (after the charts' rows are evaluated)."""
+        for c, g in self.items:
+            m = c.mount
+            zc = z[c.rows]
+            pen = m.sign * zc
+            if pen[0] <= 0.0:
+                continue
+            R1, p1, R2, p2 = R[c.f1], p[c.f1], R[c.f2], p[c.f2]
+            G, C1 = m.chart_compliance(R1, p1, R2, p2)
+            Cz = G @ C1 @ G.T
+            cs, fs = np.asarray(c.sel, dtype=int), np.asarray(g.sel, dtype=int)
+            Ccc = Cz[np.ix_(cs, cs)]
+            if (np.linalg.solve(Ccc, pen))[0] <= 0.0:  # K_c pen: the contact would pull: not pressed
+                continue
+            P = np.linalg.solve(Ccc, Cz[np.ix_(cs, fs)]).T  # C_fc C_cc^-1 (C_cc symmetric)
+            z[g.rows] -= P @ zc
+            J[g.rows] -= P @ J[c.rows]
+
+
+__all__ = ["ModalRows", "Mount"]

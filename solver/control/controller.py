@@ -66,6 +66,8 @@ class QPController:
         self._overload = getattr(self.mode, "overload", None)
         """() -> the message of a tick the drives cannot hold against gravity, or None (torque mode)"""
         self._torque = self.mode.torque if cls.torque is not Mode.torque else None
+        self._hold = getattr(self.mode, "hold_contacts", None) if getattr(self.mode, "contacts", None) else None
+        """torque mode with force rows: tau_c of the measured forces (``TorqueMode.hold_contacts``)"""
         self.backend = QPBackend(ctl.solver)
         self.shortcut = ctl.shortcut
         self.out = out = RowTargets(task.n_rows, task.n_force)
@@ -276,6 +278,8 @@ class QPController:
 
     def _hard(self, ctx) -> HardRows | None:
         """This tick's hard rows: the mode's (torque limits) and the laws' (hard collision rows), or None."""
+        if self._hold is not None:  # torque mode: the drives hold the measured contact forces
+            self._hold(ctx.kin.J, ctx.F_m)
         hard = self._hard_rows(ctx.q, ctx.qdot) if self._hard_rows is not None else None
         if self._law_hard:
             hard = _stack_hard([hard] + [law.hard_rows(ctx) for law in self._law_hard])
@@ -311,6 +315,8 @@ class QPController:
         ctx.message = f"{type(e).__name__}: {e}"
         if self._torque is not None:  # brake through the drives: tau = M qddot_stop + h, saturated
             try:
+                if self._hold is not None and ctx.kin is not None:
+                    self._hold(ctx.kin.J, ctx.F_m)
                 self._hard_rows(ctx.q, ctx.qdot)
                 tau = self._torque(ctx.x)
                 ctx.tau = tau if np.isfinite(tau).all() else None

@@ -18,6 +18,8 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
+from ..compile.compliance import ModalRows
+
 from ..compile.charts import PairPlan
 from ..compile.task import CompiledTask
 from .distances import CollisionDistances
@@ -51,6 +53,8 @@ class Kinematics:
         self.Jv = [zero for _ in task.features]
         self.Jw = [zero for _ in task.features]
         self._robot = [(i, f.frame_id) for i, f in enumerate(task.features) if f.frame_id is not None]
+        self.modal = ModalRows(task)
+        """the geometric rows on a compliant contact's free coordinates: the real tool's (:mod:`..compile.compliance`)"""
         self._com = [(i, f.com_root, f.p_off.copy()) for i, f in enumerate(task.features) if f.com_root is not None]
         groups: dict[tuple[int, int, str], tuple[object, list[int], list[int]]] = {}
         for c in task.constraints:
@@ -155,6 +159,8 @@ class Kinematics:
         self.singular = singular
         if self.collision is not None:
             self.collision.update(data, z, J)
+        if self.modal:
+            self.modal.apply(z, J, R, p)
 
     def _update_native(self, q: np.ndarray, partial: bool) -> None:
         """:meth:`_update` on the compiled path: one native call, then the Python-only plans."""
@@ -168,6 +174,8 @@ class Kinematics:
         self.singular = singular
         if self.collision is not None:
             self.collision.update(self.data, z, J)
+        if self.modal:
+            self.modal.apply(z, J, R, p)
 
     def move_feature(self, i: int, R: np.ndarray, p: np.ndarray) -> None:
         """Place world-fixed feature i at (R, p) [world] from the next
@@ -202,6 +210,8 @@ class Kinematics:
                     plan.refresh(R, p)
                 if plan.evaluate(R, p, self.Jv, self.Jw, self.z, self.J):
                     singular = True
+        if self.modal and any(c.f1 in poses or c.f2 in poses for c, _ in self.modal.items):
+            self.modal.apply(self.z, self.J, R, p)  # the free rows were evaluated again: the real tool's again
         return singular
 
     def relative_coordinates(self, c_index: int) -> np.ndarray:

@@ -4,7 +4,8 @@ The robot is the controller's model: in velocity mode it tracks the
 commanded qdot exactly (an ideal inner velocity loop); in acceleration mode
 ``qdot <- qdot + qddot dt``, then ``q <- q (+) qdot dt`` (semi-implicit
 Euler); in torque mode the same with qddot from forward dynamics,
-``pin.aba(q, qdot, tau)`` (each mode's ``integrate``), and in every mode
+``pin.aba(q, qdot, tau - J_Z,F^T (s F_true))`` (each mode's ``integrate``, the real contacts pushing
+back: :class:`~taskspec.solver.control.modes.torque.ContactTorque`), and in every mode
 the URDF's position limits are end stops (:mod:`.stops`). The world is the
 task's :class:`~.world.RealWorld`: the objects where their truth puts them,
 compliant contacts through the real stiffness, the simulated sensors with
@@ -24,6 +25,7 @@ import numpy as np
 
 from ..compile.task import CompiledTask
 from ..control.kinematics import Kinematics
+from ..control.modes.torque import ContactTorque
 from ..sensing.readings import Reading
 from ..spec.plant import KinematicPlantSpec, PlantSpec
 from ..tick.context import TickContext
@@ -51,6 +53,10 @@ class KinematicPlant(Plant):
         # from outside (apply), are stopped
         self._own_stops = self.mode.order == 2
         self._kin: Kinematics | None = None
+        self._contacts = ContactTorque(task) if self.mode.name == "torque" else None
+        """torque mode with force rows: the real contacts push on the robot (their joint torque in aba)"""
+        if self._contacts is not None and not self._contacts:
+            self._contacts = None
         self.reset()
 
     def reset(self, q: np.ndarray | None = None) -> None:
@@ -88,7 +94,10 @@ class KinematicPlant(Plant):
 
     def advance(self, ctx: TickContext) -> tuple[np.ndarray, np.ndarray | None]:
         """Integrate the tick's command (ctx.x, ctx.tau) from ctx's state: (the qdot and qddot to log)."""
-        q, qdot, qdot_log, qddot = self.mode.integrate(ctx.q, ctx.qdot, ctx.x, ctx.tau)
+        tau = ctx.tau
+        if self._contacts is not None and tau is not None:  # the contacts' push, F_true at this state
+            tau = tau - self._contacts.torque(ctx.kin.J, ctx.F_true)
+        q, qdot, qdot_log, qddot = self.mode.integrate(ctx.q, ctx.qdot, ctx.x, tau)
         self.q, self.qdot = self.stops.apply(ctx.q, q, qdot) if self._own_stops else (q, qdot)
         self.n += 1
         return qdot_log, qddot
@@ -96,7 +105,14 @@ class KinematicPlant(Plant):
     def apply(self, command, dt: float) -> None:
         if abs(dt - self.task.dt) > 1e-12:
             raise ValueError(f"the kinematic plant steps at the task's control.dt = {self.task.dt:g} s, not {dt:g} s")
-        q, qdot, _, _ = self.mode.integrate(self.q, self.qdot, command.x, command.tau)
+        tau = command.tau
+        if self._contacts is not None and tau is not None:  # the contacts' push: F_true of readings() at this state
+            kin = self._kin
+            if kin is None:
+                kin = self._kin = Kinematics(self.task)
+            kin.update(self.q)
+            tau = tau - self._contacts.torque(kin.J, self.world.F_true)
+        q, qdot, _, _ = self.mode.integrate(self.q, self.qdot, command.x, tau)
         self.q, self.qdot = self.stops.apply(self.q, q, qdot)
         self.n += 1
 

@@ -13,6 +13,15 @@ What the drives can do bounds the motion, not only the torque:
   drive can give at this state on its own, ``(tau_max_i - |h_i|) / M_ii``
   [rad/s^2] (where that is below 0.9 a_max): with weak drives the arm slows
   down earlier.
+- The contacts (paper IV.C, eqs. 22-23: the force the robot applies along each force row, projected
+  by J^T): a force row i of sign s_i and force F_i pushes the robot with the joint torque
+  ``-s_i F_i J_Z,i^T`` (the gradient of the contact's energy, F = k s z: for a compliant contact's
+  rows too, F = K_c pen). The drives hold the measured forces F_m on top of the motion,
+  ``tau = M qddot + h + tau_c``, ``tau_c = J_Z,F^T (s F_m)``, within the limits
+  ``-tau_max <= M qddot + h + tau_c <= tau_max``; the qddot rows then act as in free space and the force
+  laws shape the deformation as in acceleration mode. The kinematic plant's forward dynamics feel the
+  real contacts, ``qddot = aba(q, qdot, tau - J_Z,F^T (s F_true))`` (:func:`contact_torque`): where
+  F_m = F_true the two cancel; a physics plant's contacts push on their own.
 - Where gravity alone needs more than a joint's limit, the tick's status is
   error with a message naming the joint and the torque needed: the drives
   saturate and the arm sags (the plant's joint stops catch it). Nothing
@@ -50,6 +59,9 @@ class TorqueMode(AccelerationMode):
         self._dyn = task.model.createData()
         self._aba = task.model.createData()
         self._M = self._h = self._g = None
+        self.contacts = ContactTorque(task)
+        """tau_c of the measured forces (zero without force rows)"""
+        self._tau_c = np.zeros(task.nv)
         self._fresh = False
         self._joint_of_v = _joint_names_by_v(task.model)
 
@@ -82,13 +94,18 @@ class TorqueMode(AccelerationMode):
         if not self._fresh:  # (a tick whose bounds were not asked for: the safe stop's torque)
             self._dynamics(q, qdot)
         self._fresh = False
-        M, h = self._M, self._h
+        M, h = self._M, self._h + self._tau_c
         lim = self._lim
         if not lim.any():
             return None
         tau_max = self.tau_max[lim]
         C, lo, hi = M[lim], -tau_max - h[lim], tau_max - h[lim]
         return HardRows(C, lo, hi)
+
+    def hold_contacts(self, J: np.ndarray, F_m: np.ndarray) -> None:
+        """This tick's measured contact forces F_m [N] at the rows' Jacobians J: the drives hold them
+        (tau_c, see the module docstring). Call before :meth:`hard_rows`."""
+        self._tau_c = self.contacts.torque(J, F_m) if self.contacts else self._tau_c
 
     def overload(self) -> str | None:
         """At this tick (after :meth:`hard_rows`): the joint whose torque limit gravity alone exceeds, if any."""
@@ -108,12 +125,40 @@ class TorqueMode(AccelerationMode):
         # Saturated like a real drive: whatever the QP's status (a relaxed or
         # fallback level can ask for more), no torque beyond its limit is applied.
         tau = self._M @ x + self._h
+        if self.contacts:
+            tau = tau + self._tau_c
         return np.minimum(np.maximum(tau, -self.tau_max), self.tau_max)
 
     def _qddot(self, q, qdot, x, tau):
         if tau is None:  # the controller failed and commanded a brake, not a torque
             return x
         return pin.aba(self.task.model, self._aba, q, qdot, tau).copy()
+
+
+class ContactTorque:
+    """``J_Z,F^T (s F)``: the joint torque that balances the force rows' forces F [N] (one per force row of
+    the task; s their signs), from the rows' Jacobians J (the task's rows x nv)."""
+
+    def __init__(self, task):
+        rows, signs, frows = [], [], []
+        for c in task.constraints:
+            if c.force_slice is not None:
+                rows += range(c.rows.start, c.rows.stop)
+                frows += range(c.force_slice.start, c.force_slice.stop)
+                signs += list(np.broadcast_to(c.sign, (len(c.coords),)))
+        self.rows, self.frows = np.array(rows, dtype=int), np.array(frows, dtype=int)
+        self.signs = np.array(signs, dtype=float)
+
+    def __bool__(self) -> bool:
+        return bool(len(self.rows))
+
+    def torque(self, J: np.ndarray, F: np.ndarray) -> np.ndarray:
+        return J[self.rows].T @ (self.signs * F[self.frows])
+
+
+def contact_torque(task, J: np.ndarray, F: np.ndarray) -> np.ndarray:
+    """:class:`ContactTorque` of ``task`` at once (the kinematic plant's real contacts)."""
+    return ContactTorque(task).torque(J, F)
 
 
 def _joint_names_by_v(model) -> list[str]:
