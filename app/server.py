@@ -45,6 +45,7 @@ from .camera import framing
 from .diagnostics import Diagnostics
 from .document import EMPTY_TEMPLATE
 from .operator import OperatorSession
+from .replay.opener import RunOpener
 from .replay.run import ReplayError, load_run
 from .replay.sweep import SweepBrowser
 from .replay.viewer import ReplayViewer
@@ -78,11 +79,14 @@ def default_task() -> Path | None:
 class TaskspecApp:
     def __init__(self, server: viser.ViserServer, file: str | Path | None = None,
                  folder: str | Path = "saved_tasks", *, templates: str | Path = TEMPLATES, start: bool = True,
-                 per_client: bool = True, operator: bool = False):
+                 per_client: bool = True, operator: bool = False, runs: RunOpener | None = None):
         """``operator``: every tab is the operator's view (:mod:`app.operator`) of the task or template
-        ``file`` (a template: its parameter form), not the expert's editor."""
+        ``file`` (a template: its parameter form), not the expert's editor. ``runs``: where "Open run…"
+        serves a replay (default: the loopback host, a token of its own)."""
         self.server = server
         self.operator = operator
+        self.runs = runs if runs is not None else RunOpener()
+        """'Open run…': the replay a tab opened, on a page of its own"""
         self.state = state = AppState(folder=folder, templates=templates)
         self.loop = SimLoop(state)
         self.diagnostics = Diagnostics(state)
@@ -201,6 +205,7 @@ class TaskspecApp:
         self.loop.stop()
         if self._view.is_alive():
             self._view.join(timeout=2.0)
+        self.runs.stop()
 
     def step_once(self) -> None:
         """One control tick and one view update, in the caller's thread (tests)."""
@@ -313,7 +318,9 @@ def run_gui(file: str | None, host: str = "127.0.0.1", port: int = 8080, folder:
     network, so it is said, with the token, that the traffic is plain http."""
     if file and (not operator or Path(file).exists()):  # (an operator may name a library template)
         load_task(file)
-    _serve(host, port, token, "taskspec", lambda server: TaskspecApp(server, file, folder, operator=operator),
+    _serve(host, port, token, "taskspec",
+           lambda server, access: TaskspecApp(server, file, folder, operator=operator,
+                                              runs=RunOpener(host, access.token)),
            lambda port_, token_: banner(host, port_, token_, folder))
 
 
@@ -329,23 +336,23 @@ def run_replay(folders: list[str], host: str = "127.0.0.1", port: int = 8080, *,
             open_sweep(folders[0])
         except TaskError as e:
             raise ReplayError(f"'{folders[0]}' is not a readable sweep: {e}") from None
-        _serve(host, port, token, "taskspec sweep", lambda server: SweepBrowser(server, folders[0]),
+        _serve(host, port, token, "taskspec sweep", lambda server, _: SweepBrowser(server, folders[0]),
                lambda port_, token_: f"taskspec sweep table of {folders[0]} on {page_url(host, port_, token_)}\n"
                                      "  (open this URL; Ctrl-C stops)")
         return
     runs = [load_run(f) for f in folders]
-    _serve(host, port, token, "taskspec replay", lambda server: ReplayViewer(server, runs),
+    _serve(host, port, token, "taskspec replay", lambda server, _: ReplayViewer(server, runs),
            lambda port_, token_: f"taskspec replay of {', '.join(str(r.folder) for r in runs)} on "
                                  f"{page_url(host, port_, token_)}\n  (open this URL; Ctrl-C stops)")
 
 
 def _serve(host: str, port: int, token: str | None, label: str, make, says) -> None:
-    """A guarded server (:mod:`app.access`) with ``make(server)`` on it (anything with ``stop()``), what
-    ``says(port, token)`` printed, until Ctrl-C; then both stopped."""
+    """A guarded server (:mod:`app.access`) with ``make(server, access)`` on it (anything with ``stop()``),
+    what ``says(port, token)`` printed, until Ctrl-C; then both stopped."""
     access = Access(host, token)
     with contextlib.redirect_stdout(io.StringIO()):  # viser's banner: its URL has no token, which would not open
         server = guarded_server(host, port, access, label=label, verbose=False)
-    served = make(server)
+    served = make(server, access)
     print(says(server.get_port(), access.token), flush=True)
     try:
         while True:

@@ -32,6 +32,7 @@ from .panels.sensing import SensingPanels
 from .panels.settings import SettingsPanel
 from .panels.sim import SimPanel
 from .panels.task import TaskPanel
+from .replay.run import ReplayError
 from .panels.template_form import TemplateForm
 from .panels.view import ViewPanel
 from .scene_tab import TabScene
@@ -69,6 +70,7 @@ class Session:
         tabs = gui.add_tab_group()
         with tabs.add_tab("Task"):
             self.task = TaskPanel(gui, state, binder, confirm=self.confirm)
+            self.task.open_run.on_click(lambda _: self.open_run(self.task.run_folder.value))
             self.template_form = TemplateForm(gui, state, origin=self, unless_unsaved=self.task._unless_unsaved)
         with tabs.add_tab("Robots"):
             self.robots = RobotsPanel(gui, state, binder, self.refresh_all)
@@ -196,6 +198,19 @@ class Session:
             self.sensing.update()
 
     # ------------------------------------------------------------------ camera, modals
+
+    def open_run(self, folder: str) -> str | None:
+        """'Open run…': the replay of ``folder`` on a page of its own (:mod:`app.replay.opener`); the link in
+        this tab, or why not. Returns the URL."""
+        try:
+            url = self.app.runs.open(folder)
+        except (ReplayError, OSError) as e:
+            self.task.run_link.content = ""
+            self.state.say(f"not opened: {e}", error=True, origin=self)
+            return None
+        self.task.run_link.content = f"replay of `{folder}`: [open it]({url}) (a page of its own)"
+        self.state.say(f"the run in {folder} is replayed at {url}", origin=self)
+        return url
 
     def frame_camera(self) -> None:
         """Point this tab's camera at the robots and the task's frames."""

@@ -125,3 +125,37 @@ def test_a_sweep_folder_is_replayed_alone_and_a_bad_one_said(sweeps, tmp_path):
     (bad / "runs.csv").write_text("x,y\n1,2\n")
     with pytest.raises(ReplayError, match="not a readable sweep"):
         run_replay([str(bad)], port=free_port())
+
+
+def test_open_run_in_the_editors_page_serves_the_replay_beside_it(tmp_path, make_app):
+    """'Open run…' in the Task tab: the run's replay on a page of its own (the same token, a port of its own),
+    the link in the tab; a folder that is not a run is refused with the reason and nothing is served; a
+    second run replaces the first; the editor's stop stops it."""
+    import urllib.request
+
+    from taskspec.app.replay.viewer import ReplayViewer
+    from taskspec.solver import run_task
+
+    run = tmp_path / "run"
+    d = load_task(ROOT / "saved_tasks" / "planar_unfold.json")
+    run_task(d, run, duration=0.2, plots=False, progress=False)
+    app = make_app()
+    s = app.ui
+    assert s.open_run(str(tmp_path / "nowhere")) is None
+    said = app.state.board.message_for(s)
+    assert said.error and "not opened" in said.text and "not a folder" in said.text
+    assert app.runs.served is None and s.task.run_link.content == ""
+    url = s.open_run(str(run))
+    assert url is not None and "?token=" in url
+    viewer = app.runs.served
+    ticks = len(np.load(run / "log.npz")["t"])
+    assert isinstance(viewer, ReplayViewer) and viewer.main.ticks == ticks > 0 and url in s.task.run_link.content
+    with urllib.request.urlopen(url, timeout=30) as r:  # the page is served, to a request with the token
+        assert r.status == 200
+    s.open_run(str(run))  # again: the previous replay's server stops, a new one serves
+    assert app.runs.served is not viewer and viewer._stop.is_set()
+    port = int(s.task.run_link.content.split("127.0.0.1:")[1].split("/")[0])
+    app.stop()
+    assert app.runs.served is None
+    with pytest.raises(OSError):  # nothing serves the replay's port any more
+        urllib.request.urlopen(f"http://127.0.0.1:{port}/", timeout=5)

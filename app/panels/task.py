@@ -48,6 +48,11 @@ class TaskPanel:
         self.save = gui.add_button("Save", hint="write the task file (atomically)")
         self.save_name = gui.add_text("save as", "", hint=f"file name in {state.folder}")
         self.save_as = gui.add_button("Save As")
+        gui.add_divider()
+        self.run_folder = gui.add_text("run folder", "", hint="the --out folder of a taskspec run, or of a sweep")
+        self.open_run = gui.add_button("Open run…", hint="replay a finished run (or a sweep's table of runs) on a "
+                                                         "page of its own")
+        self.run_link = gui.add_markdown("")
 
         self.new.on_click(lambda _: self.do_new())
         self.open.on_click(lambda _: self.do_open())
