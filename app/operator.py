@@ -44,7 +44,9 @@ class _Quiet:
 
 
 class OperatorSession:
-    def __init__(self, app, gui, scene_api, client=None, *, template: str | None = None):
+    def __init__(self, app, gui, scene_api, client=None, *, template: str | None = None, toggle: bool = False):
+        """``toggle``: the tab came from the expert's editor (its toggle): a button leads back to it (not in
+        ``taskspec gui --operator``, where the operator's view is the whole page)."""
         self.app = app
         self.state = state = app.state
         self.gui = gui
@@ -64,6 +66,11 @@ class OperatorSession:
         self.banner = gui.add_markdown("", visible=False)
         self.phase = gui.add_markdown("")
         self.figures = gui.add_markdown("")
+        self.expert = None
+        if toggle:
+            gui.add_divider()
+            self.expert = gui.add_button("Expert view", hint="back to the editor of the task's model")
+            self.expert.on_click(lambda _: app.switch_view(self, operator=False))
         self.sim = self  # the app's "status" updates land in update()
         self.plots = self.live = self.analysis = _Quiet()
         self._shown: tuple | None = None

@@ -146,6 +146,35 @@ class TaskspecApp:
             self.ui = session
         return session
 
+    def switch_view(self, session, *, operator: bool):
+        """The toggle in the page: this tab (``session``) becomes the operator's view of the task, or the
+        expert's editor again; every other tab, the task and the simulation stay as they are. The operator's
+        view gets the template's form when the task is a library template, else none. Returns the new
+        session (the old one if the tab is gone)."""
+        with self.state.lock:
+            key = next((k for k, v in self.sessions.items() if v is session), None)
+            if key is None or session.closed:
+                return session
+            session.close()
+            for g in list(session.tab_scene.gizmos.values()):
+                if not g._impl.removed:
+                    g.remove()
+            gui, scene_api, client = session.gui, session.tab_scene.scene, session.client
+            gui.reset()
+            if operator:
+                path = self.state.path
+                template = operator_template(self.state, path) if path is not None else None
+                new = OperatorSession(self, gui, scene_api, client, template=template, toggle=True)
+            else:
+                new = Session(self, gui, scene_api, client)
+            self.sessions[key] = new
+            self.state.forget_tab(session)
+            new.refresh_all()
+            new.tab_scene.sync()
+            if client is None:
+                self.ui = new
+        return new
+
     def _connect(self, client) -> None:
         _send_at_once(getattr(client, "_websock_connection", None))
         session = self.attach(client.gui, client.scene, client)

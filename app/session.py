@@ -71,6 +71,7 @@ class Session:
         with tabs.add_tab("Task"):
             self.task = TaskPanel(gui, state, binder, confirm=self.confirm)
             self.task.open_run.on_click(lambda _: self.open_run(self.task.run_folder.value))
+            self.task.operator_view.on_click(lambda _: app.switch_view(self, operator=True))
             self.template_form = TemplateForm(gui, state, origin=self, unless_unsaved=self.task._unless_unsaved)
         with tabs.add_tab("Robots"):
             self.robots = RobotsPanel(gui, state, binder, self.refresh_all)

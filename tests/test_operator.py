@@ -83,3 +83,41 @@ def test_a_plain_task_runs_without_a_form(operator_app):
     app = operator_app(ROOT / "saved_tasks" / "seam_following.json", start=False)
     assert app.ui.form is None and app.operator_template is None
     assert "seam_following" in app.ui.title.content
+
+
+def test_the_editor_and_the_operator_view_toggle_in_one_tab(make_app):
+    """The toggle in the page (issue 20): the editor's 'Operator view' turns the tab into the operator's view
+    of the same task (no editing widget: no constraint, chart or Jacobian), its 'Expert view' back into the
+    editor; the task and the simulation are the same throughout. A page served as the operator's alone
+    (taskspec gui --operator) has no way to the editor."""
+    from taskspec.app.operator import OperatorSession
+    from taskspec.app.session import Session
+
+    from conftest import press
+
+    from pathlib import Path
+
+    peg = Path(__file__).resolve().parent.parent / "saved_tasks" / "templates" / "peg_in_hole.json"
+    app = make_app(peg)
+    spec = app.state.spec
+    editor = app.ui
+    assert isinstance(editor, Session)
+    press(editor.task.operator_view)
+    op = app.ui
+    assert isinstance(op, OperatorSession) and op is not editor and editor.closed
+    assert op.form is not None and op.expert is not None  # a library template: its form
+    labels = _labels(app.server.gui)
+    assert "Start" in labels and "Stop" in labels and "Expert view" in labels
+    for word in EXPERT_WORDS:
+        assert not any(word.lower() in lab.lower() for lab in labels), (word, labels)
+    press(op.start_button)
+    assert app.state.playing
+    press(op.stop_button)
+    press(op.expert)
+    back = app.ui
+    assert isinstance(back, Session) and back is not editor and op.closed
+    assert app.state.spec == spec and {"kind", "chart"} <= set(_labels(app.server.gui))
+
+    solo = make_app(peg, operator=True)
+    assert solo.ui.expert is None and "Expert view" not in _labels(solo.server.gui)
+

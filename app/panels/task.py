@@ -53,6 +53,10 @@ class TaskPanel:
         self.open_run = gui.add_button("Open run…", hint="replay a finished run (or a sweep's table of runs) on a "
                                                          "page of its own")
         self.run_link = gui.add_markdown("")
+        gui.add_divider()
+        self.operator_view = gui.add_button("Operator view", hint="this tab as the machine operator sees the task: "
+                                                                  "its parameters, Start / Stop, the phase, "
+                                                                  "the verdict and the key figures")
 
         self.new.on_click(lambda _: self.do_new())
         self.open.on_click(lambda _: self.do_open())
