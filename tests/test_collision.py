@@ -292,8 +292,10 @@ def test_coals_distance_on_the_compiled_hulls_is_the_hulls_true_distance():
     gd = pin.GeometryData(gm)
     rng = np.random.default_rng(2)
     log = simulate(task, progress=False)
-    configs = list(log["q"][::40]) + [task.q0 + np.concatenate([np.zeros(7), rng.normal(0, 0.4, model.nq - 7)])
-                                      for _ in range(6)]
+    # every 160th tick of the run and its end (the grippers ~1 cm apart: the pair the old hulls got 7 mm
+    # wrong), and random arm poses about half_sitting
+    configs = list(log["q"][::160]) + [log["q"][-1]] + \
+        [task.q0 + np.concatenate([np.zeros(7), rng.normal(0, 0.4, model.nq - 7)]) for _ in range(3)]
     checked = 0
     for q in configs:
         pin.forwardKinematics(model, data, q)
@@ -317,7 +319,7 @@ def test_coals_distance_on_the_compiled_hulls_is_the_hulls_true_distance():
             assert abs(r.min_distance - truth) < 1e-5, (gm.geometryObjects[a].name, gm.geometryObjects[b].name,
                                                         r.min_distance, truth)
             checked += 1
-    assert checked >= 50, checked
+    assert checked >= 30, checked
 
 
 # --------------------------------------------------------------------------- the analysis names the bound

@@ -311,11 +311,11 @@ def test_the_force_sensors_measurement_model_of_a_compliant_contact_is_sign_K_c_
     np.testing.assert_allclose(H[c.force_slice], S @ kin.J[c.rows], rtol=1e-12, atol=1e-9)
 
 
-def torque_run(plant: str):
+def torque_run(plant: str, duration: float | None = None):
     d = wrist()
     d.setdefault("control", {})["mode"] = "torque"
     task = compile_task(parse_task(d))
-    return task, simulate(task, progress=False, plant=plant)
+    return task, simulate(task, progress=False, plant=plant, duration=duration)
 
 
 def test_in_torque_mode_the_drives_hold_the_contact_forces():
@@ -340,7 +340,7 @@ def test_in_torque_mode_on_mujoco_the_arm_presses_the_face():
     it the wrench comes to 10 N (within 2 %, the moments within 0.03 N m: a steady offset, the second-order
     force law having no integral and MuJoCo's arm not being exactly the model's)."""
     pytest.importorskip("mujoco")
-    _, log = torque_run("mujoco")
+    _, log = torque_run("mujoco", duration=12.0)  # pressing from 4.4 s; steady from ~11 s
     F = log["press/F_true"]
     assert abs(F[-1, 0] - 10.0) <= 0.2 and np.abs(F[-1, 1:]).max() <= 0.03  # measured 10.09 N, 0.02 N m
     assert F[:, 0].max() < 12.0
