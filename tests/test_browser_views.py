@@ -1,8 +1,9 @@
 """The replay and the operator's view in a real browser (Chromium driven by
 Playwright, as test_browser.py): the slider moved in the page puts the robot
 at the log's q of that tick; the operator clicks Start in the page and the
-template runs to its Done banner; the editor toggles to the operator's view
-and back. Every wait is on state, with a timeout."""
+template runs to its Done banner (the editor's toggle to the operator's view
+and back is tested without a browser: tests/test_operator.py). Every wait is
+on state, with a timeout."""
 
 from __future__ import annotations
 
@@ -95,28 +96,3 @@ def test_the_operator_starts_a_template_in_the_page_and_sees_it_done(browser, tm
         app.stop()
         server.stop()
 
-
-def test_the_editor_toggles_to_the_operators_view_and_back_in_the_page(browser, tmp_path):
-    """The toggle in the page: the editor's 'Operator view' (Task tab) turns the tab into the operator's view
-    (Start, no editor tab), its 'Expert view' back into the editor (the Constraints tab again)."""
-    from taskspec.app import TaskspecApp
-
-    server, url = _serve()
-    app = TaskspecApp(server, ROOT / "saved_tasks" / "templates" / "peg_in_hole.json", tmp_path / "tasks")
-    page = browser.new_page(viewport={"width": 1100, "height": 760})
-    try:
-        page.goto(url)
-        toggle = page.get_by_role("button", name="Operator view", exact=True)
-        toggle.wait_for(timeout=int(60_000 * slowness()))
-        toggle.click(timeout=30_000)
-        page.get_by_role("button", name="Start", exact=True).wait_for(timeout=int(30_000 * slowness()))
-        page.get_by_role("button", name="Apply", exact=True).wait_for(timeout=10_000)  # the template's form
-        assert page.get_by_role("tab", name="Constraints", exact=True).count() == 0
-        page.get_by_role("button", name="Expert view", exact=True).click(timeout=30_000)
-        page.get_by_role("tab", name="Constraints", exact=True).wait_for(timeout=int(30_000 * slowness()))
-        assert page.get_by_role("button", name="Start", exact=True).count() == 0
-        assert len(app.sessions) == 1  # the same tab, its view replaced
-    finally:
-        page.close()
-        app.stop()
-        server.stop()
